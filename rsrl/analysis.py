@@ -1,0 +1,759 @@
+"""Convergence, intervals and the paper's claims: pure functions on tidy tables (SPEC §6).
+
+The input is an episode table (SPEC §3): one row per configuration, run and episode, with
+`config_id` and `shortest_path` (L*). `run_convergence` reduces it to a run table, one row per
+(configuration, seed); summaries, paired comparisons and the claims C2–C5 work on that. Learning
+episodes are numbered ``e = episode - ep_rule`` (1-based within the learning phase).
+
+Intervals are percentile bootstraps over runs with a generator built from an explicit `seed`; each
+call starts a fresh generator, so a configuration's interval does not depend on which other
+configurations share its table. Nothing here reads files or runs experiments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+
+PARAMETERS: tuple[str, ...] = (
+    "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
+)  # fmt: skip
+"""The learner parameters of an episode table (SPEC §3)."""
+
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "experiment", "config_id", "map", "method", *PARAMETERS, "seed", "episode", "phase", "steps",
+    "return", "reached_goal", "shortest_path",
+)  # fmt: skip
+"""Columns an episode table must have for the analysis."""
+
+CONVERGENCE_WINDOW = 10
+"""Consecutive learning episodes that must all be near-optimal for a run to count as converged."""
+CONVERGENCE_TOLERANCE = 1.1
+"""A near-optimal episode reaches the goal in at most ``ceil(CONVERGENCE_TOLERANCE * L*)`` steps."""
+FINAL_EPISODES = 50
+"""The last learning episodes whose mean return is a run's final return."""
+N_BOOTSTRAP = 2000
+"""Bootstrap replicates per interval."""
+CONFIDENCE = 0.95
+"""Level of every confidence interval."""
+ALL_CONVERGED_FRACTION = 0.95
+"""C2's "all converge": every swept configuration converges in at least this fraction of runs."""
+
+REPRODUCED, NOT_REPRODUCED = "reproduced", "not reproduced"
+CLAIM_EXPERIMENTS: Mapping[str, str] = {"C2": "fig2", "C3": "fig3", "C4": "fig4", "C5": "fig5"}
+"""The experiment whose runs decide each claim."""
+
+_CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
+_OPTIONAL_COLUMNS = ("max_steps",)
+Statistic = Literal["mean", "median"]
+
+
+def optimal_return(shortest_path, r_goal, r_learn_step):
+    """The best learning-phase return: L*−1 step rewards, then `r_goal` on the goal step.
+
+    Works on scalars and arrays alike.
+    """
+    return r_goal + (np.asarray(shortest_path) - 1) * r_learn_step
+
+
+def convergence_threshold(shortest_path, tolerance: float = CONVERGENCE_TOLERANCE):
+    """``ceil(tolerance * L*)``, the most steps a near-optimal episode may take.
+
+    The product is rounded to 9 decimals first, so float error (1.1 * 30 = 33.000000000000004)
+    cannot add a step.
+    """
+    return np.ceil(np.round(np.multiply(tolerance, shortest_path), 9)).astype(np.int64)
+
+
+def bootstrap_ci(
+    values,
+    *,
+    statistic: Statistic = "mean",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(estimate, low, high) of `statistic` over axis 0 of `values`, by percentile bootstrap.
+
+    `values` has shape (n_runs,) or (n_runs, n_points). Each replicate draws n_runs run indices
+    with replacement once and reuses them for every point, so a curve's band resamples whole runs.
+    The results have shape ``values.shape[1:]``. With ``statistic="median"`` values may be +inf
+    (censored runs); percentiles are order statistics (``inverted_cdf``), so an infinite bound is
+    reported as inf, never as NaN. The mean needs finite values.
+    """
+    values = np.asarray(values, dtype=float)
+    n = values.shape[0]
+    if n == 0:
+        raise ValueError("bootstrap_ci needs at least one run")
+    indices = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    if statistic == "mean":
+        offsets = indices + n * np.arange(n_boot)[:, None]
+        counts = np.bincount(offsets.ravel(), minlength=n_boot * n).reshape(n_boot, n)
+        replicates = (counts @ values.reshape(n, -1) / n).reshape(n_boot, *values.shape[1:])
+        estimate = values.mean(axis=0)
+    elif statistic == "median":
+        replicates = np.median(values[indices], axis=1)
+        estimate = np.median(values, axis=0)
+    else:
+        raise ValueError(f"statistic = {statistic!r} is unknown; allowed: mean, median")
+    tail = (1 - confidence) / 2
+    low, high = np.quantile(replicates, [tail, 1 - tail], axis=0, method="inverted_cdf")
+    return estimate, low, high
+
+
+@dataclass(frozen=True)
+class _Learning:
+    """An episode table sorted by run and episode, reduced to its learning-phase arrays."""
+
+    runs: pd.DataFrame
+    """One row per run (configuration columns and seed), in config order then seed."""
+    run: np.ndarray
+    """Run index (row of `runs`) of each learning episode."""
+    episode: np.ndarray
+    """Learning-episode index e (1-based, contiguous within each run)."""
+    steps: np.ndarray
+    returns: np.ndarray
+    reached: np.ndarray
+    first: np.ndarray
+    """Offset of each run's first learning episode; ``first[r + 1] - first[r]`` is its count."""
+    rule_steps: np.ndarray
+    """Environment steps of each run's rule phase."""
+
+
+def _learning(episodes: pd.DataFrame) -> _Learning:
+    missing = [column for column in REQUIRED_COLUMNS if column not in episodes.columns]
+    if missing:
+        raise ValueError(f"the episode table lacks the columns: {', '.join(missing)}")
+    codes, _ = pd.factorize(episodes["config_id"])
+    first_row = np.empty(codes.max(initial=-1) + 1, dtype=np.int64)
+    first_row[codes[::-1]] = np.arange(len(codes))[::-1]
+    meta = [*_CONFIG_ORDER[:-1], "config_id", *(c for c in _OPTIONAL_COLUMNS if c in episodes)]
+    meta.append("shortest_path")
+    configs = episodes.iloc[first_row][meta].reset_index(drop=True)
+    rank = np.empty(len(configs), dtype=np.int64)
+    rank[configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy()] = np.arange(
+        len(configs)
+    )
+    config = rank[codes]
+    seed = episodes["seed"].to_numpy(np.int64)
+    episode = episodes["episode"].to_numpy(np.int64)
+    order = np.lexsort((episode, seed, config))
+    config, seed = config[order], seed[order]
+    new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
+    run = np.cumsum(new_run) - 1
+    n_runs = int(run[-1]) + 1 if len(run) else 0
+    runs = episodes.iloc[order[new_run]][[*meta, "seed"]].reset_index(drop=True)
+
+    steps = episodes["steps"].to_numpy(np.int64)[order]
+    learn = (episodes["phase"] == "learn").to_numpy()[order]
+    rule_steps = np.bincount(run[~learn], weights=steps[~learn], minlength=n_runs).astype(np.int64)
+    run = run[learn]
+    learn_episode = (episode - episodes["ep_rule"].to_numpy(np.int64))[order][learn]
+    counts = np.bincount(run, minlength=n_runs)
+    first = np.concatenate(([0], np.cumsum(counts)))
+    if np.any(learn_episode != np.arange(len(run)) - first[run] + 1):
+        raise ValueError(
+            "learning episodes (episode - ep_rule) must run 1, 2, ... without gaps or repeats "
+            "in every (config_id, seed)"
+        )
+    return _Learning(
+        runs=runs,
+        run=run,
+        episode=learn_episode,
+        steps=steps[learn],
+        returns=episodes["return"].to_numpy(float)[order][learn],
+        reached=episodes["reached_goal"].to_numpy(bool)[order][learn],
+        first=first,
+        rule_steps=rule_steps,
+    )
+
+
+def run_convergence(
+    episodes: pd.DataFrame,
+    *,
+    window: int = CONVERGENCE_WINDOW,
+    tolerance: float = CONVERGENCE_TOLERANCE,
+    last: int = FINAL_EPISODES,
+) -> pd.DataFrame:
+    """The run table: one row per (config_id, seed) of an episode table, censored runs kept.
+
+    A run converges at the first learning episode e such that episodes e … e+window−1 each reach
+    the goal in at most ``convergence_threshold(L*, tolerance)`` steps (SPEC §6); what happens
+    after that window does not matter. Columns, besides the configuration and `seed`:
+
+    - `converged` (bool); `convergence_episode` e (float, NaN when censored);
+    - `steps_to_convergence`: environment steps paid before the run is converged, i.e. the whole
+      rule phase plus learning episodes 1 … e−1 (NaN when censored);
+    - `rule_steps`, `total_steps` (rule phase plus all learning episodes), `learn_episodes`;
+    - `mean_return` over all learning episodes and `final_return` over the last `last` (all of
+      them when the run has fewer).
+    """
+    if window < 1:
+        raise ValueError(f"window = {window} must be at least 1")
+    data = _learning(episodes)
+    n_runs = len(data.runs)
+    threshold = convergence_threshold(data.runs["shortest_path"].to_numpy(), tolerance)
+    near_optimal = data.reached & (data.steps <= threshold[data.run])
+    hits = np.concatenate(([0], np.cumsum(near_optimal)))
+    start = np.arange(max(len(near_optimal) - window + 1, 0))
+    full = (hits[start + window] - hits[start] == window) & (
+        data.run[start] == data.run[start + window - 1]
+    )
+    windows = np.flatnonzero(full)
+    earliest = windows[np.concatenate(([True], np.diff(data.run[windows]) != 0))]
+    converged_runs = data.run[earliest]
+    prefix = np.concatenate(([0], np.cumsum(data.steps)))
+
+    convergence_episode = np.full(n_runs, np.nan)
+    convergence_episode[converged_runs] = data.episode[earliest]
+    steps_to_convergence = np.full(n_runs, np.nan)
+    steps_to_convergence[converged_runs] = (
+        data.rule_steps[converged_runs] + prefix[earliest] - prefix[data.first[converged_runs]]
+    )
+    learn_episodes = np.diff(data.first)
+    tail = data.episode > learn_episodes[data.run] - last
+    with np.errstate(invalid="ignore"):
+        mean_return = np.bincount(data.run, data.returns, n_runs) / learn_episodes
+        final_return = np.bincount(data.run[tail], data.returns[tail], n_runs) / np.minimum(
+            learn_episodes, last
+        )
+    return data.runs.assign(
+        converged=~np.isnan(convergence_episode),
+        convergence_episode=convergence_episode,
+        steps_to_convergence=steps_to_convergence,
+        rule_steps=data.rule_steps,
+        total_steps=data.rule_steps + prefix[data.first[1:]] - prefix[data.first[:-1]],
+        learn_episodes=learn_episodes,
+        mean_return=mean_return,
+        final_return=final_return,
+    )
+
+
+def learning_curves(
+    episodes: pd.DataFrame,
+    *,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Mean return per learning episode per configuration, with a bootstrap CI over runs.
+
+    One row per (config_id, learn_episode) with the configuration columns, `runs`,
+    `mean_return`, `ci_low`, `ci_high`, and `mean_cumulative_steps`: the mean over runs of the
+    environment steps taken by the end of that learning episode, rule phase included. Plotting
+    `mean_return` against `mean_cumulative_steps` shows sample efficiency in environment steps,
+    so the shallow trials' cost is visible (SPEC §6). Every run of a configuration must have the
+    same number of learning episodes.
+    """
+    data = _learning(episodes)
+    prefix = np.concatenate(([0], np.cumsum(data.steps)))
+    cumulative = data.rule_steps[data.run] + prefix[1:] - prefix[data.first[data.run]]
+    config_ids = data.runs["config_id"].to_numpy()
+    bounds = np.flatnonzero(np.concatenate(([True], config_ids[1:] != config_ids[:-1], [True])))
+    blocks = []
+    for first_run, end_run in zip(bounds[:-1], bounds[1:], strict=True):
+        lengths = np.diff(data.first[first_run : end_run + 1])
+        if np.any(lengths != lengths[0]):
+            raise ValueError(f"runs of {config_ids[first_run]!r} differ in learning episodes")
+        n_runs, length = end_run - first_run, int(lengths[0])
+        rows = slice(data.first[first_run], data.first[end_run])
+        mean, low, high = bootstrap_ci(
+            data.returns[rows].reshape(n_runs, length),
+            n_boot=n_boot,
+            confidence=confidence,
+            seed=seed,
+        )
+        blocks.append(
+            pd.DataFrame(
+                {
+                    "config": first_run,
+                    "learn_episode": np.arange(1, length + 1),
+                    "runs": n_runs,
+                    "mean_return": mean,
+                    "ci_low": low,
+                    "ci_high": high,
+                    "mean_cumulative_steps": cumulative[rows].reshape(n_runs, length).mean(0),
+                }
+            )
+        )
+    curves = pd.concat(blocks, ignore_index=True)
+    configs = data.runs.drop(columns="seed").iloc[curves.pop("config")].reset_index(drop=True)
+    return pd.concat([configs, curves], axis=1)
+
+
+def _with_infinity(runs: pd.DataFrame, metric: str) -> np.ndarray:
+    """`metric` of each run with censored (non-converged) runs as +inf."""
+    return np.where(runs["converged"], runs[metric].to_numpy(float), np.inf)
+
+
+def config_summary(
+    runs: pd.DataFrame,
+    *,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """One row per configuration of a run table (from `run_convergence`), in its order.
+
+    Censored runs count as converging at +inf, so `median_convergence_episode` is finite only
+    while more than half the runs converged and is inf otherwise; `ci_low`/`ci_high` (its
+    bootstrap CI) may likewise be inf. Also `runs`, `converged_fraction`,
+    `median_steps_to_convergence` (same convention), `mean_rule_steps`, `mean_return` (all
+    learning episodes), `final_return` (the last ones) and the map's `optimal_return`.
+    """
+    rows = []
+    for _, group in runs.groupby("config_id", sort=False):
+        median, low, high = bootstrap_ci(
+            _with_infinity(group, "convergence_episode"),
+            statistic="median",
+            n_boot=n_boot,
+            confidence=confidence,
+            seed=seed,
+        )
+        head = group.iloc[0]
+        rows.append(
+            {
+                **head.drop(group.columns[group.columns.get_loc("seed") :]).to_dict(),
+                "runs": len(group),
+                "learn_episodes": int(group["learn_episodes"].max()),
+                "converged_fraction": group["converged"].mean(),
+                "median_convergence_episode": median,
+                "ci_low": low,
+                "ci_high": high,
+                "median_steps_to_convergence": np.median(
+                    _with_infinity(group, "steps_to_convergence")
+                ),
+                "mean_rule_steps": group["rule_steps"].mean(),
+                "mean_return": group["mean_return"].mean(),
+                "final_return": group["final_return"].mean(),
+                "optimal_return": optimal_return(
+                    head["shortest_path"], head["r_goal"], head["r_learn_step"]
+                ).item(),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def swept_parameters(configs: pd.DataFrame) -> list[str]:
+    """The columns that vary across `configs` (rows of one experiment and map).
+
+    ``["method"]`` when the method varies (a Q-learning baseline differs in `ep_rule` by
+    definition), otherwise the varying ones of `PARAMETERS`, in that order.
+    """
+    if configs["method"].nunique() > 1:
+        return ["method"]
+    return [name for name in PARAMETERS if configs[name].nunique() > 1]
+
+
+def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The paper-ready convergence table of a `config_summary`, one row per configuration.
+
+    Columns: experiment, config_id, map, method, parameter (the swept one, see
+    `swept_parameters`; names joined by ", " when several vary), value (that parameter's value;
+    joined text when several), runs, converged_fraction, median_convergence_episode, ci_low,
+    ci_high, final_return.
+    """
+    parts = []
+    for _, group in summary.groupby(["experiment", "map"], sort=False):
+        names = swept_parameters(group)
+        values = group[names].astype(str).agg(", ".join, axis=1) if len(names) > 1 else None
+        parts.append(
+            group.assign(
+                parameter=", ".join(names),
+                value=values if values is not None else group[names[0]] if names else None,
+            )
+        )
+    table = pd.concat(parts) if parts else summary.assign(parameter=None, value=None)
+    columns = ["experiment", "config_id", "map", "method", "parameter", "value", "runs"]
+    columns += ["converged_fraction", "median_convergence_episode", "ci_low", "ci_high"]
+    return table[[*columns, "final_return"]].reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """`statistic` of treatment − control over the seeds both configurations ran (run i − run i).
+
+    Censored runs enter as the least value they could take: `learn_episodes` + 1 for
+    `convergence_episode`, and the run's `total_steps` for `steps_to_convergence`. The
+    `*_censored` counts say how many paired runs that concerns.
+    """
+
+    treatment: str
+    control: str
+    metric: str
+    statistic: str
+    pairs: int
+    treatment_censored: int
+    control_censored: int
+    estimate: float
+    ci_low: float
+    ci_high: float
+
+    def __str__(self) -> str:
+        return (
+            f"{self.statistic} paired difference {self.estimate:g} "
+            f"[CI {self.ci_low:g}, {self.ci_high:g}] over {self.pairs} seeds"
+        )
+
+
+_CENSORED_AS = {"convergence_episode": "learn_episodes", "steps_to_convergence": "total_steps"}
+
+
+def _paired_values(runs: pd.DataFrame, metric: str) -> pd.Series:
+    """`metric` per seed, censored runs replaced by their lower bound (see PairedDifference)."""
+    values = runs[metric].to_numpy(float)
+    if metric in _CENSORED_AS:
+        bound = runs[_CENSORED_AS[metric]].to_numpy(float) + (metric == "convergence_episode")
+        values = np.where(runs["converged"], values, bound)
+    return pd.Series(values, index=runs["seed"].to_numpy())
+
+
+def paired_difference(
+    runs: pd.DataFrame,
+    treatment: str,
+    control: str,
+    *,
+    metric: str = "convergence_episode",
+    statistic: Statistic = "median",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> PairedDifference:
+    """Paired difference of `metric` between two configurations (by `config_id`) of a run table."""
+    arms = {name: runs[runs["config_id"] == name] for name in (treatment, control)}
+    for name, arm in arms.items():
+        if arm.empty:
+            raise ValueError(f"the run table has no runs of configuration {name!r}")
+    a, b = (_paired_values(arms[name], metric) for name in (treatment, control))
+    seeds = a.index.intersection(b.index).sort_values()
+    if seeds.empty:
+        raise ValueError(f"{treatment!r} and {control!r} share no seeds")
+    estimate, low, high = bootstrap_ci(
+        a[seeds].to_numpy() - b[seeds].to_numpy(),
+        statistic=statistic,
+        n_boot=n_boot,
+        confidence=confidence,
+        seed=seed,
+    )
+    censored = {
+        name: int((~arm.set_index("seed").loc[seeds, "converged"]).sum())
+        for name, arm in arms.items()
+    }
+    return PairedDifference(
+        treatment=treatment,
+        control=control,
+        metric=metric,
+        statistic=statistic,
+        pairs=len(seeds),
+        treatment_censored=censored[treatment],
+        control_censored=censored[control],
+        estimate=float(estimate),
+        ci_low=float(low),
+        ci_high=float(high),
+    )
+
+
+def method_comparison(
+    runs: pd.DataFrame,
+    *,
+    treatment: str = "rsrl",
+    control: str = "qlearning",
+    metrics: tuple[str, ...] = ("convergence_episode", "steps_to_convergence"),
+    statistic: Statistic = "median",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Paired differences treatment − control method within each experiment and map.
+
+    Every `treatment` configuration is paired with every `control` one of the same experiment
+    and map, on each of `metrics`; one row per pair and metric, with experiment, map and the
+    `PairedDifference` fields.
+    """
+    rows = []
+    for (experiment, map_name), group in runs.groupby(["experiment", "map"], sort=False):
+        ids = {m: group.loc[group["method"] == m, "config_id"].unique() for m in (treatment, control)}
+        for a in ids[treatment]:
+            for b in ids[control]:
+                for metric in metrics:
+                    difference = paired_difference(
+                        group,
+                        a,
+                        b,
+                        metric=metric,
+                        statistic=statistic,
+                        n_boot=n_boot,
+                        confidence=confidence,
+                        seed=seed,
+                    )
+                    rows.append({"experiment": experiment, "map": map_name, **asdict(difference)})
+    return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A paper claim checked on one map: its verdict, the test that decided it, the numbers."""
+
+    claim: str
+    map: str
+    verdict: str
+    criterion: str
+    evidence: str
+
+
+@dataclass(frozen=True)
+class _Bootstrap:
+    n_boot: int
+    confidence: float
+    seed: int
+
+
+def _sweep(runs: pd.DataFrame, parameter: str) -> list[tuple[float, str, pd.DataFrame]]:
+    """(value, config_id, runs) of each configuration of one map's sweep, by `parameter` value."""
+    sweep = sorted(
+        ((group[parameter].iloc[0], config_id, group) for config_id, group in
+         runs.groupby("config_id", sort=False)),
+        key=lambda item: item[0],
+    )  # fmt: skip
+    values = [value for value, _, _ in sweep]
+    if len(set(values)) != len(values) or len(values) < 2:
+        raise ValueError(
+            f"a sweep needs at least two configurations with distinct {parameter}; got {values}"
+        )
+    return sweep
+
+
+def _maps(runs: pd.DataFrame):
+    return runs.groupby("map", sort=True)
+
+
+def _listing(sweep: list[tuple[float, str, pd.DataFrame]], numbers: list[float], fmt: str) -> str:
+    return ", ".join(f"{value:g}: {number:{fmt}}" for (value, _, _), number in zip(
+        sweep, numbers, strict=True))  # fmt: skip
+
+
+def _median_episodes(sweep: list[tuple[float, str, pd.DataFrame]]) -> list[float]:
+    return [float(np.median(_with_infinity(g, "convergence_episode"))) for _, _, g in sweep]
+
+
+def _faster_with_more(
+    runs: pd.DataFrame, sweep: list[tuple[float, str, pd.DataFrame]], boot: _Bootstrap
+) -> tuple[bool, str]:
+    """Whether convergence gets faster along the sweep, and the evidence.
+
+    True when the median convergence episode does not increase with the value and the CI of the
+    median paired difference (largest − smallest value) lies below 0.
+    """
+    medians = _median_episodes(sweep)
+    difference = paired_difference(runs, sweep[-1][1], sweep[0][1], **asdict(boot))
+    monotone = all(later <= earlier for earlier, later in zip(medians, medians[1:]))
+    evidence = (
+        f"median convergence episode by value: {_listing(sweep, medians, 'g')}; "
+        f"{sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
+    )
+    return monotone and difference.ci_high < 0, evidence
+
+
+def _verdict(passed: bool) -> str:
+    return REPRODUCED if passed else NOT_REPRODUCED
+
+
+def _bootstrap(n_boot: int, confidence: float, seed: int) -> _Bootstrap:
+    return _Bootstrap(n_boot=n_boot, confidence=confidence, seed=seed)
+
+
+def claim_c2(
+    runs: pd.DataFrame,
+    *,
+    parameter: str = "alpha",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> list[Claim]:
+    """C2, per map: a larger α (within the swept range) converges faster, and all converge."""
+    boot = _bootstrap(n_boot, confidence, seed)
+    criterion = (
+        f"Every {parameter} converges in at least {ALL_CONVERGED_FRACTION:.0%} of runs, the "
+        f"median convergence episode does not increase with {parameter}, and the {confidence:.0%}"
+        f" CI of the median paired difference (largest − smallest {parameter}) lies below 0."
+    )
+    claims = []
+    for map_name, group in _maps(runs):
+        sweep = _sweep(group, parameter)
+        fractions = [float(g["converged"].mean()) for _, _, g in sweep]
+        faster, evidence = _faster_with_more(group, sweep, boot)
+        passed = min(fractions) >= ALL_CONVERGED_FRACTION and faster
+        evidence = f"converged fraction by {parameter}: {_listing(sweep, fractions, '.2f')}; "
+        evidence += _faster_with_more(group, sweep, boot)[1]
+        claims.append(Claim("C2", str(map_name), _verdict(passed), criterion, evidence))
+    return claims
+
+
+def claim_c3(
+    runs: pd.DataFrame,
+    *,
+    parameter: str = "epsilon",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> list[Claim]:
+    """C3, per map: a larger ε lowers the averaged reward (the mean learning-phase return)."""
+    boot = _bootstrap(n_boot, confidence, seed)
+    criterion = (
+        f"The mean return over all learning episodes (averaged over runs) decreases strictly "
+        f"with each larger {parameter}, and the {confidence:.0%} CI of the mean paired difference "
+        f"(largest − smallest {parameter}) lies below 0."
+    )
+    claims = []
+    for map_name, group in _maps(runs):
+        sweep = _sweep(group, parameter)
+        means = [float(g["mean_return"].mean()) for _, _, g in sweep]
+        difference = paired_difference(
+            group, sweep[-1][1], sweep[0][1], metric="mean_return", statistic="mean",
+            **asdict(boot),
+        )  # fmt: skip
+        decreasing = all(later < earlier for earlier, later in zip(means, means[1:]))
+        evidence = (
+            f"mean learning-phase return by {parameter}: {_listing(sweep, means, '.1f')}; "
+            f"{sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
+        )
+        passed = decreasing and difference.ci_high < 0
+        claims.append(Claim("C3", str(map_name), _verdict(passed), criterion, evidence))
+    return claims
+
+
+def _saturation(
+    runs: pd.DataFrame, sweep: list[tuple[float, str, pd.DataFrame]], boot: _Bootstrap
+) -> tuple[float, float]:
+    """Bounds (low, high] on the Ep_rule from which more shallow trials stop helping.
+
+    The saturation point is the fewest swept value than which no larger swept value converges
+    faster (CI of the median paired difference below 0). The map still gains from more shallow
+    trials at the swept value just below it (`low`, 0 if none); `high` is the point itself, or
+    inf when it is the largest swept value (nothing larger was tried).
+    """
+    values = [value for value, _, _ in sweep]
+    for k, (_, base, _) in enumerate(sweep):
+        if all(
+            paired_difference(runs, other, base, **asdict(boot)).ci_high >= 0
+            for _, other, _ in sweep[k + 1 :]
+        ):
+            break
+    low = float(values[k - 1]) if k > 0 else 0.0
+    return low, float(values[k]) if k < len(values) - 1 else np.inf
+
+
+def claim_c4(
+    runs: pd.DataFrame,
+    *,
+    parameter: str = "ep_rule",
+    easier: str = "map_a",
+    harder: str = "map_b",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> list[Claim]:
+    """C4: more shallow-trial episodes converge faster (per map); `harder` needs more of them.
+
+    The second part is one extra row with map ``"<easier> vs <harder>"``, present when both maps
+    are in `runs`; see `_saturation` for how "needs more" is measured.
+    """
+    boot = _bootstrap(n_boot, confidence, seed)
+    criterion = (
+        f"The median convergence episode does not increase with {parameter}, and the "
+        f"{confidence:.0%} CI of the median paired difference (largest − smallest {parameter}) "
+        f"lies below 0."
+    )
+    claims, saturation = [], {}
+    for map_name, group in _maps(runs):
+        sweep = _sweep(group, parameter)
+        faster, evidence = _faster_with_more(group, sweep, boot)
+        claims.append(Claim("C4", str(map_name), _verdict(faster), criterion, evidence))
+        saturation[map_name] = _saturation(group, sweep, boot)
+    if easier in saturation and harder in saturation:
+        (_, easy_high), (hard_low, hard_high) = saturation[easier], saturation[harder]
+        claims.append(
+            Claim(
+                "C4",
+                f"{easier} vs {harder}",
+                _verdict(hard_low >= easy_high),
+                f"{harder} needs more shallow trials when it still converges faster with more "
+                f"{parameter} at a value at least as large as the fewest {parameter} from which "
+                f"{easier} no longer does (a larger swept {parameter} counts as faster when the "
+                f"{confidence:.0%} CI of the median paired difference lies below 0).",
+                f"{easier} stops gaining from more {parameter} at a value in "
+                f"({saturation[easier][0]:g}, {easy_high:g}]; {harder} still gains beyond "
+                f"{hard_low:g} and stops in ({hard_low:g}, {hard_high:g}].",
+            )
+        )
+    return claims
+
+
+def claim_c5(
+    runs: pd.DataFrame,
+    *,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> list[Claim]:
+    """C5, per map: RSRL converges faster than Q-learning (paired by seed)."""
+    boot = _bootstrap(n_boot, confidence, seed)
+    criterion = (
+        f"The {confidence:.0%} CI of the median paired difference in convergence episode "
+        "(RSRL − Q-learning, run i vs run i, a censored run counted as learning episodes + 1) "
+        "lies below 0."
+    )
+    claims = []
+    for map_name, group in _maps(runs):
+        ids = {}
+        for method in ("rsrl", "qlearning"):
+            found = group.loc[group["method"] == method, "config_id"].unique()
+            if len(found) != 1:
+                raise ValueError(f"C5 needs one {method} configuration on {map_name}: {found}")
+            ids[method] = found[0]
+        by_episode, by_steps = (
+            paired_difference(group, ids["rsrl"], ids["qlearning"], metric=metric, **asdict(boot))
+            for metric in ("convergence_episode", "steps_to_convergence")
+        )
+        medians = {
+            m: float(np.median(_with_infinity(group[group["config_id"] == i], "convergence_episode")))
+            for m, i in ids.items()
+        }
+        evidence = (
+            f"median convergence episode: RSRL {medians['rsrl']:g}, Q-learning "
+            f"{medians['qlearning']:g}; episodes: {by_episode} ({by_episode.treatment_censored} "
+            f"RSRL and {by_episode.control_censored} Q-learning runs censored); environment steps "
+            f"incl. shallow trials: {by_steps}"
+        )
+        passed = by_episode.ci_high < 0
+        claims.append(Claim("C5", str(map_name), _verdict(passed), criterion, evidence))
+    return claims
+
+
+_CLAIMS = {"C2": claim_c2, "C3": claim_c3, "C4": claim_c4, "C5": claim_c5}
+
+
+def claims_table(
+    runs: pd.DataFrame,
+    *,
+    experiments: Mapping[str, str] = CLAIM_EXPERIMENTS,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Claims C2–C5 decided on a run table: columns claim, map, verdict, criterion, evidence.
+
+    Each claim uses the runs of its experiment in `experiments`; a claim whose experiment is not
+    in `runs` gets no row (no data, no verdict).
+    """
+    rows = []
+    for claim, experiment in experiments.items():
+        subset = runs[runs["experiment"] == experiment]
+        if not subset.empty:
+            found = _CLAIMS[claim](subset, n_boot=n_boot, confidence=confidence, seed=seed)
+            rows += [asdict(row) for row in found]
+    return pd.DataFrame(rows, columns=[field for field in Claim.__dataclass_fields__])

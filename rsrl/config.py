@@ -1,0 +1,132 @@
+"""Typed, frozen, validated learner parameters, and the paper's Table I defaults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, Literal
+
+Method = Literal["rsrl", "qlearning"]
+METHODS: tuple[str, ...] = ("rsrl", "qlearning")
+
+
+class ConfigError(ValueError):
+    """A parameter outside its allowed range; the message names the field and the range."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Parameters of one learner (paper Table I); validated at construction.
+
+    RSRL runs `ep_rule` shallow-trial episodes driven by the rules with step reward
+    `r_rule_step`, then continues as Q-learning on the same Q-table with step reward
+    `r_learn_step`. Q-learning is the same learner with ``ep_rule = 0``.
+    """
+
+    method: Method = "rsrl"
+    """`rsrl` (shallow trials, then Q-learning) or `qlearning` (no rule phase)."""
+    alpha: float = 0.6
+    """Learning rate α of eq. (2), in (0, 1]."""
+    epsilon: float = 0.01
+    """Exploration rate ε of the ε-greedy learning phase, in [0, 1]."""
+    gamma: float = 0.95
+    """Discount factor γ, in (0, 1]."""
+    ep_rule: int = 40
+    """Number of shallow-trial episodes (0 for Q-learning)."""
+    r_goal: float = 1000.0
+    """Reward of the step that enters the goal (no step reward is added to it)."""
+    r_rule_step: float = 1.0
+    """Reward of every other step during the shallow trials."""
+    r_learn_step: float = -1.0
+    """Reward of every other step during learning."""
+    max_steps: int = 10_000
+    """Step cap per episode; a capped episode is truncated, not terminal."""
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigError(
+                "method", f"method = {self.method!r} is unknown; allowed: {', '.join(METHODS)}"
+            )
+        for name in ("alpha", "epsilon", "gamma", "r_goal", "r_rule_step", "r_learn_step"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(name, f"{name} = {value!r} is not a number")
+            if not math.isfinite(value):
+                raise ConfigError(name, f"{name} = {value} is not finite; allowed: a finite number")
+            object.__setattr__(self, name, float(value))
+        _check_range("alpha", self.alpha, 0.0, 1.0, low_open=True)
+        _check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        _check_range("epsilon", self.epsilon, 0.0, 1.0, low_open=False)
+        _check_count("ep_rule", self.ep_rule, minimum=0)
+        _check_count("max_steps", self.max_steps, minimum=1)
+        if self.method == "qlearning" and self.ep_rule != 0:
+            raise ConfigError(
+                "ep_rule",
+                f"ep_rule = {self.ep_rule} with method qlearning; allowed: 0 (no rule phase)",
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dict (for metadata and tables)."""
+        return asdict(self)
+
+    def with_changes(self, **changes: Any) -> LearnerConfig:
+        """A validated copy with some fields changed."""
+        return replace(self, **changes)
+
+
+def _check_range(name: str, value: float, low: float, high: float, *, low_open: bool) -> None:
+    above_low = value > low if low_open else value >= low
+    if not (above_low and value <= high):
+        bracket = "<" if low_open else "<="
+        raise ConfigError(
+            name,
+            f"{name} = {value:g} is out of range; allowed: {low:g} {bracket} {name} <= {high:g}",
+        )
+
+
+def _check_count(name: str, value: int, *, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(name, f"{name} = {value!r} is not a whole number")
+    if value < minimum:
+        raise ConfigError(name, f"{name} = {value} is out of range; allowed: {name} >= {minimum}")
+
+
+def check_run_size(seeds: int, episodes: int) -> None:
+    """Refuse a run with no seeds or a negative number of learning episodes."""
+    _check_count("seeds", seeds, minimum=1)
+    _check_count("episodes", episodes, minimum=0)
+
+
+TABLE_I: dict[str, LearnerConfig] = {
+    "map_a": LearnerConfig(
+        alpha=0.6,
+        epsilon=0.01,
+        gamma=0.95,
+        ep_rule=40,
+        r_goal=1000.0,
+        r_rule_step=1.0,
+        r_learn_step=-1.0,
+    ),
+    "map_b": LearnerConfig(
+        alpha=0.12,
+        epsilon=0.01,
+        gamma=0.95,
+        ep_rule=150,
+        r_goal=1000.0,
+        r_rule_step=0.1,
+        r_learn_step=-1.0,
+    ),
+}
+"""The paper's Table I: the base RSRL configuration of each bundled map."""
+
+FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(LearnerConfig))
+
+
+def defaults_for(map_name: str, method: Method = "rsrl") -> LearnerConfig:
+    """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
+    base = TABLE_I.get(map_name, TABLE_I["map_a"])
+    return base if method == "rsrl" else base.with_changes(method="qlearning", ep_rule=0)

@@ -1,0 +1,53 @@
+"""Where a result came from: package version, git commit and dependency versions."""
+
+from __future__ import annotations
+
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+DEPENDENCIES = ("numpy", "numba", "pandas", "pyarrow", "joblib")
+
+
+def package_version() -> str:
+    """The installed version of rsrl."""
+    try:
+        return metadata.version("rsrl")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def git_commit() -> str:
+    """The commit of the working tree rsrl runs from (``+dirty`` if modified), or ``unknown``."""
+    root = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root, capture_output=True, text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return f"{commit}+dirty" if dirty else commit
+
+
+def dependency_versions() -> dict[str, str]:
+    """Versions of the packages that determine results."""
+    versions = {}
+    for name in DEPENDENCIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "missing"
+    return versions
+
+
+def provenance() -> dict[str, object]:
+    """All of the above, for a file's metadata."""
+    return {
+        "package_version": package_version(),
+        "git_commit": git_commit(),
+        "dependencies": dependency_versions(),
+    }

@@ -1,0 +1,133 @@
+"""The plain-Python loop of the paper's Algorithm 3: the readable statement of the semantics.
+
+Semantics (SPEC §1), shared exactly by the fast engine in `rsrl.engine`:
+
+* Every episode starts at the start cell with ``prev = -1``. Each step the agent picks an
+  action, moves (a move into an obstacle or off the grid leaves it in place and is still a
+  step), is rewarded and updates
+  ``Q(s,a) <- (1-α)·Q(s,a) + α·(r + γ·max_a' Q(s',a'))`` with the max taken as 0 when `s'` is
+  the goal (terminal).
+* The step that enters the goal earns `r_goal` and ends the episode; every other step earns the
+  phase's step reward. After `max_steps` steps the episode is truncated; its last update still
+  bootstraps.
+* Shallow trials (the first `ep_rule` episodes): actions come from the rules, step reward
+  `r_rule_step`. Learning episodes: ε-greedy on Q, step reward `r_learn_step`.
+* ε-greedy draws ``u = rng.random()`` every step; if ``u < ε`` a uniformly random action
+  (blocked ones included), otherwise a greedy one, ties broken uniformly at random. Every choice
+  among ``k > 1`` candidates draws one more double (see `rsrl.rules.choose`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rsrl.config import LearnerConfig
+from rsrl.grid import Grid
+from rsrl.rules import PAPER_RULES, Rule, choose
+
+ALL_ACTIONS = (0, 1, 2, 3)
+
+
+class RuleError(RuntimeError):
+    """A rule offered no valid action in a state it was asked about."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Per-episode outcomes of one run (all `ep_rule + episodes` episodes) and its final Q."""
+
+    steps: np.ndarray
+    returns: np.ndarray
+    reached_goal: np.ndarray
+    truncated: np.ndarray
+    q: np.ndarray
+
+
+def new_result(n_episodes: int, n_states: int) -> RunResult:
+    """Zeroed output arrays for a run of `n_episodes` on a map of `n_states`."""
+    return RunResult(
+        steps=np.zeros(n_episodes, dtype=np.int64),
+        returns=np.zeros(n_episodes, dtype=np.float64),
+        reached_goal=np.zeros(n_episodes, dtype=bool),
+        truncated=np.zeros(n_episodes, dtype=bool),
+        q=np.zeros((n_states, 4), dtype=np.float64),
+    )
+
+
+def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
+    """An ε-greedy action on one row of Q, drawing as the module docstring says."""
+    if rng.random() < epsilon:
+        return choose(ALL_ACTIONS, rng)
+    best = max(q_row)
+    return choose([a for a in ALL_ACTIONS if q_row[a] == best], rng)
+
+
+def rule_action(rules: Rule, grid: Grid, state: int, prev: int, rng: np.random.Generator) -> int:
+    """The rules' action in `state`, refusing an answer that is not an action."""
+    action = rules(grid, state, prev, rng)
+    if action not in ALL_ACTIONS:
+        raise RuleError(
+            f"rules gave {action!r} in cell {grid.cell(state)}; "
+            "allowed: 0 up, 1 down, 2 left, 3 right"
+        )
+    return int(action)
+
+
+def run_episode(
+    grid: Grid,
+    config: LearnerConfig,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    rules: Rule | None,
+) -> tuple[int, float, bool, bool]:
+    """One episode updating `q` in place; `rules` None means an ε-greedy learning episode.
+
+    Returns (steps, return, reached_goal, truncated).
+    """
+    step_reward = config.r_rule_step if rules is not None else config.r_learn_step
+    goal = grid.goal_state
+    state, prev = grid.start_state, -1
+    steps, total = 0, 0.0
+    while True:
+        if rules is not None:
+            action = rule_action(rules, grid, state, prev, rng)
+        else:
+            action = epsilon_greedy(q[state], config.epsilon, rng)
+        following = int(grid.next_state[state, action])
+        steps += 1
+        terminal = following == goal
+        reward = config.r_goal if terminal else step_reward
+        future = 0.0 if terminal else max(q[following])
+        q[state, action] = (1.0 - config.alpha) * q[state, action] + config.alpha * (
+            reward + config.gamma * future
+        )
+        total += reward
+        prev, state = state, following
+        if terminal:
+            return steps, total, True, False
+        if steps >= config.max_steps:
+            return steps, total, False, True
+
+
+def run_reference(
+    grid: Grid,
+    config: LearnerConfig,
+    episodes: int,
+    rng: np.random.Generator,
+    rules: Rule = PAPER_RULES,
+) -> RunResult:
+    """One run: `config.ep_rule` shallow trials with `rules`, then `episodes` learning episodes."""
+    n_episodes = config.ep_rule + episodes
+    result = new_result(n_episodes, grid.n_states)
+    for index in range(n_episodes):
+        phase_rules = rules if index < config.ep_rule else None
+        outcome = run_episode(grid, config, result.q, rng, phase_rules)
+        (
+            result.steps[index],
+            result.returns[index],
+            result.reached_goal[index],
+            result.truncated[index],
+        ) = outcome
+    return result

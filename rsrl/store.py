@@ -1,0 +1,56 @@
+"""Parquet episode tables with key-value metadata, written atomically.
+
+A file on disk is always whole: it is written to a temporary name in the same folder and then
+renamed over the target, so an interrupted write leaves the old file (or none), never a part.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+METADATA_KEY = b"rsrl"
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+    """Call `write(temporary_path)`, then rename the result to `path` (mode 0644)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(temporary))
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_table(frame: pd.DataFrame, path: Path, metadata: dict[str, Any]) -> Path:
+    """Write `frame` to parquet at `path` with `metadata` (JSON) under the key ``rsrl``."""
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    schema_metadata = dict(table.schema.metadata or {})
+    schema_metadata[METADATA_KEY] = json.dumps(metadata, sort_keys=True).encode()
+    table = table.replace_schema_metadata(schema_metadata)
+    return atomic_write(path, lambda temporary: pq.write_table(table, temporary))
+
+
+def read_table(path: Path) -> pd.DataFrame:
+    """The episode table stored at `path`."""
+    return pd.read_parquet(path)
+
+
+def read_metadata(path: Path) -> dict[str, Any]:
+    """The ``rsrl`` metadata of the parquet file at `path` (empty if it has none)."""
+    raw = pq.read_schema(path).metadata or {}
+    return json.loads(raw[METADATA_KEY]) if METADATA_KEY in raw else {}

@@ -1,0 +1,151 @@
+"""`rsrl run` end to end with tiny budgets: the table, its metadata, and refusals of bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rsrl.cli import main
+from rsrl.runs import EPISODE_COLUMNS
+from rsrl.store import read_metadata
+
+MAP = "S....#....\n..##.#.##.\n...#......\n.#...##.#.\n....#....G\n"
+
+
+@pytest.fixture
+def user_map(tmp_path: Path) -> Path:
+    path = tmp_path / "mine.txt"
+    path.write_text(MAP)
+    return path
+
+
+def test_run_writes_a_tidy_table_with_metadata(user_map: Path, tmp_path: Path):
+    out = tmp_path / "out"
+    code = main(["run", "--map", str(user_map), "--seeds", "3", "--episodes", "4", "--ep-rule", "2",
+                 "--out", str(out), "--name", "trial"])  # fmt: skip
+    assert code == 0
+    table = pd.read_parquet(out / "trial.parquet")
+    assert tuple(table.columns) == EPISODE_COLUMNS
+    assert len(table) == 3 * (2 + 4)
+    assert table["episode"].tolist()[:6] == [1, 2, 3, 4, 5, 6]
+    assert table["phase"].tolist()[:6] == ["rule", "rule", "learn", "learn", "learn", "learn"]
+    assert sorted(table["seed"].unique()) == [0, 1, 2]
+    assert (table["map"] == "mine").all()
+    assert (table["alpha"] == 0.6).all() and (table["ep_rule"] == 2).all()  # map_a's Table I
+    assert table["steps"].dtype == np.int64 and table["reached_goal"].dtype == bool
+    meta = read_metadata(out / "trial.parquet")
+    assert meta["configurations"]["trial"]["ep_rule"] == 2
+    assert meta["root_seed"] == 0 and meta["seeds"] == 3 and meta["episodes"] == 4
+    assert meta["maps"]["mine"] == MAP
+    assert {"package_version", "git_commit", "dependencies"} <= set(meta)
+
+
+def test_bundled_map_defaults_to_its_table_i_and_qlearning_has_no_rule_phase(tmp_path: Path):
+    assert main(["run", "--map", "map_b", "--method", "qlearning", "--seeds", "2",
+                 "--episodes", "3", "--max-steps", "50", "--out", str(tmp_path)]) == 0  # fmt: skip
+    table = pd.read_parquet(tmp_path / "map_b_qlearning.parquet")
+    assert (table["alpha"] == 0.12).all() and (table["ep_rule"] == 0).all()
+    assert (table["phase"] == "learn").all() and len(table) == 6
+    assert table["truncated"].any() or table["reached_goal"].all()
+
+
+def test_jobs_do_not_change_the_table(user_map: Path, tmp_path: Path):
+    tables = []
+    for jobs in ("1", "2"):
+        out = tmp_path / jobs
+        assert main(["run", "--map", str(user_map), "--seeds", "5", "--episodes", "10",
+                     "--jobs", jobs, "--out", str(out)]) == 0  # fmt: skip
+        tables.append(pd.read_parquet(out / "mine_rsrl.parquet"))
+    pd.testing.assert_frame_equal(tables[0], tables[1])
+
+
+def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
+    steps = []
+    for root in ("0", "1"):
+        out = tmp_path / root
+        assert main(["run", "--map", str(user_map), "--seeds", "2", "--episodes", "10",
+                     "--root-seed", root, "--out", str(out)]) == 0  # fmt: skip
+        steps.append(pd.read_parquet(out / "mine_rsrl.parquet")["steps"].to_numpy())
+    assert not np.array_equal(*steps)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--alpha", "0"], "--alpha: alpha = 0 is out of range; allowed: 0 < alpha <= 1"),
+        (["--alpha", "1.5"], "allowed: 0 < alpha <= 1"),
+        (["--gamma", "0"], "--gamma: gamma = 0 is out of range; allowed: 0 < gamma <= 1"),
+        (["--epsilon", "-0.1"], "--epsilon: epsilon = -0.1 is out of range; allowed: 0 <= epsilon"),
+        (["--epsilon", "nan"], "--epsilon: epsilon = nan is not finite"),
+        (["--ep-rule", "-1"], "--ep-rule: ep_rule = -1 is out of range; allowed: ep_rule >= 0"),
+        (["--max-steps", "0"], "--max-steps: max_steps = 0 is out of range"),
+        (["--seeds", "0"], "--seeds: seeds = 0 is out of range; allowed: seeds >= 1"),
+        (["--episodes", "-2"], "--episodes: episodes = -2 is out of range; allowed: episodes >= 0"),
+        (["--jobs", "0"], "--jobs = 0 is out of range; allowed: jobs >= 1"),
+        (["--method", "sarsa"], "argument --method: invalid choice: 'sarsa'"),
+        (["--method", "qlearning", "--ep-rule", "5"], "ep_rule = 5 with method qlearning"),
+        (["--alpha", "abc"], "argument --alpha: invalid float value: 'abc'"),
+        (["--name", "../x"], "--name = '../x' is not a plain file name"),
+        (["--root-seed", "-1"], "--root-seed = -1 is out of range"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(user_map, tmp_path, capfd, args, message):
+    out = tmp_path / "out"
+    code = _run_cli(["run", "--map", str(user_map), "--out", str(out), "--seeds", "2",
+                     "--episodes", "2", *args])  # fmt: skip
+    err = capfd.readouterr().err
+    assert code == 2
+    assert message in err
+    assert err.count("\n") == 1 and err.startswith("rsrl: error: ")
+    assert not out.exists()
+
+
+def _run_cli(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as stop:
+        return int(stop.code)
+
+
+def test_bad_maps_are_refused_naming_file_line_and_column(tmp_path, capfd):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("S..\n.?.\n..G\n")
+    assert _run_cli(["run", "--map", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capfd.readouterr().err
+    assert err == f"rsrl: error: {bad}:2:2: unknown character '?'; allowed: . # S G\n"
+    assert _run_cli(["run", "--map", "map_c", "--out", str(tmp_path / "o")]) == 2
+    assert "map_c: no such map file; give a path or one of map_a, map_b" in capfd.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_existing_table_survives_a_refused_run(user_map: Path, tmp_path: Path):
+    assert main(["run", "--map", str(user_map), "--seeds", "1", "--episodes", "1",
+                 "--out", str(tmp_path)]) == 0  # fmt: skip
+    before = (tmp_path / "mine_rsrl.parquet").read_bytes()
+    assert _run_cli(["run", "--map", str(user_map), "--alpha", "7", "--out", str(tmp_path)]) == 2
+    assert (tmp_path / "mine_rsrl.parquet").read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_console_script_runs_without_a_traceback(user_map: Path, tmp_path: Path):
+    done = subprocess.run(
+        [sys.executable, "-m", "rsrl.cli", "run", "--map", str(user_map), "--gamma", "2"],
+        capture_output=True, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr == "rsrl: error: --gamma: gamma = 2 is out of range; allowed: 0 < gamma <= 1\n"
+    assert not (tmp_path / "data").exists()
+
+
+def test_info_prints_the_provenance(user_map: Path, tmp_path: Path, capsys):
+    assert main(["run", "--map", str(user_map), "--seeds", "1", "--episodes", "1",
+                 "--out", str(tmp_path)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "mine_rsrl.parquet")]) == 0
+    printed = capsys.readouterr().out
+    assert '"root_seed": 0' in printed and '"git_commit"' in printed

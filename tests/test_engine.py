@@ -1,0 +1,150 @@
+"""The fast engine equals the reference exactly, and both equal an independent implementation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import independent
+from conftest import TINY_MAPS
+from rsrl.config import LearnerConfig, defaults_for
+from rsrl.engine import rule_walk_lengths, run_fast
+from rsrl.grid import MapError, load_map, parse_map
+from rsrl.reference import RuleError, run_reference
+from rsrl.rules import DOWN, PAPER_RULES, RuleChain
+from rsrl.runs import run_generator
+
+FIELDS = ("steps", "returns", "reached_goal", "truncated", "q")
+
+
+def assert_identical(a, b):
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+CONFIGS = [
+    LearnerConfig(alpha=0.6, epsilon=0.01, ep_rule=5),
+    LearnerConfig(alpha=0.3, epsilon=0.3, ep_rule=3, r_rule_step=0.1, gamma=0.8),
+    LearnerConfig(method="qlearning", alpha=0.9, epsilon=0.05, ep_rule=0),
+    LearnerConfig(method="qlearning", alpha=0.5, epsilon=1.0, ep_rule=0, max_steps=7),
+]
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=range(len(CONFIGS)))
+def test_engine_equals_reference_on_tiny_maps(tiny_grid, config):
+    for run in range(3):
+        expected = run_reference(tiny_grid, config, 30, run_generator(7, run))
+        actual = run_fast(tiny_grid, config, 30, run_generator(7, run))
+        assert_identical(actual, expected)
+
+
+@pytest.mark.parametrize("name", ["map_a", "map_b"])
+@pytest.mark.parametrize("method", ["rsrl", "qlearning"])
+def test_engine_equals_reference_on_the_bundled_maps(name, method):
+    grid = load_map(name)
+    config = defaults_for(name, method).with_changes(max_steps=3000)
+    if method == "rsrl":
+        config = config.with_changes(ep_rule=10)
+    expected = run_reference(grid, config, 25, run_generator(11, 0))
+    actual = run_fast(grid, config, 25, run_generator(11, 0))
+    assert_identical(actual, expected)
+    assert actual.truncated.any() or actual.reached_goal.all()
+
+
+def test_engine_leaves_the_generator_where_the_reference_does():
+    grid = parse_map(TINY_MAPS["detour"])
+    config = LearnerConfig(ep_rule=4, epsilon=0.2)
+    a, b = run_generator(3, 0), run_generator(3, 0)
+    run_reference(grid, config, 10, a)
+    run_fast(grid, config, 10, b)
+    assert a.random() == b.random()
+
+
+def test_a_user_rule_runs_in_python_then_the_learning_phase_compiled():
+    def down_first(grid, state, prev, rng):
+        return DOWN if grid.next_state[state, DOWN] != state else None
+
+    rules = RuleChain((down_first, *PAPER_RULES.rules))
+    grid = parse_map(TINY_MAPS["room"])
+    config = LearnerConfig(ep_rule=6, epsilon=0.1)
+    expected = run_reference(grid, config, 20, run_generator(0, 1), rules=rules)
+    actual = run_fast(grid, config, 20, run_generator(0, 1), rules=rules)
+    assert_identical(actual, expected)
+    paper = run_fast(grid, config, 20, run_generator(0, 1))
+    assert not np.array_equal(paper.q, actual.q)
+
+
+def test_a_rule_with_no_answer_is_an_error_in_the_engine_too():
+    grid = parse_map(TINY_MAPS["room"])
+    with pytest.raises(RuleError):
+        run_fast(grid, LearnerConfig(ep_rule=1), 0, run_generator(0, 0), rules=lambda *_: None)
+
+
+def test_same_seed_same_run_other_seed_other_run():
+    grid = load_map("map_a")
+    config = defaults_for("map_a")
+    first = run_fast(grid, config, 50, run_generator(0, 4))
+    again = run_fast(grid, config, 50, run_generator(0, 4))
+    other = run_fast(grid, config, 50, run_generator(0, 5))
+    assert_identical(first, again)
+    assert not np.array_equal(first.steps, other.steps)
+
+
+def test_rule_walks_compiled_equal_rule_walks_in_python():
+    grid = load_map("map_b")
+
+    def rule1_then_rule2(grid, state, prev, rng):  # the paper's rules as user code
+        return PAPER_RULES(grid, state, prev, rng)
+
+    compiled = rule_walk_lengths(grid, run_generator(1, 0), n_walks=40)
+    python = rule_walk_lengths(grid, run_generator(1, 0), n_walks=40, rules=rule1_then_rule2)
+    np.testing.assert_array_equal(compiled, python)
+    assert (compiled >= grid.shortest_path).all()
+
+
+def test_unfinished_rule_walks_count_as_cap_plus_one():
+    grid = load_map("map_b")
+    lengths = rule_walk_lengths(grid, run_generator(0, 0), n_walks=20, max_steps=5)
+    assert (lengths == 6).all()
+
+
+@st.composite
+def random_maps(draw):
+    width = draw(st.integers(2, 7))
+    height = draw(st.integers(1, 6))
+    cells = draw(st.lists(st.sampled_from(".#"), min_size=width * height, max_size=width * height))
+    start = draw(st.integers(0, width * height - 1))
+    goal = draw(st.integers(0, width * height - 1))
+    cells[start], cells[goal] = "S", "G"
+    text = "\n".join("".join(cells[r * width : (r + 1) * width]) for r in range(height)) + "\n"
+    try:
+        parse_map(text)
+    except MapError:
+        draw(st.nothing())
+    return text
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    text=random_maps(),
+    epsilon=st.sampled_from([0.0, 0.1, 0.5]),
+    ep_rule=st.integers(0, 4),
+    seed=st.integers(0, 2**32),
+)
+def test_engine_agrees_with_an_independent_implementation(text, epsilon, ep_rule, seed):
+    grid = parse_map(text)
+    method = "rsrl" if ep_rule else "qlearning"
+    config = LearnerConfig(
+        method=method, alpha=0.4, epsilon=epsilon, gamma=0.9, ep_rule=ep_rule, max_steps=60
+    )
+    ours = run_fast(grid, config, 8, run_generator(seed, 0))
+    theirs, q = independent.run(
+        text, 0.4, epsilon, 0.9, ep_rule, 8, 1000.0, 1.0, -1.0, 60, run_generator(seed, 0)
+    )
+    assert list(zip(ours.steps, ours.returns, ours.reached_goal, ours.truncated, strict=True)) == [
+        tuple(t) for t in theirs
+    ]
+    for (cell, action), value in q.items():
+        assert ours.q[grid.state(cell), action] == value
