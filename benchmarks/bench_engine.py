@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rsrl.config import defaults_for
 from rsrl.engine import run_fast
+from rsrl.experiments.registry import base_config
 from rsrl.grid import load_map
 from rsrl.reference import run_reference
 from rsrl.runs import run_seeds
@@ -55,7 +55,7 @@ def whole_process(seeds: int, episodes: int) -> tuple[float, float]:
 
 def main() -> None:
     grid = load_map("map_a")
-    config = defaults_for("map_a", "qlearning")
+    config = base_config("map_a", "qlearning")
     run_fast(grid, config, 1, np.random.default_rng(0))  # compile
     fast = marginal_rate(run_fast, grid, config, small=10, large=100, episodes=600)
     plain = marginal_rate(run_reference, grid, config, small=1, large=4, episodes=600)

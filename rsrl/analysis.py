@@ -13,11 +13,13 @@ configurations share its table. Nothing here reads files or runs experiments.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
+from itertools import pairwise
 from typing import Literal
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 
 PARAMETERS: tuple[str, ...] = (
     "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
@@ -50,9 +52,13 @@ CLAIM_EXPERIMENTS: Mapping[str, str] = {"C2": "fig2", "C3": "fig3", "C4": "fig4"
 _CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
 _OPTIONAL_COLUMNS = ("max_steps",)
 Statistic = Literal["mean", "median"]
+Sweep = list[tuple[float, str, pd.DataFrame]]
+"""(value, config_id, runs) per configuration of one map's sweep, by increasing value."""
 
 
-def optimal_return(shortest_path, r_goal, r_learn_step):
+def optimal_return(
+    shortest_path: ArrayLike, r_goal: ArrayLike, r_learn_step: ArrayLike
+) -> np.ndarray | np.float64:
     """The best learning-phase return: L*−1 step rewards, then `r_goal` on the goal step.
 
     Works on scalars and arrays alike.
@@ -60,7 +66,9 @@ def optimal_return(shortest_path, r_goal, r_learn_step):
     return r_goal + (np.asarray(shortest_path) - 1) * r_learn_step
 
 
-def convergence_threshold(shortest_path, tolerance: float = CONVERGENCE_TOLERANCE):
+def convergence_threshold(
+    shortest_path: ArrayLike, tolerance: float = CONVERGENCE_TOLERANCE
+) -> np.ndarray | np.int64:
     """``ceil(tolerance * L*)``, the most steps a near-optimal episode may take.
 
     The product is rounded to 9 decimals first, so float error (1.1 * 30 = 33.000000000000004)
@@ -70,7 +78,7 @@ def convergence_threshold(shortest_path, tolerance: float = CONVERGENCE_TOLERANC
 
 
 def bootstrap_ci(
-    values,
+    values: ArrayLike,
     *,
     statistic: Statistic = "mean",
     n_boot: int = N_BOOTSTRAP,
@@ -82,7 +90,7 @@ def bootstrap_ci(
     `values` has shape (n_runs,) or (n_runs, n_points). Each replicate draws n_runs run indices
     with replacement once and reuses them for every point, so a curve's band resamples whole runs.
     The results have shape ``values.shape[1:]``. With ``statistic="median"`` values may be +inf
-    (censored runs); percentiles are order statistics (``inverted_cdf``), so an infinite bound is
+    (censored runs); percentiles are order statistics (`_percentiles`), so an infinite bound is
     reported as inf, never as NaN. The mean needs finite values.
     """
     values = np.asarray(values, dtype=float)
@@ -100,9 +108,21 @@ def bootstrap_ci(
         estimate = np.median(values, axis=0)
     else:
         raise ValueError(f"statistic = {statistic!r} is unknown; allowed: mean, median")
-    tail = (1 - confidence) / 2
-    low, high = np.quantile(replicates, [tail, 1 - tail], axis=0, method="inverted_cdf")
+    low, high = _percentiles(replicates, confidence)
     return estimate, low, high
+
+
+def _percentiles(replicates: np.ndarray, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The two-sided `confidence` percentiles over axis 0 by the inverted empirical CDF.
+
+    The q-percentile is the order statistic x_(k), k = ceil(n·q) (n·q rounded to 9 decimals
+    first, against float error): an observed value, so inf stays inf. One sort serves both.
+    """
+    n = len(replicates)
+    tail = (1 - confidence) / 2
+    k = np.ceil(np.round(n * np.array([tail, 1 - tail]), 9)).astype(np.int64) - 1
+    ordered = np.sort(replicates, axis=0)
+    return ordered[max(k[0], 0)], ordered[min(k[1], n - 1)]
 
 
 @dataclass(frozen=True)
@@ -125,19 +145,17 @@ class _Learning:
 
 
 def _learning(episodes: pd.DataFrame) -> _Learning:
+    """Validate and sort `episodes` (configurations in `_CONFIG_ORDER`, then seed, episode)."""
     missing = [column for column in REQUIRED_COLUMNS if column not in episodes.columns]
     if missing:
         raise ValueError(f"the episode table lacks the columns: {', '.join(missing)}")
-    codes, _ = pd.factorize(episodes["config_id"])
-    first_row = np.empty(codes.max(initial=-1) + 1, dtype=np.int64)
-    first_row[codes[::-1]] = np.arange(len(codes))[::-1]
-    meta = [*_CONFIG_ORDER[:-1], "config_id", *(c for c in _OPTIONAL_COLUMNS if c in episodes)]
-    meta.append("shortest_path")
-    configs = episodes.iloc[first_row][meta].reset_index(drop=True)
-    rank = np.empty(len(configs), dtype=np.int64)
-    rank[configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy()] = np.arange(
-        len(configs)
-    )
+    codes, uniques = pd.factorize(episodes["config_id"])
+    first_row = np.empty(len(uniques), dtype=np.int64)
+    first_row[codes[::-1]] = np.arange(len(codes))[::-1]  # each configuration's first row
+    optional = [column for column in _OPTIONAL_COLUMNS if column in episodes]
+    meta = ["experiment", "config_id", "map", "method", *PARAMETERS, *optional, "shortest_path"]
+    configs = episodes[meta].iloc[first_row].reset_index(drop=True)
+    rank = np.argsort(configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy())
     config = rank[codes]
     seed = episodes["seed"].to_numpy(np.int64)
     episode = episodes["episode"].to_numpy(np.int64)
@@ -146,7 +164,7 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
     new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
     run = np.cumsum(new_run) - 1
     n_runs = int(run[-1]) + 1 if len(run) else 0
-    runs = episodes.iloc[order[new_run]][[*meta, "seed"]].reset_index(drop=True)
+    runs = episodes[[*meta, "seed"]].iloc[order[new_run]].reset_index(drop=True)
 
     steps = episodes["steps"].to_numpy(np.int64)[order]
     learn = (episodes["phase"] == "learn").to_numpy()[order]
@@ -204,7 +222,7 @@ def run_convergence(
         data.run[start] == data.run[start + window - 1]
     )
     windows = np.flatnonzero(full)
-    earliest = windows[np.concatenate(([True], np.diff(data.run[windows]) != 0))]
+    earliest = windows[np.diff(data.run[windows], prepend=-1) != 0]
     converged_runs = data.run[earliest]
     prefix = np.concatenate(([0], np.cumsum(data.steps)))
 
@@ -255,7 +273,7 @@ def learning_curves(
     config_ids = data.runs["config_id"].to_numpy()
     bounds = np.flatnonzero(np.concatenate(([True], config_ids[1:] != config_ids[:-1], [True])))
     blocks = []
-    for first_run, end_run in zip(bounds[:-1], bounds[1:], strict=True):
+    for first_run, end_run in pairwise(bounds):
         lengths = np.diff(data.first[first_run : end_run + 1])
         if np.any(lengths != lengths[0]):
             raise ValueError(f"runs of {config_ids[first_run]!r} differ in learning episodes")
@@ -283,6 +301,11 @@ def learning_curves(
     curves = pd.concat(blocks, ignore_index=True)
     configs = data.runs.drop(columns="seed").iloc[curves.pop("config")].reset_index(drop=True)
     return pd.concat([configs, curves], axis=1)
+
+
+def _config_columns(runs: pd.DataFrame) -> list[str]:
+    """The configuration columns of a run table: those before `seed`."""
+    return list(runs.columns[: runs.columns.get_loc("seed")])
 
 
 def _with_infinity(runs: pd.DataFrame, metric: str) -> np.ndarray:
@@ -317,7 +340,7 @@ def config_summary(
         head = group.iloc[0]
         rows.append(
             {
-                **head.drop(group.columns[group.columns.get_loc("seed") :]).to_dict(),
+                **head[_config_columns(group)].to_dict(),
                 "runs": len(group),
                 "learn_episodes": int(group["learn_episodes"].max()),
                 "converged_fraction": group["converged"].mean(),
@@ -360,13 +383,11 @@ def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
     parts = []
     for _, group in summary.groupby(["experiment", "map"], sort=False):
         names = swept_parameters(group)
-        values = group[names].astype(str).agg(", ".join, axis=1) if len(names) > 1 else None
-        parts.append(
-            group.assign(
-                parameter=", ".join(names),
-                value=values if values is not None else group[names[0]] if names else None,
-            )
-        )
+        if len(names) == 1:
+            value = group[names[0]]
+        else:
+            value = group[names].astype(str).agg(", ".join, axis=1) if names else None
+        parts.append(group.assign(parameter=", ".join(names), value=value))
     table = pd.concat(parts) if parts else summary.assign(parameter=None, value=None)
     columns = ["experiment", "config_id", "map", "method", "parameter", "value", "runs"]
     columns += ["converged_fraction", "median_convergence_episode", "ci_low", "ci_high"]
@@ -400,15 +421,13 @@ class PairedDifference:
         )
 
 
-_CENSORED_AS = {"convergence_episode": "learn_episodes", "steps_to_convergence": "total_steps"}
-
-
 def _paired_values(runs: pd.DataFrame, metric: str) -> pd.Series:
     """`metric` per seed, censored runs replaced by their lower bound (see PairedDifference)."""
     values = runs[metric].to_numpy(float)
-    if metric in _CENSORED_AS:
-        bound = runs[_CENSORED_AS[metric]].to_numpy(float) + (metric == "convergence_episode")
-        values = np.where(runs["converged"], values, bound)
+    if metric == "convergence_episode":
+        values = np.where(runs["converged"], values, runs["learn_episodes"] + 1)
+    elif metric == "steps_to_convergence":
+        values = np.where(runs["converged"], values, runs["total_steps"])
     return pd.Series(values, index=runs["seed"].to_numpy())
 
 
@@ -476,7 +495,9 @@ def method_comparison(
     """
     rows = []
     for (experiment, map_name), group in runs.groupby(["experiment", "map"], sort=False):
-        ids = {m: group.loc[group["method"] == m, "config_id"].unique() for m in (treatment, control)}
+        ids = {
+            m: group.loc[group["method"] == m, "config_id"].unique() for m in (treatment, control)
+        }
         for a in ids[treatment]:
             for b in ids[control]:
                 for metric in metrics:
@@ -505,20 +526,13 @@ class Claim:
     evidence: str
 
 
-@dataclass(frozen=True)
-class _Bootstrap:
-    n_boot: int
-    confidence: float
-    seed: int
-
-
-def _sweep(runs: pd.DataFrame, parameter: str) -> list[tuple[float, str, pd.DataFrame]]:
+def _sweep(runs: pd.DataFrame, parameter: str) -> Sweep:
     """(value, config_id, runs) of each configuration of one map's sweep, by `parameter` value."""
+    groups = runs.groupby("config_id", sort=False)
     sweep = sorted(
-        ((group[parameter].iloc[0], config_id, group) for config_id, group in
-         runs.groupby("config_id", sort=False)),
+        ((group[parameter].iloc[0], config_id, group) for config_id, group in groups),
         key=lambda item: item[0],
-    )  # fmt: skip
+    )
     values = [value for value, _, _ in sweep]
     if len(set(values)) != len(values) or len(values) < 2:
         raise ValueError(
@@ -527,43 +541,36 @@ def _sweep(runs: pd.DataFrame, parameter: str) -> list[tuple[float, str, pd.Data
     return sweep
 
 
-def _maps(runs: pd.DataFrame):
-    return runs.groupby("map", sort=True)
+def _listing(sweep: Sweep, numbers: list[float], fmt: str) -> str:
+    pairs = zip(sweep, numbers, strict=True)
+    return ", ".join(f"{value:g}: {number:{fmt}}" for (value, _, _), number in pairs)
 
 
-def _listing(sweep: list[tuple[float, str, pd.DataFrame]], numbers: list[float], fmt: str) -> str:
-    return ", ".join(f"{value:g}: {number:{fmt}}" for (value, _, _), number in zip(
-        sweep, numbers, strict=True))  # fmt: skip
-
-
-def _median_episodes(sweep: list[tuple[float, str, pd.DataFrame]]) -> list[float]:
-    return [float(np.median(_with_infinity(g, "convergence_episode"))) for _, _, g in sweep]
+def _median_episode(runs: pd.DataFrame) -> float:
+    """Median convergence episode of `runs`, censored runs counted as +inf."""
+    return float(np.median(_with_infinity(runs, "convergence_episode")))
 
 
 def _faster_with_more(
-    runs: pd.DataFrame, sweep: list[tuple[float, str, pd.DataFrame]], boot: _Bootstrap
+    runs: pd.DataFrame, sweep: Sweep, parameter: str, boot: dict[str, float]
 ) -> tuple[bool, str]:
     """Whether convergence gets faster along the sweep, and the evidence.
 
     True when the median convergence episode does not increase with the value and the CI of the
     median paired difference (largest − smallest value) lies below 0.
     """
-    medians = _median_episodes(sweep)
-    difference = paired_difference(runs, sweep[-1][1], sweep[0][1], **asdict(boot))
-    monotone = all(later <= earlier for earlier, later in zip(medians, medians[1:]))
+    medians = [_median_episode(g) for _, _, g in sweep]
+    difference = paired_difference(runs, sweep[-1][1], sweep[0][1], **boot)
+    monotone = all(later <= earlier for earlier, later in pairwise(medians))
     evidence = (
-        f"median convergence episode by value: {_listing(sweep, medians, 'g')}; "
-        f"{sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
+        f"median convergence episode by {parameter}: {_listing(sweep, medians, 'g')}; "
+        f"{parameter} {sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
     )
     return monotone and difference.ci_high < 0, evidence
 
 
 def _verdict(passed: bool) -> str:
     return REPRODUCED if passed else NOT_REPRODUCED
-
-
-def _bootstrap(n_boot: int, confidence: float, seed: int) -> _Bootstrap:
-    return _Bootstrap(n_boot=n_boot, confidence=confidence, seed=seed)
 
 
 def claim_c2(
@@ -575,20 +582,21 @@ def claim_c2(
     seed: int = 0,
 ) -> list[Claim]:
     """C2, per map: a larger α (within the swept range) converges faster, and all converge."""
-    boot = _bootstrap(n_boot, confidence, seed)
+    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
     criterion = (
         f"Every {parameter} converges in at least {ALL_CONVERGED_FRACTION:.0%} of runs, the "
         f"median convergence episode does not increase with {parameter}, and the {confidence:.0%}"
         f" CI of the median paired difference (largest − smallest {parameter}) lies below 0."
     )
     claims = []
-    for map_name, group in _maps(runs):
+    for map_name, group in runs.groupby("map", sort=True):
         sweep = _sweep(group, parameter)
         fractions = [float(g["converged"].mean()) for _, _, g in sweep]
-        faster, evidence = _faster_with_more(group, sweep, boot)
+        faster, evidence = _faster_with_more(group, sweep, parameter, boot)
         passed = min(fractions) >= ALL_CONVERGED_FRACTION and faster
-        evidence = f"converged fraction by {parameter}: {_listing(sweep, fractions, '.2f')}; "
-        evidence += _faster_with_more(group, sweep, boot)[1]
+        evidence = (
+            f"converged fraction by {parameter}: {_listing(sweep, fractions, '.2f')}; {evidence}"
+        )
         claims.append(Claim("C2", str(map_name), _verdict(passed), criterion, evidence))
     return claims
 
@@ -602,33 +610,30 @@ def claim_c3(
     seed: int = 0,
 ) -> list[Claim]:
     """C3, per map: a larger ε lowers the averaged reward (the mean learning-phase return)."""
-    boot = _bootstrap(n_boot, confidence, seed)
+    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
     criterion = (
         f"The mean return over all learning episodes (averaged over runs) decreases strictly "
         f"with each larger {parameter}, and the {confidence:.0%} CI of the mean paired difference "
         f"(largest − smallest {parameter}) lies below 0."
     )
     claims = []
-    for map_name, group in _maps(runs):
+    for map_name, group in runs.groupby("map", sort=True):
         sweep = _sweep(group, parameter)
         means = [float(g["mean_return"].mean()) for _, _, g in sweep]
         difference = paired_difference(
-            group, sweep[-1][1], sweep[0][1], metric="mean_return", statistic="mean",
-            **asdict(boot),
-        )  # fmt: skip
-        decreasing = all(later < earlier for earlier, later in zip(means, means[1:]))
+            group, sweep[-1][1], sweep[0][1], metric="mean_return", statistic="mean", **boot
+        )
+        decreasing = all(later < earlier for earlier, later in pairwise(means))
         evidence = (
             f"mean learning-phase return by {parameter}: {_listing(sweep, means, '.1f')}; "
-            f"{sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
+            f"{parameter} {sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
         )
         passed = decreasing and difference.ci_high < 0
         claims.append(Claim("C3", str(map_name), _verdict(passed), criterion, evidence))
     return claims
 
 
-def _saturation(
-    runs: pd.DataFrame, sweep: list[tuple[float, str, pd.DataFrame]], boot: _Bootstrap
-) -> tuple[float, float]:
+def _saturation(runs: pd.DataFrame, sweep: Sweep, boot: dict[str, float]) -> tuple[float, float]:
     """Bounds (low, high] on the Ep_rule from which more shallow trials stop helping.
 
     The saturation point is the fewest swept value than which no larger swept value converges
@@ -639,7 +644,7 @@ def _saturation(
     values = [value for value, _, _ in sweep]
     for k, (_, base, _) in enumerate(sweep):
         if all(
-            paired_difference(runs, other, base, **asdict(boot)).ci_high >= 0
+            paired_difference(runs, other, base, **boot).ci_high >= 0
             for _, other, _ in sweep[k + 1 :]
         ):
             break
@@ -662,16 +667,16 @@ def claim_c4(
     The second part is one extra row with map ``"<easier> vs <harder>"``, present when both maps
     are in `runs`; see `_saturation` for how "needs more" is measured.
     """
-    boot = _bootstrap(n_boot, confidence, seed)
+    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
     criterion = (
         f"The median convergence episode does not increase with {parameter}, and the "
         f"{confidence:.0%} CI of the median paired difference (largest − smallest {parameter}) "
         f"lies below 0."
     )
     claims, saturation = [], {}
-    for map_name, group in _maps(runs):
+    for map_name, group in runs.groupby("map", sort=True):
         sweep = _sweep(group, parameter)
-        faster, evidence = _faster_with_more(group, sweep, boot)
+        faster, evidence = _faster_with_more(group, sweep, parameter, boot)
         claims.append(Claim("C4", str(map_name), _verdict(faster), criterion, evidence))
         saturation[map_name] = _saturation(group, sweep, boot)
     if easier in saturation and harder in saturation:
@@ -686,8 +691,8 @@ def claim_c4(
                 f"{easier} no longer does (a larger swept {parameter} counts as faster when the "
                 f"{confidence:.0%} CI of the median paired difference lies below 0).",
                 f"{easier} stops gaining from more {parameter} at a value in "
-                f"({saturation[easier][0]:g}, {easy_high:g}]; {harder} still gains beyond "
-                f"{hard_low:g} and stops in ({hard_low:g}, {hard_high:g}].",
+                f"({saturation[easier][0]:g}, {easy_high:g}], {harder} in ({hard_low:g}, "
+                f"{hard_high:g}]; reproduced when {hard_low:g} ≥ {easy_high:g}.",
             )
         )
     return claims
@@ -701,14 +706,14 @@ def claim_c5(
     seed: int = 0,
 ) -> list[Claim]:
     """C5, per map: RSRL converges faster than Q-learning (paired by seed)."""
-    boot = _bootstrap(n_boot, confidence, seed)
+    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
     criterion = (
         f"The {confidence:.0%} CI of the median paired difference in convergence episode "
         "(RSRL − Q-learning, run i vs run i, a censored run counted as learning episodes + 1) "
         "lies below 0."
     )
     claims = []
-    for map_name, group in _maps(runs):
+    for map_name, group in runs.groupby("map", sort=True):
         ids = {}
         for method in ("rsrl", "qlearning"):
             found = group.loc[group["method"] == method, "config_id"].unique()
@@ -716,13 +721,10 @@ def claim_c5(
                 raise ValueError(f"C5 needs one {method} configuration on {map_name}: {found}")
             ids[method] = found[0]
         by_episode, by_steps = (
-            paired_difference(group, ids["rsrl"], ids["qlearning"], metric=metric, **asdict(boot))
+            paired_difference(group, ids["rsrl"], ids["qlearning"], metric=metric, **boot)
             for metric in ("convergence_episode", "steps_to_convergence")
         )
-        medians = {
-            m: float(np.median(_with_infinity(group[group["config_id"] == i], "convergence_episode")))
-            for m, i in ids.items()
-        }
+        medians = {m: _median_episode(group[group["config_id"] == i]) for m, i in ids.items()}
         evidence = (
             f"median convergence episode: RSRL {medians['rsrl']:g}, Q-learning "
             f"{medians['qlearning']:g}; episodes: {by_episode} ({by_episode.treatment_censored} "
@@ -756,4 +758,4 @@ def claims_table(
         if not subset.empty:
             found = _CLAIMS[claim](subset, n_boot=n_boot, confidence=confidence, seed=seed)
             rows += [asdict(row) for row in found]
-    return pd.DataFrame(rows, columns=[field for field in Claim.__dataclass_fields__])
+    return pd.DataFrame(rows, columns=[field.name for field in fields(Claim)])

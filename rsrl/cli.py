@@ -7,13 +7,15 @@ is allowed, with exit status 2, before anything is written.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size, defaults_for
-from rsrl.grid import MapError, load_map
+from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
+from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.reference import RuleError
 
 EXIT_BAD_INPUT = 2
@@ -41,25 +43,47 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="rsrl", description=__doc__.splitlines()[0])
+    parser = Parser(prog="rsrl", description="Rule-based shallow-trial RL: runs and reports.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
-    run = commands.add_parser("run", help="run one configuration on a map", description=(
-        "Run a configuration of RSRL or Q-learning for many seeds and write DIR/NAME.parquet."
-    ))  # fmt: skip
-    run.add_argument("--map", required=True, help="map_a, map_b or a map file")
-    run.add_argument("--method", choices=METHODS, default="rsrl")
+    run = commands.add_parser("run", help="run experiments, or one configuration on a map")
+    run.description = (
+        "rsrl run fig2 fig3 | all: the paper's experiments into OUT/<name>.parquet; "
+        "rsrl run --map FILE --method M [parameters]: one configuration into OUT/NAME.parquet."
+    )
+    run.add_argument("experiment", nargs="*", help="fig2 fig3 fig4 fig5, all, or your own")
+    run.add_argument("--experiments", type=Path, action="append", default=[], metavar="FILE",
+                     help="a TOML file of your own experiments (repeatable)")  # fmt: skip
+    run.add_argument("--map", help=f"{', '.join(BUNDLED_MAPS)} or a map file (one configuration)")
+    run.add_argument("--method", choices=METHODS, default=None, help="with --map (default rsrl)")
     for name, kind in PARAMETER_FLAGS.items():
         run.add_argument(
             f"--{name.replace('_', '-')}", dest=name, type=kind, default=None,
-            help=f"default: the map's Table I value ({name})",
+            help=f"with --map; default: the map's Table I {name}",
         )  # fmt: skip
-    run.add_argument("--root-seed", type=int, default=None, help="root of the seed sequence")
-    run.add_argument("--seeds", type=int, default=100, help="runs (default 100)")
-    run.add_argument("--episodes", type=int, default=600, help="learning episodes (default 600)")
-    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    run.add_argument("--name", default=None, help="output name (default MAP_METHOD)")
-    run.add_argument("--out", type=Path, default=Path("data"), help="output folder (default data)")
+    run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
+    run.add_argument("--root-seed", type=int, default=None, help="root of the seeds (default 0)")
+    run.add_argument("--seeds", type=int, default=100, help="runs per configuration (100)")
+    run.add_argument("--episodes", type=int, default=600, help="learning episodes per run (600)")
+    run.add_argument("--jobs", type=int, default=None,
+                     help="processes (default: all cores; 1 with --map)")  # fmt: skip
+    run.add_argument("--backend", default="loky", help="loky (local) or dask")
+    run.add_argument("--scheduler", default=None, help="dask scheduler address (with dask)")
+    run.add_argument("--force", action="store_true", help="recompute even what is cached")
+    run.add_argument("--out", type=Path, default=Path("data"), help="output folder (data)")
+
+    listing = commands.add_parser(
+        "experiments", help="list the experiments and their configurations"
+    )
+    listing.add_argument("--experiments", type=Path, action="append", default=[], metavar="FILE")
+
+    maps = commands.add_parser("maps", help="draw maps to PNG and print their rule-walk statistics")
+    maps.add_argument(
+        "--map", action="append", default=None, help="a map (repeatable; default both)"
+    )
+    maps.add_argument("--walks", type=int, default=1000, help="rule-only walks per map (1000)")
+    maps.add_argument("--root-seed", type=int, default=0, help="root of the walks' seed (0)")
+    maps.add_argument("--out", type=Path, default=Path("reports/figures"), help="PNG folder")
 
     info = commands.add_parser("info", help="print the provenance of a results file")
     info.add_argument("file", type=Path)
@@ -69,54 +93,117 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rsrl` console script."""
     args = build_parser().parse_args(argv)
+    from rsrl.experiments.registry import RegistryError
+
+    handlers = {"run": _run, "experiments": _experiments, "maps": _maps, "info": _info}
     try:
-        if args.command == "run":
-            return _run(args)
-        return _info(args)
+        return handlers[args.command](args)
     except ConfigError as error:
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (UsageError, MapError, RuleError) as error:
+    except (UsageError, MapError, RuleError, RegistryError) as error:
         print(f"rsrl: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 0
+    return EXIT_BAD_INPUT
+
+
+def _check_whole(flag: str, value: int, minimum: int) -> None:
+    if value < minimum:
+        raise UsageError(f"{flag} = {value} is out of range; allowed: {flag[2:]} >= {minimum}")
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rsrl.runner import run_configuration
-    from rsrl.runs import DEFAULT_ROOT_SEED, Labels
+    from rsrl.experiments.registry import Configuration, Experiment, load_registry, select
+    from rsrl.runner import BACKENDS, Settings, run_experiments, total_steps
 
-    grid = load_map(args.map)
     check_run_size(args.seeds, args.episodes)
-    if args.jobs < 1:
-        raise UsageError(f"--jobs = {args.jobs} is out of range; allowed: jobs >= 1")
-    config = _config(grid.name, args)
-    name = args.name if args.name is not None else f"{grid.name}_{config.method}"
-    if not name or Path(name).name != name or name.startswith("."):
-        raise UsageError(f"--name = {name!r} is not a plain file name")
+    if args.backend not in BACKENDS:
+        raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
+    if args.scheduler is not None and args.backend != "dask":
+        raise UsageError("--scheduler needs --backend dask")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out = {args.out} exists and is not a folder")
-    root_seed = DEFAULT_ROOT_SEED if args.root_seed is None else args.root_seed
-    if root_seed < 0:
-        raise UsageError(f"--root-seed = {root_seed} is out of range; allowed: root-seed >= 0")
-    path = run_configuration(
-        grid, config, seeds=args.seeds, episodes=args.episodes, root_seed=root_seed,
-        jobs=args.jobs, labels=Labels(experiment=name, config_id=name),
-        out=args.out / f"{name}.parquet",
+    root_seed = 0 if args.root_seed is None else args.root_seed
+    _check_whole("--root-seed", root_seed, 0)
+    if args.map is not None:
+        if args.experiment or args.experiments:
+            raise UsageError("give either experiment names or --map, not both")
+        grid = load_map(args.map)
+        config = _config(grid.name, args)
+        name = args.name if args.name is not None else f"{grid.name}_{config.method}"
+        if not name or Path(name).name != name or name.startswith("."):
+            raise UsageError(f"--name = {name!r} is not a plain file name")
+        config_id = f"{name}/{grid.name}/{config.method}"
+        experiments = [
+            Experiment(name, name, (Configuration(name, config_id, grid, config, ()),), "--map")
+        ]
+        jobs = 1 if args.jobs is None else args.jobs
+    else:
+        given = [
+            f"--{n.replace('_', '-')}" for n in PARAMETER_FLAGS if getattr(args, n) is not None
+        ]
+        extras = [flag for flag, used in (("--method", args.method), ("--name", args.name)) if used]
+        if given or extras:
+            raise UsageError(
+                f"{(given + extras)[0]} applies to --map runs; to sweep parameters of named "
+                "experiments, write an experiments file (--experiments FILE)"
+            )
+        if not args.experiment:
+            raise UsageError("name experiments to run (fig2 fig3 fig4 fig5, all) or give --map")
+        experiments = select(load_registry(args.experiments), args.experiment)
+        jobs = (os.cpu_count() or 1) if args.jobs is None else args.jobs
+    _check_whole("--jobs", jobs, 1)
+    settings = Settings(
+        seeds=args.seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.out,
+        backend=args.backend, scheduler=args.scheduler, force=args.force,
     )  # fmt: skip
-    print(f"wrote {path}")
+    paths = run_experiments(experiments, settings)
+    for path in paths:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    print(f"{total_steps(paths):,} environment steps in {len(paths)} table(s)")
     return 0
 
 
 def _config(map_name: str, args: argparse.Namespace) -> LearnerConfig:
+    from rsrl.experiments.registry import base_config
+
     given = {
         name: getattr(args, name) for name in PARAMETER_FLAGS if getattr(args, name) is not None
     }
-    return defaults_for(map_name, args.method).with_changes(**given)
+    return base_config(map_name, args.method or "rsrl").with_changes(**given)
+
+
+def _experiments(args: argparse.Namespace) -> int:
+    from rsrl.experiments.registry import format_value, load_registry
+
+    for experiment in load_registry(args.experiments).values():
+        print(f"{experiment.name}: {experiment.title} ({experiment.source})")
+        for c in experiment.configurations:
+            learner = c.learner
+            params = " ".join(
+                f"{name}={format_value(getattr(learner, name))}"
+                for name in ("method", "alpha", "epsilon", "gamma", "ep_rule", "r_goal",
+                             "r_rule_step", "r_learn_step", "max_steps")
+            )  # fmt: skip
+            print(f"  {c.config_id:<32} {params}")
+    return 0
+
+
+def _maps(args: argparse.Namespace) -> int:
+    from rsrl.mapstats import draw_map, walk_statistics
+
+    _check_whole("--walks", args.walks, 1)
+    _check_whole("--root-seed", args.root_seed, 0)
+    grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]
+    for grid in grids:
+        stats = walk_statistics(grid, n_walks=args.walks, root_seed=args.root_seed)
+        path = draw_map(grid, args.out)
+        print(f"{grid.name}: {stats.describe()}; drawn to {path}")
+    return 0
 
 
 def _info(args: argparse.Namespace) -> int:
-    import json
-
     from rsrl.store import read_metadata
 
     if not args.file.is_file():

@@ -1,4 +1,4 @@
-"""Typed, frozen, validated learner parameters, and the paper's Table I defaults."""
+"""Typed, frozen, validated learner parameters (Table I's values live in the registry)."""
 
 from __future__ import annotations
 
@@ -101,32 +101,4 @@ def check_run_size(seeds: int, episodes: int) -> None:
     _check_count("episodes", episodes, minimum=0)
 
 
-TABLE_I: dict[str, LearnerConfig] = {
-    "map_a": LearnerConfig(
-        alpha=0.6,
-        epsilon=0.01,
-        gamma=0.95,
-        ep_rule=40,
-        r_goal=1000.0,
-        r_rule_step=1.0,
-        r_learn_step=-1.0,
-    ),
-    "map_b": LearnerConfig(
-        alpha=0.12,
-        epsilon=0.01,
-        gamma=0.95,
-        ep_rule=150,
-        r_goal=1000.0,
-        r_rule_step=0.1,
-        r_learn_step=-1.0,
-    ),
-}
-"""The paper's Table I: the base RSRL configuration of each bundled map."""
-
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(LearnerConfig))
-
-
-def defaults_for(map_name: str, method: Method = "rsrl") -> LearnerConfig:
-    """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
-    base = TABLE_I.get(map_name, TABLE_I["map_a"])
-    return base if method == "rsrl" else base.with_changes(method="qlearning", ep_rule=0)

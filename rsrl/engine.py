@@ -18,6 +18,9 @@ from rsrl.grid import Grid
 from rsrl.reference import RuleError, RunResult, new_result, rule_action, run_episode
 from rsrl.rules import PAPER_RULES, NoBacktrack, Rule, TowardsGoal, as_chain
 
+ENGINE_VERSION = "1"
+"""Bump when a change alters any result for some seed: it is part of every cache key."""
+
 TOWARDS_GOAL = TowardsGoal.code
 NO_BACKTRACK = NoBacktrack.code
 

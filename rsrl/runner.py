@@ -1,59 +1,223 @@
-"""Run configurations over seeds, in parallel with joblib, into parquet files."""
+"""Run experiments: plan units of work, compute what the cache lacks in parallel, write tables.
+
+A unit is a chunk of `SEEDS_PER_UNIT` consecutive runs of one distinct configuration, so that
+two cores stay busy on a figure (tens of units) while each unit is long enough to pay for its
+dispatch. Identical configurations (Table I appears in several figures) share their units. Units
+are cached as they finish (`rsrl.cache`), so an interrupted run resumes where it stopped; each
+experiment's table is written whole once all its units exist, and left alone if it is fresh.
+
+Backends: ``loky`` (local processes, the default) or ``dask`` (joblib's dask backend, on a
+`distributed` cluster at ``scheduler``, or a LocalCluster on 127.0.0.1 when none is given).
+Results do not depend on the backend or the number of jobs: run i always draws from
+``SeedSequence(root_seed, spawn_key=(i,))``.
+"""
 
 from __future__ import annotations
 
-import itertools
+import contextlib
+import hashlib
+import json
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, parallel_config
+from tqdm import tqdm
 
+from rsrl.cache import Cache, unit_key
 from rsrl.config import LearnerConfig
+from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
 from rsrl.provenance import provenance
-from rsrl.runs import Labels, episode_table, run_seeds
-from rsrl.store import write_table
+from rsrl.runs import Chunk, Labels, episode_table, run_chunk
+from rsrl.store import read_metadata, write_table
+
+SEEDS_PER_UNIT = 25
+BACKENDS = ("loky", "dask")
+CACHE_FOLDER = ".cache"
 
 
-def seed_chunks(n_seeds: int, n_chunks: int) -> list[range]:
-    """`range(n_seeds)` cut into at most `n_chunks` contiguous, near-equal, non-empty pieces."""
-    n_chunks = max(1, min(n_chunks, n_seeds))
-    bounds = [n_seeds * k // n_chunks for k in range(n_chunks + 1)]
-    return [range(lo, hi) for lo, hi in itertools.pairwise(bounds)]
+@dataclass(frozen=True)
+class Unit:
+    """A chunk of runs of one distinct configuration: the grain of work and of the cache."""
+
+    key: str
+    grid: Grid
+    learner: LearnerConfig
+    seeds: range
 
 
-def _chunk_table(
-    grid: Grid, config: LearnerConfig, seeds: range, episodes: int, root_seed: int, labels: Labels
-) -> pd.DataFrame:
-    results = run_seeds(grid, config, seeds, episodes, root_seed)
-    return episode_table(grid, config, seeds, results, labels)
+@dataclass(frozen=True)
+class Settings:
+    """How to run: sizes, seed, parallelism, where to write, whether to recompute."""
+
+    seeds: int
+    episodes: int
+    root_seed: int
+    jobs: int
+    out: Path
+    backend: str = "loky"
+    scheduler: str | None = None
+    force: bool = False
+    progress: bool | None = None
 
 
-def run_configuration(
-    grid: Grid,
-    config: LearnerConfig,
-    seeds: int,
-    episodes: int,
-    root_seed: int,
-    jobs: int,
-    labels: Labels,
-    out: Path,
-) -> Path:
-    """Run `seeds` runs of `config` on `grid` with `jobs` processes and write the table to `out`."""
-    chunks = seed_chunks(seeds, jobs)
-    if jobs == 1:
-        tables = [_chunk_table(grid, config, c, episodes, root_seed, labels) for c in chunks]
+def seed_chunks(n_seeds: int, size: int = SEEDS_PER_UNIT) -> list[range]:
+    """`range(n_seeds)` in consecutive chunks of `size` (the last may be shorter)."""
+    return [range(lo, min(lo + size, n_seeds)) for lo in range(0, n_seeds, size)]
+
+
+def plan(configurations: Sequence[Configuration], settings: Settings) -> list[Unit]:
+    """The distinct units behind `configurations`, each once."""
+    units: dict[tuple[str, int], Unit] = {}
+    for configuration in configurations:
+        key = _key(configuration, settings)
+        for seeds in seed_chunks(settings.seeds):
+            units.setdefault(
+                (key, seeds.start), Unit(key, configuration.grid, configuration.learner, seeds)
+            )
+    return list(units.values())
+
+
+def _key(configuration: Configuration, settings: Settings) -> str:
+    return unit_key(
+        configuration.grid, configuration.learner, settings.root_seed, settings.episodes
+    )
+
+
+def _compute(unit: Unit, episodes: int, root_seed: int) -> tuple[Unit, Chunk]:
+    return unit, run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
+
+
+def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> list[Path]:
+    """Compute every missing unit of `experiments`, then write `out/<experiment>.parquet` each."""
+    cache = Cache(settings.out / CACHE_FOLDER)
+    remove_stale_temporaries(settings.out)
+    configurations = [c for e in experiments for c in e.configurations]
+    units = plan(configurations, settings)
+    if settings.force:
+        pending = units
     else:
-        tables = Parallel(n_jobs=jobs)(
-            delayed(_chunk_table)(grid, config, c, episodes, root_seed, labels) for c in chunks
+        pending = [u for u in units if not cache.path(u.key, u.seeds).exists()]
+    show = sys.stderr.isatty() if settings.progress is None else settings.progress
+    total_runs = sum(len(u.seeds) for u in units)
+    with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
+        bar.update(total_runs - sum(len(u.seeds) for u in pending))
+        for unit, chunk in _execute(pending, settings):
+            cache.save(unit.key, chunk)
+            bar.update(len(unit.seeds))
+    return [_write_experiment(e, settings, cache) for e in experiments]
+
+
+def remove_stale_temporaries(folder: Path) -> None:
+    """Delete temporary files a killed run left (they are never whole results)."""
+    if folder.is_dir():
+        for temporary in folder.rglob(".*.tmp"):
+            temporary.unlink(missing_ok=True)
+
+
+def _execute(units: Sequence[Unit], settings: Settings) -> Iterator[tuple[Unit, Chunk]]:
+    tasks = (delayed(_compute)(u, settings.episodes, settings.root_seed) for u in units)
+    if settings.backend == "loky" and (settings.jobs == 1 or len(units) <= 1):
+        yield from (_compute(u, settings.episodes, settings.root_seed) for u in units)
+        return
+    with _backend(settings):
+        yield from Parallel(n_jobs=settings.jobs, return_as="generator_unordered")(tasks)
+
+
+@contextlib.contextmanager
+def _backend(settings: Settings) -> Iterator[None]:
+    if settings.backend == "loky":
+        with parallel_config(backend="loky", n_jobs=settings.jobs):
+            yield
+        return
+    from dask.distributed import Client, LocalCluster
+
+    with contextlib.ExitStack() as stack:
+        if settings.scheduler is None:
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=settings.jobs,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                )
+            )
+            address = cluster.scheduler_address
+        else:
+            address = settings.scheduler
+        stack.enter_context(Client(address))
+        with parallel_config(backend="dask"):
+            yield
+
+
+def _load_chunks(configuration: Configuration, settings: Settings, cache: Cache) -> Chunk:
+    key = _key(configuration, settings)
+    n_episodes = configuration.learner.ep_rule + settings.episodes
+    chunks = []
+    for seeds in seed_chunks(settings.seeds):
+        chunk = cache.load(key, seeds, n_episodes)
+        if chunk is None:  # damaged since it was written: recompute it now
+            chunk = run_chunk(
+                configuration.grid, configuration.learner, seeds, settings.episodes,
+                settings.root_seed,
+            )  # fmt: skip
+            cache.save(key, chunk)
+        chunks.append(chunk)
+    return Chunk.join(chunks)
+
+
+def _write_experiment(experiment: Experiment, settings: Settings, cache: Cache) -> Path:
+    path = settings.out / f"{experiment.name}.parquet"
+    metadata = _metadata(experiment, settings)
+    if not settings.force and path.exists() and _is_fresh(path, metadata["table_key"]):
+        return path
+    frames = [
+        episode_table(
+            c.grid, c.learner, _load_chunks(c, settings, cache), Labels(c.experiment, c.config_id)
         )
-    frame = pd.concat(tables, ignore_index=True)
-    metadata = {
-        "configurations": {labels.config_id: {"map": grid.name, **config.to_dict()}},
-        "maps": {grid.name: grid.text},
-        "root_seed": root_seed,
-        "seeds": seeds,
-        "episodes": episodes,
-        **provenance(),
+        for c in experiment.configurations
+    ]
+    return write_table(pd.concat(frames, ignore_index=True), path, metadata | provenance())
+
+
+def _is_fresh(path: Path, table_key: str) -> bool:
+    try:
+        return read_metadata(path).get("table_key") == table_key
+    except Exception:  # an unreadable table is not fresh: it is rewritten
+        return False
+
+
+def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
+    configurations = {
+        c.config_id: {
+            "map": c.grid.name,
+            "swept": dict(c.swept),
+            "unit_key": _key(c, settings),
+            **c.learner.to_dict(),
+        }
+        for c in experiment.configurations
     }
-    return write_table(frame, out, metadata)
+    maps = {c.grid.name: c.grid.text for c in experiment.configurations}
+    identity = {"configurations": configurations, "seeds": settings.seeds}
+    table_key = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
+    return {
+        "experiment": experiment.name,
+        "title": experiment.title,
+        "source": experiment.source,
+        "configurations": configurations,
+        "maps": maps,
+        "root_seed": settings.root_seed,
+        "seeds": settings.seeds,
+        "episodes": settings.episodes,
+        "shortest_paths": {c.grid.name: c.grid.shortest_path for c in experiment.configurations},
+        "table_key": table_key,
+    }
+
+
+def total_steps(paths: Sequence[Path]) -> int:
+    """Environment steps recorded in the tables at `paths`."""
+    return sum(int(pd.read_parquet(p, columns=["steps"])["steps"].sum()) for p in paths)

@@ -6,7 +6,7 @@ configuration, process or backend computes it (common random numbers across conf
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,59 +43,79 @@ class Labels:
     config_id: str
 
 
-def run_seeds(
+OUTCOMES = ("steps", "returns", "reached_goal", "truncated")
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Per-episode outcomes of consecutive runs `seeds`: arrays of shape (runs, episodes)."""
+
+    seeds: range
+    steps: np.ndarray
+    returns: np.ndarray
+    reached_goal: np.ndarray
+    truncated: np.ndarray
+
+    @staticmethod
+    def join(chunks: Sequence[Chunk]) -> Chunk:
+        """Consecutive chunks as one."""
+        return Chunk(
+            seeds=range(chunks[0].seeds.start, chunks[-1].seeds.stop),
+            **{name: np.concatenate([getattr(c, name) for c in chunks]) for name in OUTCOMES},
+        )
+
+
+def run_chunk(
     grid: Grid,
     config: LearnerConfig,
-    seeds: Iterable[int],
+    seeds: range,
     episodes: int,
     root_seed: int = DEFAULT_ROOT_SEED,
     rules: Rule = PAPER_RULES,
     engine: Engine = run_fast,
-) -> list[RunResult]:
-    """One `RunResult` per seed (run index) in `seeds`."""
-    return [engine(grid, config, episodes, run_generator(root_seed, i), rules) for i in seeds]
+) -> Chunk:
+    """Runs `seeds` of `config` on `grid` (run i from `run_generator(root_seed, i)`)."""
+    results = [engine(grid, config, episodes, run_generator(root_seed, i), rules) for i in seeds]
+    shape = (len(seeds), config.ep_rule + episodes)
+    return Chunk(
+        seeds=seeds,
+        **{name: np.array([getattr(r, name) for r in results]).reshape(shape) for name in OUTCOMES},
+    )
 
 
-def episode_table(
-    grid: Grid,
-    config: LearnerConfig,
-    seeds: Iterable[int],
-    results: list[RunResult],
-    labels: Labels,
-) -> pd.DataFrame:
-    """The tidy table of `results` (one per seed in `seeds`): a row per run and episode."""
-    seeds = list(seeds)
-    n_episodes = len(results[0].steps) if results else 0
-    n_rows = len(seeds) * n_episodes
-    episode = np.tile(np.arange(1, n_episodes + 1, dtype=np.int64), len(seeds))
-    phase = np.where(episode <= config.ep_rule, "rule", "learn")
-    columns: dict[str, object] = {
-        "experiment": np.full(n_rows, labels.experiment, dtype=object),
-        "config_id": np.full(n_rows, labels.config_id, dtype=object),
-        "map": np.full(n_rows, grid.name, dtype=object),
-        "method": np.full(n_rows, config.method, dtype=object),
-        "alpha": np.full(n_rows, config.alpha),
-        "epsilon": np.full(n_rows, config.epsilon),
-        "gamma": np.full(n_rows, config.gamma),
-        "ep_rule": np.full(n_rows, config.ep_rule, dtype=np.int64),
-        "r_goal": np.full(n_rows, config.r_goal),
-        "r_rule_step": np.full(n_rows, config.r_rule_step),
-        "r_learn_step": np.full(n_rows, config.r_learn_step),
-        "max_steps": np.full(n_rows, config.max_steps, dtype=np.int64),
-        "seed": np.repeat(np.asarray(seeds, dtype=np.int64), n_episodes),
+def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pd.DataFrame:
+    """The tidy table of `chunk`: a row per run and episode, columns `EPISODE_COLUMNS`."""
+    n_runs, n_episodes = chunk.steps.shape
+    n_rows = n_runs * n_episodes
+    episode = np.tile(np.arange(1, n_episodes + 1, dtype=np.int64), n_runs)
+    seeds = np.arange(chunk.seeds.start, chunk.seeds.stop, dtype=np.int64)
+
+    def constant(value: object, dtype: object = None) -> np.ndarray:
+        return np.full(n_rows, value, dtype=dtype)
+
+    columns = {
+        "experiment": constant(labels.experiment, object),
+        "config_id": constant(labels.config_id, object),
+        "map": constant(grid.name, object),
+        "method": constant(config.method, object),
+        "alpha": constant(config.alpha),
+        "epsilon": constant(config.epsilon),
+        "gamma": constant(config.gamma),
+        "ep_rule": constant(config.ep_rule, np.int64),
+        "r_goal": constant(config.r_goal),
+        "r_rule_step": constant(config.r_rule_step),
+        "r_learn_step": constant(config.r_learn_step),
+        "max_steps": constant(config.max_steps, np.int64),
+        "seed": np.repeat(seeds, n_episodes),
         "episode": episode,
-        "phase": phase.astype(object),
-        "steps": _concat([r.steps for r in results], np.int64),
-        "return": _concat([r.returns for r in results], np.float64),
-        "reached_goal": _concat([r.reached_goal for r in results], bool),
-        "truncated": _concat([r.truncated for r in results], bool),
-        "shortest_path": np.full(n_rows, grid.shortest_path, dtype=np.int64),
+        "phase": np.where(episode <= config.ep_rule, "rule", "learn").astype(object),
+        "steps": chunk.steps.reshape(-1).astype(np.int64),
+        "return": chunk.returns.reshape(-1).astype(np.float64),
+        "reached_goal": chunk.reached_goal.reshape(-1).astype(bool),
+        "truncated": chunk.truncated.reshape(-1).astype(bool),
+        "shortest_path": constant(grid.shortest_path, np.int64),
     }
     return pd.DataFrame(columns, columns=list(EPISODE_COLUMNS))
-
-
-def _concat(arrays: list[np.ndarray], dtype: type) -> np.ndarray:
-    return np.concatenate(arrays).astype(dtype) if arrays else np.empty(0, dtype=dtype)
 
 
 def greedy_path(grid: Grid, q: np.ndarray, max_length: int | None = None) -> list[Cell]:

@@ -32,7 +32,11 @@ def free(m, c):
 
 
 def pick(options, rng):
-    return options[0] if len(options) == 1 else options[min(int(rng.random() * len(options)), len(options) - 1)]
+    return (
+        options[0]
+        if len(options) == 1
+        else options[min(int(rng.random() * len(options)), len(options) - 1)]
+    )
 
 
 def rule_move(m, c, prev, rng):

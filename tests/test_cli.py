@@ -138,7 +138,9 @@ def test_console_script_runs_without_a_traceback(user_map: Path, tmp_path: Path)
         capture_output=True, text=True, cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 2
-    assert done.stderr == "rsrl: error: --gamma: gamma = 2 is out of range; allowed: 0 < gamma <= 1\n"
+    assert (
+        done.stderr == "rsrl: error: --gamma: gamma = 2 is out of range; allowed: 0 < gamma <= 1\n"
+    )
     assert not (tmp_path / "data").exists()
 
 

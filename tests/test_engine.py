@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import independent
 import numpy as np
 import pytest
+from conftest import TINY_MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import independent
-from conftest import TINY_MAPS
-from rsrl.config import LearnerConfig, defaults_for
+from rsrl.config import LearnerConfig
 from rsrl.engine import rule_walk_lengths, run_fast
+from rsrl.experiments.registry import base_config
 from rsrl.grid import MapError, load_map, parse_map
 from rsrl.reference import RuleError, run_reference
 from rsrl.rules import DOWN, PAPER_RULES, RuleChain
@@ -44,7 +45,7 @@ def test_engine_equals_reference_on_tiny_maps(tiny_grid, config):
 @pytest.mark.parametrize("method", ["rsrl", "qlearning"])
 def test_engine_equals_reference_on_the_bundled_maps(name, method):
     grid = load_map(name)
-    config = defaults_for(name, method).with_changes(max_steps=3000)
+    config = base_config(name, method).with_changes(max_steps=3000)
     if method == "rsrl":
         config = config.with_changes(ep_rule=10)
     expected = run_reference(grid, config, 25, run_generator(11, 0))
@@ -84,7 +85,7 @@ def test_a_rule_with_no_answer_is_an_error_in_the_engine_too():
 
 def test_same_seed_same_run_other_seed_other_run():
     grid = load_map("map_a")
-    config = defaults_for("map_a")
+    config = base_config("map_a")
     first = run_fast(grid, config, 50, run_generator(0, 4))
     again = run_fast(grid, config, 50, run_generator(0, 4))
     other = run_fast(grid, config, 50, run_generator(0, 5))

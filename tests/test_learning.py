@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import ScriptedRng
+
 from rsrl.config import LearnerConfig
 from rsrl.grid import parse_map
 from rsrl.reference import RuleError, epsilon_greedy, run_episode, run_reference
@@ -103,7 +103,9 @@ def test_a_rule_that_gives_no_action_is_reported():
 def test_paper_rules_reach_the_goal_in_the_rule_phase():
     grid = parse_map("S....#....\n..##.#.##.\n...#......\n.#...##.#.\n....#....G\n")
     config = LearnerConfig(ep_rule=20)
-    result = run_reference(grid, config, episodes=0, rng=np.random.default_rng(5), rules=PAPER_RULES)
+    result = run_reference(
+        grid, config, episodes=0, rng=np.random.default_rng(5), rules=PAPER_RULES
+    )
     assert result.reached_goal.all()
     assert (result.steps >= grid.shortest_path).all()
     assert (result.returns == 1000.0 + (result.steps - 1) * 1.0).all()

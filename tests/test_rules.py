@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import ScriptedRng
+
 from rsrl.grid import parse_map
 from rsrl.rules import (
     DOWN,

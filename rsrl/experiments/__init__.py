@@ -1,0 +1,1 @@
+"""Experiments as data: the registry file(s) and their loader."""

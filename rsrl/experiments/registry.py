@@ -1,0 +1,243 @@
+"""The experiment registry: Table I and the sweeps of Figs. 2–5, read from a TOML file.
+
+A registry file has ``[base.MAP]`` tables (a map's base parameters, the paper's Table I for
+map_a and map_b) and ``[[experiment]]`` entries, each with a `name`, a `title` and `panels`.
+A panel names a `map` (a bundled name, or a file relative to the registry file), may `set`
+parameters on top of the map's base and `vary` parameters over lists of values (their Cartesian
+product). ``method = "qlearning"`` implies ``ep_rule = 0`` unless ep_rule is set or varied.
+
+Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
+(``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
+A user's own file (``rsrl run --experiments FILE``) is read the same way; its maps without a
+``[base.MAP]`` of their own start from map_a's Table I, as `rsrl run --map` does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from rsrl.config import FIELD_NAMES, ConfigError, LearnerConfig
+from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
+
+PAPER_REGISTRY = "paper.toml"
+FALLBACK_BASE_MAP = "map_a"
+PARAMETERS = tuple(name for name in FIELD_NAMES)
+EXPERIMENT_KEYS = ("name", "title", "panels")
+PANEL_KEYS = ("map", "set", "vary")
+
+
+class RegistryError(ValueError):
+    """A registry entry that cannot be used; the message names the file and the entry."""
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One curve of a figure: a map, learner parameters and what the sweep varied."""
+
+    experiment: str
+    config_id: str
+    grid: Grid
+    learner: LearnerConfig
+    swept: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A named list of configurations (a paper figure, or a user's sweep)."""
+
+    name: str
+    title: str
+    configurations: tuple[Configuration, ...]
+    source: str
+
+
+def format_value(value: Any) -> str:
+    """A parameter value as it appears in configuration ids."""
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _paper_text() -> str:
+    return resources.files("rsrl").joinpath("experiments", PAPER_REGISTRY).read_text()
+
+
+def paper_bases() -> dict[str, LearnerConfig]:
+    """The base configuration of each bundled map (the paper's Table I)."""
+    data = tomllib.loads(_paper_text())
+    return {name: _learner(PAPER_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
+
+
+def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
+    """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
+    bases = paper_bases()
+    base = bases.get(map_name, bases[FALLBACK_BASE_MAP])
+    return base if method == "rsrl" else base.with_changes(method=method, ep_rule=0)
+
+
+def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
+    """The paper's experiments plus those of each user registry file in `extra`."""
+    experiments = read_registry(_paper_text(), PAPER_REGISTRY, base_dir=None)
+    for path in extra:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as error:
+            raise RegistryError(
+                f"{path}: cannot read the experiments file ({error.strerror})"
+            ) from None
+        for name, experiment in read_registry(text, str(path), base_dir=path.parent).items():
+            if name in experiments:
+                raise RegistryError(
+                    f"{path}: experiment {name!r} is already defined in {experiments[name].source}"
+                )
+            experiments[name] = experiment
+    return experiments
+
+
+def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Experiment]:
+    """Parse and validate one registry file's text into experiments by name."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise RegistryError(f"{source}: not valid TOML ({error})") from None
+    _only_keys(source, "the file", data, ("base", "experiment"))
+    paper = paper_bases() if source != PAPER_REGISTRY else {}
+    bases = {**paper}
+    for name, params in data.get("base", {}).items():
+        bases[name] = _learner(source, f"base.{name}", params)
+    experiments: dict[str, Experiment] = {}
+    for index, entry in enumerate(data.get("experiment", []), start=1):
+        where = f"experiment {index}"
+        if not isinstance(entry, Mapping):
+            raise RegistryError(f"{source}: {where} is not a table")
+        _only_keys(source, where, entry, EXPERIMENT_KEYS)
+        name = entry.get("name")
+        if not isinstance(name, str) or not name or "/" in name or name == "all":
+            raise RegistryError(
+                f"{source}: {where} needs a name: a non-empty string without '/', not 'all'"
+            )
+        if name in experiments:
+            raise RegistryError(f"{source}: experiment {name!r} is defined twice")
+        panels = entry.get("panels")
+        if not isinstance(panels, list) or not panels:
+            raise RegistryError(f"{source}: experiment {name!r} needs a non-empty list of panels")
+        configurations: list[Configuration] = []
+        for number, panel in enumerate(panels, start=1):
+            configurations.extend(
+                _panel(source, f"experiment {name!r} panel {number}", name, panel, bases, base_dir)
+            )
+        ids = [c.config_id for c in configurations]
+        duplicate = next((i for i in ids if ids.count(i) > 1), None)
+        if duplicate is not None:
+            raise RegistryError(
+                f"{source}: experiment {name!r} has configuration {duplicate!r} twice"
+            )
+        experiments[name] = Experiment(
+            name=name,
+            title=str(entry.get("title", name)),
+            configurations=tuple(configurations),
+            source=source,
+        )
+    return experiments
+
+
+def _panel(
+    source: str,
+    where: str,
+    experiment: str,
+    panel: Any,
+    bases: Mapping[str, LearnerConfig],
+    base_dir: Path | None,
+) -> list[Configuration]:
+    if not isinstance(panel, Mapping):
+        raise RegistryError(f"{source}: {where} is not a table")
+    _only_keys(source, where, panel, PANEL_KEYS)
+    map_spec = panel.get("map")
+    if not isinstance(map_spec, str):
+        raise RegistryError(
+            f"{source}: {where} needs a map: one of {', '.join(BUNDLED_MAPS)} or a file"
+        )
+    if map_spec not in BUNDLED_MAPS and base_dir is not None:
+        map_spec = str(base_dir / map_spec)
+    try:
+        grid = load_map(map_spec)
+    except MapError as error:
+        raise RegistryError(f"{source}: {where}: {error}") from None
+    fixed = dict(panel.get("set", {}))
+    vary = dict(panel.get("vary", {}))
+    for key in (*fixed, *vary):
+        if key not in PARAMETERS:
+            raise RegistryError(
+                f"{source}: {where}: unknown parameter {key!r}; allowed: {', '.join(PARAMETERS)}"
+            )
+    for key, values in vary.items():
+        if not isinstance(values, list) or not values:
+            raise RegistryError(f"{source}: {where}: vary.{key} must be a non-empty list")
+    base = bases.get(grid.name, bases.get(FALLBACK_BASE_MAP))
+    if base is None:
+        raise RegistryError(f"{source}: {where}: no base parameters for map {grid.name!r}")
+    names = list(vary)
+    configurations = []
+    for values in itertools.product(*(vary[n] for n in names)):
+        swept = tuple(zip(names, values, strict=True))
+        changes = {**fixed, **dict(swept)}
+        if changes.get("method") == "qlearning" and "ep_rule" not in changes:
+            changes["ep_rule"] = 0
+        label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
+        try:
+            learner = base.with_changes(**changes)
+        except ConfigError as error:
+            raise RegistryError(f"{source}: {where} ({label}): {error}") from None
+        configurations.append(
+            Configuration(
+                experiment=experiment,
+                config_id=f"{experiment}/{grid.name}/{label}",
+                grid=grid,
+                learner=learner,
+                swept=swept,
+            )
+        )
+    return configurations
+
+
+def _learner(source: str, where: str, params: Any) -> LearnerConfig:
+    if not isinstance(params, Mapping):
+        raise RegistryError(f"{source}: [{where}] is not a table")
+    for key in params:
+        if key not in PARAMETERS:
+            raise RegistryError(
+                f"{source}: [{where}]: unknown parameter {key!r}; allowed: {', '.join(PARAMETERS)}"
+            )
+    try:
+        return LearnerConfig(**params)
+    except ConfigError as error:
+        raise RegistryError(f"{source}: [{where}]: {error}") from None
+
+
+def _only_keys(source: str, where: str, table: Mapping[str, Any], allowed: Iterable[str]) -> None:
+    allowed = tuple(allowed)
+    for key in table:
+        if key not in allowed:
+            raise RegistryError(
+                f"{source}: {where}: unknown key {key!r}; allowed: {', '.join(allowed)}"
+            )
+
+
+def select(experiments: Mapping[str, Experiment], names: Iterable[str]) -> list[Experiment]:
+    """The experiments named (``all`` for every one), in the order given, without repeats."""
+    chosen: list[str] = []
+    for name in names:
+        expanded = list(experiments) if name == "all" else [name]
+        for item in expanded:
+            if item not in experiments:
+                raise RegistryError(
+                    f"unknown experiment {item!r}; allowed: {', '.join([*experiments, 'all'])}"
+                )
+            if item not in chosen:
+                chosen.append(item)
+    return [experiments[name] for name in chosen]

@@ -1,0 +1,92 @@
+"""What SPEC §1 asks of a map: L* and the statistics of walks driven by the rules alone.
+
+Walk `w` draws from run `w`'s stream (`rsrl.runs.run_generator(root_seed, w)`), so it is
+exactly the first shallow-trial episode of run `w` (when that reaches the goal within the cap).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rsrl.engine import rule_walk_lengths
+from rsrl.grid import Grid, shortest_path
+from rsrl.rules import PAPER_RULES, Rule
+from rsrl.runs import run_generator
+
+CAP_FACTOR = 100
+"""Walks stop after CAP_FACTOR·L* steps (SPEC §1's longest horizon)."""
+
+
+@dataclass(frozen=True)
+class WalkStatistics:
+    """Rule-only walk lengths of one map, summarised in units of steps and of L*."""
+
+    map: str
+    shortest_path: int
+    walks: int
+    within_10: float
+    within_100: float
+    median: float
+    mean: float
+    p95: float
+
+    def describe(self) -> str:
+        l_star = self.shortest_path
+        return (
+            f"L* {l_star}; rules alone over {self.walks} walks: {self.within_10:.1%} within "
+            f"10·L*, {self.within_100:.1%} within 100·L*, median {self.median:g} steps "
+            f"({self.median / l_star:.2f}·L*), mean {self.mean:.1f}, 95th percentile {self.p95:g}"
+        )
+
+
+def walk_lengths(
+    grid: Grid, n_walks: int = 1000, root_seed: int = 0, rules: Rule = PAPER_RULES
+) -> np.ndarray:
+    """Steps of `n_walks` rule-only walks; `CAP_FACTOR·L* + 1` for one that did not arrive."""
+    cap = CAP_FACTOR * grid.shortest_path
+    return np.concatenate(
+        [
+            rule_walk_lengths(grid, run_generator(root_seed, w), 1, max_steps=cap, rules=rules)
+            for w in range(n_walks)
+        ]
+    )
+
+
+def walk_statistics(
+    grid: Grid, n_walks: int = 1000, root_seed: int = 0, rules: Rule = PAPER_RULES
+) -> WalkStatistics:
+    """SPEC §1's map statistics. Unfinished walks count as longer than the cap."""
+    lengths = walk_lengths(grid, n_walks, root_seed, rules)
+    l_star = grid.shortest_path
+    return WalkStatistics(
+        map=grid.name,
+        shortest_path=l_star,
+        walks=n_walks,
+        within_10=float(np.mean(lengths <= 10 * l_star)),
+        within_100=float(np.mean(lengths <= CAP_FACTOR * l_star)),
+        median=float(np.median(lengths)),
+        mean=float(np.mean(lengths)),
+        p95=float(np.percentile(lengths, 95)),
+    )
+
+
+def draw_map(grid: Grid, out: Path) -> Path:
+    """`out/<map>.png`: obstacles, start, goal and a shortest path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rsrl.plots import plot_map
+    from rsrl.store import atomic_write
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    plot_map(grid.obstacles, grid.start, grid.goal, {"shortest path": shortest_path(grid)}, ax=ax)
+    ax.set_title(f"{grid.name} (L* = {grid.shortest_path})")
+    path = Path(out) / f"{grid.name}.png"
+    atomic_write(path, lambda temporary: fig.savefig(temporary, format="png", dpi=120))
+    plt.close(fig)
+    return path

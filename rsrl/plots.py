@@ -1,0 +1,222 @@
+"""Figures: learning curves, convergence per configuration, maps, the paper's two-panel layout.
+
+Plot functions draw on the axis they are given (``ax=None`` makes one), return it, and never read
+files or run experiments; they take the frames of `rsrl.analysis`. Colours come from seaborn's
+colour-blind palette. `save_figure` writes PNG, SVG and PDF that are byte-identical run to run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from string import ascii_lowercase
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from rsrl.analysis import optimal_return
+from rsrl.store import atomic_write
+
+PALETTE = "colorblind"
+"""Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
+BAND_ALPHA = 0.25
+"""Opacity of confidence bands."""
+FIGURE_FORMATS = ("png", "svg", "pdf")
+"""Formats `save_figure` writes, in the order of the paths it returns."""
+PNG_DPI = 200
+"""Resolution of saved PNG files."""
+SVG_HASH_SALT = "rsrl"
+"""Fixed salt for the ids in SVG output, so that files do not change between runs."""
+_SAVE_METADATA: Mapping[str, dict[str, None]] = {
+    "png": {},
+    "svg": {"Date": None},
+    "pdf": {"CreationDate": None},
+}
+_X_LABELS = {
+    "learn_episode": "learning episode",
+    "mean_cumulative_steps": "environment steps, incl. shallow trials (mean over runs)",
+}
+
+Point = tuple[int, int]
+Label = str | Mapping[str, str]
+
+
+def _axes(ax: Axes | None) -> Axes:
+    return ax if ax is not None else plt.subplots()[1]
+
+
+def _text(value: object) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _labels(frame: pd.DataFrame, label: Label) -> dict[str, str]:
+    """Legend text per config_id, in order of appearance: a column's value or a mapping."""
+    configs = frame.drop_duplicates("config_id")
+    if isinstance(label, str):
+        return dict(zip(configs["config_id"], map(_text, configs[label]), strict=True))
+    return {config_id: label[config_id] for config_id in configs["config_id"]}
+
+
+def _legend(ax: Axes, label: Label) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        title = label if isinstance(label, str) and label != "config_id" else None
+        ax.legend(title=title, fontsize="small")
+
+
+def plot_learning_curves(
+    curves: pd.DataFrame,
+    *,
+    label: Label = "config_id",
+    x: str = "learn_episode",
+    ax: Axes | None = None,
+) -> Axes:
+    """Mean return per learning episode with its CI band, one line per configuration.
+
+    `curves` is a frame of `rsrl.analysis.learning_curves`. `label` names each line by a column's
+    value (that column then titles the legend) or by a mapping from config_id. `x` is
+    ``"learn_episode"`` or ``"mean_cumulative_steps"`` (sample efficiency in environment steps,
+    shallow trials included). The optimal return of each map present is a dashed line.
+    """
+    ax = _axes(ax)
+    labels = _labels(curves, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    for (config_id, text), colour in zip(labels.items(), colours, strict=True):
+        curve = curves[curves["config_id"] == config_id]
+        ax.plot(curve[x], curve["mean_return"], color=colour, label=text)
+        ax.fill_between(curve[x], curve["ci_low"], curve["ci_high"], color=colour, alpha=BAND_ALPHA)
+    optimal = np.unique(
+        optimal_return(curves["shortest_path"], curves["r_goal"], curves["r_learn_step"])
+    )
+    for k, value in enumerate(optimal):
+        text = "optimal return" if k == 0 else None
+        ax.axhline(value, color="0.3", linestyle="--", linewidth=1, label=text)
+    ax.set_xlabel(_X_LABELS.get(x, x))
+    ax.set_ylabel("return (mean over runs, 95% CI)")
+    _legend(ax, label)
+    return ax
+
+
+def plot_convergence(
+    summary: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+) -> Axes:
+    """Median convergence episode per configuration with its CI as error bars.
+
+    `summary` is a frame of `rsrl.analysis.config_summary`. An infinite median or bound (half
+    or more of the runs censored) is drawn at learning episodes + 1, marked by a dotted line
+    "not converged"; a censored median gets a hollow marker.
+    """
+    ax = _axes(ax)
+    labels = _labels(summary, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    cap = float(summary["learn_episodes"].max() + 1)
+    shown = summary[["median_convergence_episode", "ci_low", "ci_high"]].clip(upper=cap)
+    for k, (row, colour) in enumerate(zip(shown.itertuples(), colours, strict=True)):
+        median = row.median_convergence_episode
+        ax.errorbar(
+            [k],
+            [median],
+            yerr=[[median - row.ci_low], [row.ci_high - median]],
+            fmt="o",
+            color=colour,
+            markerfacecolor="none" if median == cap else colour,
+            capsize=4,
+        )
+    if np.isinf(summary[["median_convergence_episode", "ci_high"]].to_numpy()).any():
+        ax.axhline(cap, color="0.3", linestyle=":", linewidth=1, label="not converged")
+        ax.legend(fontsize="small")
+    ax.set_xticks(range(len(labels)), list(labels.values()))
+    if isinstance(label, str) and label != "config_id":
+        ax.set_xlabel(label)
+    ax.set_ylabel("convergence episode (median, 95% CI)")
+    return ax
+
+
+def plot_map(
+    blocked: np.ndarray,
+    start: Point,
+    goal: Point,
+    paths: Mapping[str, Sequence[Point]] | None = None,
+    *,
+    ax: Axes | None = None,
+) -> Axes:
+    """A grid map: obstacles dark, origin lower-left (y up), start red and goal green dots.
+
+    `blocked[y, x]` is True for obstacles; `start`, `goal` and the cells of each path in `paths`
+    (drawn as lines through cell centres, named in the legend) are (x, y).
+    """
+    ax = _axes(ax)
+    paths = dict(paths or {})
+    height, width = blocked.shape
+    ax.imshow(
+        np.asarray(blocked, dtype=int),
+        origin="lower",
+        cmap=ListedColormap(["white", "0.2"]),
+        vmin=0,
+        vmax=1,
+        extent=(-0.5, width - 0.5, -0.5, height - 0.5),
+        interpolation="nearest",
+    )
+    for (name, path), colour in zip(
+        paths.items(), sns.color_palette(PALETTE, len(paths)), strict=True
+    ):
+        cells = np.asarray(path, dtype=float).reshape(-1, 2)
+        ax.plot(cells[:, 0], cells[:, 1], color=colour, linewidth=2, label=name)
+    ax.plot([start[0]], [start[1]], "o", color="red", markersize=8, label="start")
+    ax.plot([goal[0]], [goal[1]], "o", color="green", markersize=8, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.5, width - 0.5)
+    ax.set_ylim(-0.5, height - 0.5)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2 + len(paths))
+    return ax
+
+
+def paper_figure(
+    frame: pd.DataFrame,
+    plot: Callable[..., Axes] = plot_learning_curves,
+    *,
+    maps: Sequence[str] = ("map_a", "map_b"),
+    figsize: tuple[float, float] = (12.0, 4.5),
+    **kwargs: object,
+) -> Figure:
+    """The paper's layout: one panel per map, titled "(a) map_a", "(b) map_b".
+
+    Each panel is ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. with
+    `plot_learning_curves` on curves or `plot_convergence` on a summary.
+    """
+    fig, axes = plt.subplots(1, len(maps), figsize=figsize, layout="constrained", squeeze=False)
+    for letter, panel, name in zip(ascii_lowercase, axes[0], maps, strict=False):
+        plot(frame[frame["map"] == name], ax=panel, **kwargs)
+        panel.set_title(f"({letter}) {name}")
+    return fig
+
+
+def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:
+    """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
+
+    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt) and each file is written
+    atomically with mode 0644, so an interrupted save never leaves a partial figure.
+    """
+    paths = []
+    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+        for fmt in FIGURE_FORMATS:
+            write = partial(
+                fig.savefig,
+                format=fmt,
+                dpi=PNG_DPI,
+                metadata=_SAVE_METADATA[fmt],
+                bbox_inches="tight",
+            )
+            paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
+    return tuple(paths)

@@ -1,0 +1,466 @@
+"""Tests of rsrl.analysis on frames small enough to check by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rsrl import analysis
+
+L_STAR = 10
+"""Shortest path of the hand-made runs: an episode is near-optimal at ceil(1.1 * 10) = 11 steps."""
+
+
+def run_frame(
+    learn_steps: list[int],
+    *,
+    config_id: str = "fig2/map_a/alpha=0.5",
+    seed: int = 0,
+    rule_steps: tuple[int, ...] = (30, 20),
+    reached: list[bool] | None = None,
+    experiment: str = "fig2",
+    map_name: str = "map_a",
+    method: str = "rsrl",
+    alpha: float = 0.5,
+) -> pd.DataFrame:
+    """The episode table of one run: `rule_steps` rule episodes, then `learn_steps`."""
+    ep_rule = len(rule_steps)
+    steps = np.array([*rule_steps, *learn_steps])
+    n = len(steps)
+    reached_goal = np.array([True] * ep_rule + (reached or [True] * len(learn_steps)))
+    returns = np.where(reached_goal, 1000.0 - (steps - 1), -steps.astype(float))
+    return pd.DataFrame(
+        {
+            "experiment": experiment,
+            "config_id": config_id,
+            "map": map_name,
+            "method": method,
+            "alpha": alpha,
+            "epsilon": 0.01,
+            "gamma": 0.95,
+            "ep_rule": ep_rule,
+            "r_goal": 1000.0,
+            "r_rule_step": 1.0,
+            "r_learn_step": -1.0,
+            "seed": seed,
+            "episode": np.arange(1, n + 1),
+            "phase": ["rule"] * ep_rule + ["learn"] * len(learn_steps),
+            "steps": steps,
+            "return": returns,
+            "reached_goal": reached_goal,
+            "truncated": ~reached_goal,
+            "shortest_path": L_STAR,
+        }
+    )
+
+
+def test_threshold_is_the_ceiling_without_float_error():
+    assert analysis.convergence_threshold(10) == 11
+    assert analysis.convergence_threshold(30) == 33  # 1.1 * 30 = 33.000000000000004
+    assert analysis.convergence_threshold(38) == 42
+    assert list(analysis.convergence_threshold(np.array([20, 21]), tolerance=1.0)) == [20, 21]
+
+
+def test_optimal_return_is_goal_reward_plus_step_rewards():
+    assert analysis.optimal_return(38, 1000.0, -1.0) == 963.0
+    assert analysis.optimal_return(1, 1000.0, -1.0) == 1000.0
+
+
+def test_run_converges_at_first_full_window():
+    runs = analysis.run_convergence(run_frame([30, 20, *[11] * 10]))
+    row = runs.iloc[0]
+    assert bool(row.converged)
+    assert row.convergence_episode == 3
+    # rule phase 30 + 20, then learning episodes 1 and 2 (30 + 20) before convergence
+    assert row.steps_to_convergence == 100
+    assert row.rule_steps == 50
+    assert row.total_steps == 50 + 50 + 110
+    assert row.learn_episodes == 12
+
+
+def test_run_never_converging_is_censored_and_kept():
+    runs = analysis.run_convergence(run_frame([12] * 15))
+    assert len(runs) == 1
+    assert not runs.converged.iloc[0]
+    assert np.isnan(runs.convergence_episode.iloc[0])
+    assert np.isnan(runs.steps_to_convergence.iloc[0])
+
+
+def test_a_broken_window_does_not_count_and_a_later_loss_does_not_matter():
+    broken = [*[11] * 9, 50, *[11] * 10]
+    assert analysis.run_convergence(run_frame(broken)).convergence_episode.iloc[0] == 11
+    lost = [*[11] * 10, *[50] * 5]
+    assert analysis.run_convergence(run_frame(lost)).convergence_episode.iloc[0] == 1
+    too_short = [11] * 9
+    assert not analysis.run_convergence(run_frame(too_short)).converged.iloc[0]
+
+
+def test_short_but_unfinished_episodes_are_not_near_optimal():
+    steps = [5] * 10
+    runs = analysis.run_convergence(run_frame(steps, reached=[True] * 9 + [False]))
+    assert not runs.converged.iloc[0]
+
+
+def test_window_and_tolerance_are_parameters():
+    steps = [12, 12, 50, 11, 11, 11]
+    assert analysis.run_convergence(run_frame(steps), window=3).convergence_episode.iloc[0] == 4
+    relaxed = analysis.run_convergence(run_frame(steps), window=2, tolerance=1.2)
+    assert relaxed.convergence_episode.iloc[0] == 1
+
+
+def test_windows_do_not_span_two_runs():
+    frame = pd.concat([run_frame([50, *[11] * 5], seed=0), run_frame([11] * 5, seed=1)])
+    runs = analysis.run_convergence(frame, window=6)
+    assert not runs.converged.any()
+
+
+def test_row_order_does_not_matter_and_runs_are_sorted():
+    frame = pd.concat(
+        [
+            run_frame([11] * 10, config_id="b", seed=1, alpha=0.7),
+            run_frame([50, *[11] * 10], config_id="b", seed=0, alpha=0.7),
+            run_frame([12] * 10, config_id="a", seed=0, alpha=0.4),
+        ]
+    )
+    expected = analysis.run_convergence(frame)
+    shuffled = analysis.run_convergence(frame.sample(frac=1.0, random_state=1))
+    pd.testing.assert_frame_equal(expected, shuffled)
+    assert list(zip(expected.config_id, expected.seed, strict=True)) == [
+        ("a", 0),
+        ("b", 0),
+        ("b", 1),
+    ]
+    assert list(expected.convergence_episode.fillna(-1)) == [-1, 2, 1]
+
+
+def test_returns_of_the_run():
+    runs = analysis.run_convergence(run_frame([11, 21, 31, 41]), last=2)
+    # returns 1000 - (steps - 1): 990, 980, 970, 960
+    assert runs.mean_return.iloc[0] == 975.0
+    assert runs.final_return.iloc[0] == 965.0
+
+
+def test_gaps_in_learning_episodes_are_refused():
+    frame = run_frame([11] * 5)
+    with pytest.raises(ValueError, match="without gaps"):
+        analysis.run_convergence(frame.drop(index=4))
+    with pytest.raises(ValueError, match="lacks the columns: shortest_path"):
+        analysis.run_convergence(frame.drop(columns="shortest_path"))
+
+
+def test_bootstrap_of_constant_values_is_that_value():
+    estimate, low, high = analysis.bootstrap_ci(np.full(5, 3.0))
+    assert (estimate, low, high) == (3.0, 3.0, 3.0)
+
+
+def test_bootstrap_ci_covers_a_known_mean():
+    values = np.linspace(3.0, 7.0, 41)  # mean 5, standard error sd / sqrt(41) = 0.19
+    estimate, low, high = analysis.bootstrap_ci(values, seed=3)
+    assert estimate == pytest.approx(5.0)
+    assert low < 5.0 < high
+    standard_error = values.std() / np.sqrt(len(values))
+    assert high - low == pytest.approx(2 * 1.96 * standard_error, rel=0.1)
+
+
+def test_bootstrap_is_seeded_and_resamples_whole_runs():
+    values = np.arange(12.0).reshape(6, 2) ** 2
+    first = analysis.bootstrap_ci(values, seed=5)
+    assert np.array_equal(first[1], analysis.bootstrap_ci(values, seed=5)[1])
+    column = analysis.bootstrap_ci(values[:, 1], seed=5)
+    assert np.allclose([first[1][1], first[2][1]], column[1:])
+
+
+def test_percentiles_are_order_statistics():
+    low, high = analysis._percentiles(np.arange(1.0, 41.0), 0.95)
+    assert (low, high) == (1.0, 39.0)  # ceil(40 * 0.025) = 1st and ceil(40 * 0.975) = 39th
+
+
+def test_bootstrap_median_keeps_infinity():
+    estimate, low, high = analysis.bootstrap_ci([1.0, 2.0, np.inf], statistic="median")
+    assert estimate == 2.0
+    assert low == 1.0
+    assert high == np.inf
+
+
+def test_learning_curves_average_runs_per_episode():
+    frame = pd.concat([run_frame([11, 21], seed=0), run_frame([31, 41], seed=1)])
+    curves = analysis.learning_curves(frame)
+    assert list(curves.learn_episode) == [1, 2]
+    assert list(curves.runs) == [2, 2]
+    # returns: run 0 990, 980; run 1 970, 960
+    assert list(curves.mean_return) == [980.0, 970.0]
+    assert np.all(curves.ci_low >= [970.0, 960.0])
+    assert np.all(curves.ci_high <= [990.0, 980.0])
+    # 50 rule steps per run, then 11 + 31 and 11 + 21 + 31 + 41 steps
+    assert list(curves.mean_cumulative_steps) == [50 + 21, 50 + 52]
+    assert curves.config_id.iloc[0] == "fig2/map_a/alpha=0.5"
+    assert "seed" not in curves
+
+
+def test_config_summary_counts_censored_runs_as_infinite():
+    frame = pd.concat(
+        [
+            run_frame([50, 50, *[11] * 10], seed=0),  # converges at 3
+            run_frame([50, 50, 50, 50, *[11] * 10], seed=1),  # at 5
+            run_frame([50] * 14, seed=2),  # censored
+        ]
+    )
+    summary = analysis.config_summary(analysis.run_convergence(frame))
+    row = summary.iloc[0]
+    assert row.runs == 3
+    assert row.converged_fraction == pytest.approx(2 / 3)
+    assert row.median_convergence_episode == 5
+    assert row.ci_low == 3
+    assert row.ci_high == np.inf
+    assert row.optimal_return == 991.0
+    half = analysis.config_summary(analysis.run_convergence(frame[frame.seed != 1]))
+    assert half.median_convergence_episode.iloc[0] == np.inf
+
+
+def runs_table(
+    config_id: str,
+    episodes: list[float],
+    *,
+    experiment: str = "fig2",
+    map_name: str = "map_a",
+    method: str = "rsrl",
+    learn_episodes: int = 100,
+    mean_return: list[float] | None = None,
+    **parameters: float,
+) -> pd.DataFrame:
+    """A run table as `run_convergence` gives, one run per value (NaN: censored)."""
+    episode = np.array(episodes, dtype=float)
+    converged = ~np.isnan(episode)
+    config = {"alpha": 0.5, "epsilon": 0.01, "gamma": 0.95, "ep_rule": 40, **parameters}
+    return pd.DataFrame(
+        {
+            "experiment": experiment,
+            "config_id": config_id,
+            "map": map_name,
+            "method": method,
+            **config,
+            "r_goal": 1000.0,
+            "r_rule_step": 1.0,
+            "r_learn_step": -1.0,
+            "shortest_path": L_STAR,
+            "seed": np.arange(len(episodes)),
+            "converged": converged,
+            "convergence_episode": episode,
+            "steps_to_convergence": episode * 100,
+            "rule_steps": 400,
+            "total_steps": 50_000,
+            "learn_episodes": learn_episodes,
+            "mean_return": mean_return if mean_return is not None else 900.0,
+            "final_return": 990.0,
+        }
+    )
+
+
+def test_paired_difference_on_hand_data():
+    runs = pd.concat(
+        [runs_table("rsrl", [2, 3, 4], method="rsrl"), runs_table("q", [5, 7, np.nan])]
+    )
+    # differences 2 - 5, 3 - 7, 4 - (100 + 1): -3, -4, -97
+    median = analysis.paired_difference(runs, "rsrl", "q")
+    assert median.estimate == -4.0
+    assert median.pairs == 3
+    assert (median.treatment_censored, median.control_censored) == (0, 1)
+    assert median.ci_low >= -97 and median.ci_high <= -3
+    mean = analysis.paired_difference(runs, "rsrl", "q", statistic="mean")
+    assert mean.estimate == pytest.approx(-104 / 3)
+    # steps: 200 - 500, 300 - 700, 400 - 50_000 (censored: the run's total steps)
+    steps = analysis.paired_difference(runs, "rsrl", "q", metric="steps_to_convergence")
+    assert steps.estimate == -400.0
+
+
+def test_paired_difference_uses_common_seeds_only():
+    runs = pd.concat([runs_table("a", [1, 2, 3]), runs_table("b", [4, 6])])
+    assert analysis.paired_difference(runs, "a", "b").pairs == 2
+    with pytest.raises(ValueError, match="no runs of configuration 'c'"):
+        analysis.paired_difference(runs, "a", "c")
+
+
+def test_method_comparison_pairs_methods_within_each_map():
+    runs = pd.concat(
+        [
+            runs_table("a/rsrl", [2, 3], experiment="fig5", method="rsrl"),
+            runs_table("a/q", [5, 7], experiment="fig5", method="qlearning", ep_rule=0),
+            runs_table("b/rsrl", [9, 9], experiment="fig5", map_name="map_b", method="rsrl"),
+            runs_table("b/q", [9, 9], experiment="fig5", map_name="map_b", method="qlearning"),
+        ]
+    )
+    table = analysis.method_comparison(runs, metrics=("convergence_episode",))
+    assert list(table["map"]) == ["map_a", "map_b"]
+    assert list(table.estimate) == [-3.5, 0.0]
+    assert list(table.treatment) == ["a/rsrl", "b/rsrl"]
+
+
+def sweep(
+    parameter: str,
+    values: list[float],
+    episodes: list[list[float]],
+    *,
+    experiment: str,
+    map_name: str = "map_a",
+    **kwargs,
+) -> pd.DataFrame:
+    return pd.concat(
+        runs_table(
+            f"{experiment}/{map_name}/{parameter}={value}",
+            runs,
+            experiment=experiment,
+            map_name=map_name,
+            **{parameter: value},
+            **kwargs,
+        )
+        for value, runs in zip(values, episodes, strict=True)
+    )
+
+
+NOISE = [0, 1, 2, 0, 1, 2]
+"""Per-seed offsets shared by every configuration (common random numbers)."""
+
+
+def episodes_by(medians: list[float]) -> list[list[float]]:
+    return [[m + n for n in NOISE] for m in medians]
+
+
+def test_claim_c2_both_verdicts():
+    alphas = [0.4, 0.5, 0.6]
+    good = sweep("alpha", alphas, episodes_by([20, 15, 10]), experiment="fig2")
+    (claim,) = analysis.claim_c2(good)
+    assert (claim.claim, claim.map, claim.verdict) == ("C2", "map_a", "reproduced")
+    assert "alpha 0.6 − 0.4" in claim.evidence
+    slower = sweep("alpha", alphas, episodes_by([10, 15, 20]), experiment="fig2")
+    assert analysis.claim_c2(slower)[0].verdict == "not reproduced"
+    censored = episodes_by([20, 15, 10])
+    censored[0][:3] = [np.nan] * 3
+    not_all = sweep("alpha", alphas, censored, experiment="fig2")
+    assert analysis.claim_c2(not_all)[0].verdict == "not reproduced"
+
+
+def test_claim_c3_both_verdicts():
+    epsilons = [0.01, 0.1, 0.2]
+    episodes = episodes_by([10, 10, 10])
+
+    def returns(levels: list[float]) -> pd.DataFrame:
+        return pd.concat(
+            runs_table(
+                f"e={e}",
+                runs,
+                experiment="fig3",
+                epsilon=e,
+                mean_return=[level - n for n in NOISE],
+            )
+            for e, runs, level in zip(epsilons, episodes, levels, strict=True)
+        )
+
+    (lower,) = analysis.claim_c3(returns([950.0, 900.0, 850.0]))
+    assert lower.verdict == "reproduced"
+    assert "0.2 − 0.01" in lower.evidence
+    assert analysis.claim_c3(returns([950.0, 960.0, 850.0]))[0].verdict == "not reproduced"
+
+
+def fig4(map_b_medians: list[float]) -> pd.DataFrame:
+    return pd.concat(
+        [
+            sweep("ep_rule", [20, 30, 40, 50], episodes_by([8, 5, 5, 5]), experiment="fig4"),
+            sweep(
+                "ep_rule",
+                [50, 100, 150, 200],
+                episodes_by(map_b_medians),
+                experiment="fig4",
+                map_name="map_b",
+            ),
+        ]
+    )
+
+
+def test_claim_c4_both_verdicts():
+    claims = analysis.claim_c4(fig4([40, 20, 10, 10]))
+    assert [(c.map, c.verdict) for c in claims] == [
+        ("map_a", "reproduced"),
+        ("map_b", "reproduced"),
+        ("map_a vs map_b", "reproduced"),
+    ]
+    # map_a saturates at 30 (more does not help), map_b still gains beyond 100
+    assert "(20, 30]" in claims[2].evidence and "(100, 150]" in claims[2].evidence
+    flat = analysis.claim_c4(fig4([10, 10, 10, 10]))
+    assert [c.verdict for c in flat] == ["reproduced", "not reproduced", "not reproduced"]
+    # map_b gains only at its first step: it stops in (50, 100], above map_a's (20, 30]
+    early = analysis.claim_c4(fig4([20, 10, 10, 10]))
+    assert early[2].verdict == "reproduced"
+
+
+def test_claim_c4_saturating_at_the_largest_value_is_open_ended():
+    runs = sweep("ep_rule", [20, 30], episodes_by([8, 5]), experiment="fig4")
+    harder = sweep("ep_rule", [50, 100], episodes_by([9, 5]), experiment="fig4", map_name="map_b")
+    runs = pd.concat([runs, harder])
+    claims = analysis.claim_c4(runs)
+    assert "(20, inf]" in claims[2].evidence
+    assert claims[2].verdict == "not reproduced"
+
+
+def fig5(rsrl: list[float], qlearning: list[float]) -> pd.DataFrame:
+    return pd.concat(
+        [
+            runs_table("fig5/map_a/rsrl", rsrl, experiment="fig5"),
+            runs_table("fig5/map_a/q", qlearning, experiment="fig5", method="qlearning"),
+        ]
+    )
+
+
+def test_claim_c5_both_verdicts():
+    faster = fig5([5, 6, 7, 5, 6, 7], [50, 60, np.nan, 55, 65, 70])
+    (claim,) = analysis.claim_c5(faster)
+    assert claim.verdict == "reproduced"
+    assert "1 Q-learning runs censored" in claim.evidence
+    slower = fig5([50, 60, 70, 55, 65, 70], [5, 6, 7, 5, 6, 7])
+    assert analysis.claim_c5(slower)[0].verdict == "not reproduced"
+    neither = fig5([np.nan] * 4, [np.nan] * 4)
+    assert analysis.claim_c5(neither)[0].verdict == "not reproduced"
+
+
+def test_claims_table_decides_each_present_experiment():
+    runs = pd.concat(
+        [
+            sweep("alpha", [0.4, 0.6], episodes_by([20, 10]), experiment="fig2"),
+            fig4([40, 20, 10, 10]),
+            fig5([5, 6, 7], [50, 60, 70]),
+        ]
+    )
+    table = analysis.claims_table(runs, n_boot=200)
+    assert list(table.columns) == ["claim", "map", "verdict", "criterion", "evidence"]
+    assert list(table.claim) == ["C2", "C4", "C4", "C4", "C5"]
+    assert set(table.verdict) == {"reproduced"}
+    assert table.criterion.str.endswith(".").all()
+
+
+def test_convergence_table_columns_and_swept_parameter():
+    runs = pd.concat(
+        [
+            sweep("alpha", [0.4, 0.6], episodes_by([20, 10]), experiment="fig2"),
+            fig5([5, 6, 7], [50, 60, 70]).assign(
+                ep_rule=lambda f: np.where(f.method == "rsrl", 40, 0)
+            ),
+        ]
+    )
+    table = analysis.convergence_table(analysis.config_summary(runs, n_boot=200))
+    assert list(table.columns) == [
+        "experiment",
+        "config_id",
+        "map",
+        "method",
+        "parameter",
+        "value",
+        "runs",
+        "converged_fraction",
+        "median_convergence_episode",
+        "ci_low",
+        "ci_high",
+        "final_return",
+    ]
+    assert list(table.parameter) == ["alpha", "alpha", "method", "method"]
+    assert list(table.value) == [0.4, 0.6, "rsrl", "qlearning"]
+    assert list(table.median_convergence_episode) == [21.0, 11.0, 6.0, 60.0]

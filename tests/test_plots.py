@@ -1,0 +1,187 @@
+"""Tests of rsrl.plots: what is drawn is the data, and saved figures are reproducible."""
+
+from __future__ import annotations
+
+import stat
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.collections import PolyCollection
+
+from rsrl import analysis, plots
+
+
+@pytest.fixture(autouse=True)
+def agg_backend():
+    """Draw headless and close every figure a test made."""
+    plt.switch_backend("Agg")
+    yield
+    plt.close("all")
+
+
+def curves_frame() -> pd.DataFrame:
+    """Learning curves of two configurations on one map (L* = 10, optimal return 991)."""
+    rows = []
+    for config_id, alpha, level in (("a", 0.4, 900.0), ("b", 0.6, 950.0)):
+        for episode in (1, 2, 3):
+            mean = level + 10 * episode
+            rows.append(
+                {
+                    "config_id": config_id,
+                    "map": "map_a",
+                    "alpha": alpha,
+                    "shortest_path": 10,
+                    "r_goal": 1000.0,
+                    "r_learn_step": -1.0,
+                    "learn_episode": episode,
+                    "mean_return": mean,
+                    "ci_low": mean - 5,
+                    "ci_high": mean + 5,
+                    "mean_cumulative_steps": 100.0 * episode,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def test_curves_are_the_group_means_with_their_bands():
+    curves = curves_frame()
+    ax = plots.plot_learning_curves(curves, label="alpha")
+    solid = [line for line in ax.lines if line.get_linestyle() == "-"]
+    assert [line.get_label() for line in solid] == ["0.4", "0.6"]
+    for line, (_, curve) in zip(solid, curves.groupby("config_id"), strict=True):
+        assert list(line.get_xdata()) == [1, 2, 3]
+        assert list(line.get_ydata()) == list(curve.mean_return)
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 2
+    corners = {tuple(point) for point in bands[0].get_paths()[0].vertices}
+    low = {(1.0, 905.0), (2.0, 915.0), (3.0, 925.0)}
+    high = {(1.0, 915.0), (2.0, 925.0), (3.0, 935.0)}
+    assert corners == low | high
+    assert ax.get_legend().get_title().get_text() == "alpha"
+
+
+def test_optimal_return_is_a_dashed_reference_line():
+    ax = plots.plot_learning_curves(curves_frame())
+    (reference,) = [line for line in ax.lines if line.get_linestyle() == "--"]
+    assert list(reference.get_ydata()) == [991.0, 991.0]
+    assert reference.get_label() == "optimal return"
+
+
+def test_curves_against_environment_steps_and_mapped_labels():
+    ax = plots.plot_learning_curves(
+        curves_frame(), x="mean_cumulative_steps", label={"a": "slow", "b": "fast"}
+    )
+    assert list(ax.lines[0].get_xdata()) == [100.0, 200.0, 300.0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()][:2] == ["slow", "fast"]
+    assert "environment steps" in ax.get_xlabel()
+
+
+def test_given_axis_is_used_and_returned():
+    fig, ax = plt.subplots()
+    assert plots.plot_learning_curves(curves_frame(), ax=ax) is ax
+    assert len(fig.axes) == 1
+
+
+def summary_frame() -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "config_id": ["a", "b"],
+            "map": "map_a",
+            "alpha": [0.4, 0.6],
+            "learn_episodes": 600,
+            "median_convergence_episode": [12.0, np.inf],
+            "ci_low": [10.0, 300.0],
+            "ci_high": [15.0, np.inf],
+        }
+    )
+
+
+def test_convergence_points_and_censored_cap():
+    ax = plots.plot_convergence(summary_frame(), label="alpha")
+    points = [line for line in ax.lines if line.get_marker() == "o"]
+    assert [list(p.get_ydata()) for p in points] == [[12.0], [601.0]]
+    assert [list(p.get_xdata()) for p in points] == [[0], [1]]
+    assert points[1].get_markerfacecolor() == "none"
+    (cap,) = [line for line in ax.lines if line.get_linestyle() == ":"]
+    assert list(cap.get_ydata()) == [601.0, 601.0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.4", "0.6"]
+
+
+def test_map_has_origin_lower_left_and_marks_start_goal_and_paths():
+    blocked = np.zeros((3, 4), dtype=bool)
+    blocked[0, 3] = True  # the cell x = 3, y = 0: bottom right
+    ax = plots.plot_map(blocked, (0, 2), (3, 1), {"greedy": [(0, 2), (1, 2), (1, 1)]})
+    (image,) = ax.images
+    assert image.origin == "lower"
+    assert np.array_equal(image.get_array(), blocked.astype(int))
+    assert image.get_extent() == [-0.5, 3.5, -0.5, 2.5]
+    lines = {line.get_label(): line for line in ax.lines}
+    assert (list(lines["start"].get_xdata()), list(lines["start"].get_ydata())) == ([0], [2])
+    assert (list(lines["goal"].get_xdata()), list(lines["goal"].get_ydata())) == ([3], [1])
+    assert lines["start"].get_color() == "red" and lines["goal"].get_color() == "green"
+    assert list(lines["greedy"].get_xydata().ravel()) == [0, 2, 1, 2, 1, 1]
+    assert ax.get_aspect() == 1.0
+
+
+def test_paper_figure_has_one_titled_panel_per_map():
+    curves = pd.concat([curves_frame(), curves_frame().assign(map="map_b", config_id="c")])
+    fig = plots.paper_figure(curves, label="config_id")
+    assert [ax.get_title() for ax in fig.axes] == ["(a) map_a", "(b) map_b"]
+    assert [len(ax.get_legend().get_texts()) for ax in fig.axes] == [3, 2]
+
+
+def test_paper_figure_takes_the_plot_function():
+    summary = pd.concat([summary_frame(), summary_frame().assign(map="map_b")])
+    fig = plots.paper_figure(summary, plots.plot_convergence, label="alpha")
+    assert [ax.get_xlabel() for ax in fig.axes] == ["alpha", "alpha"]
+
+
+def figure() -> plt.Figure:
+    curves = analysis.learning_curves(
+        pd.DataFrame(
+            {
+                "experiment": "fig2",
+                "config_id": "a",
+                "map": "map_a",
+                "method": "rsrl",
+                "alpha": 0.5,
+                "epsilon": 0.01,
+                "gamma": 0.95,
+                "ep_rule": 0,
+                "r_goal": 1000.0,
+                "r_rule_step": 1.0,
+                "r_learn_step": -1.0,
+                "seed": [0, 0, 1, 1],
+                "episode": [1, 2, 1, 2],
+                "phase": "learn",
+                "steps": [20, 12, 30, 10],
+                "return": [981.0, 989.0, 971.0, 991.0],
+                "reached_goal": True,
+                "shortest_path": 10,
+            }
+        ),
+        n_boot=100,
+    )
+    return plots.paper_figure(pd.concat([curves, curves.assign(map="map_b", config_id="b")]))
+
+
+def test_save_figure_writes_three_identical_files(tmp_path):
+    fig = figure()
+    first = plots.save_figure(fig, tmp_path / "one", "fig2")
+    second = plots.save_figure(figure(), tmp_path / "two", "fig2")
+    assert [path.name for path in first] == ["fig2.png", "fig2.svg", "fig2.pdf"]
+    for a, b in zip(first, second, strict=True):
+        assert a.read_bytes() == b.read_bytes()
+        assert stat.S_IMODE(a.stat().st_mode) == 0o644
+    assert first[0].read_bytes().startswith(b"\x89PNG")
+    assert first[2].read_bytes().startswith(b"%PDF")
+    assert b"<dc:date>" not in first[1].read_bytes()
+    assert sorted(p.name for p in (tmp_path / "one").iterdir()) == [
+        "fig2.pdf",
+        "fig2.png",
+        "fig2.svg",
+    ]
+    again = plots.save_figure(fig, tmp_path / "one", "fig2")
+    assert [path.read_bytes() for path in again] == [path.read_bytes() for path in second]

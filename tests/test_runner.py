@@ -1,0 +1,187 @@
+"""The runner: cache hits and misses, --force, damaged files, resume after a kill, job counts
+and backends giving identical tables, quiet progress without a terminal."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import rsrl.runner as runner
+from rsrl.cli import main
+from rsrl.experiments.registry import load_registry, select
+from rsrl.runner import Settings, run_experiments
+from rsrl.store import read_metadata
+
+ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
+SWEEP = (
+    '[[experiment]]\nname = "small"\ntitle = "A small sweep"\n'
+    'panels = [{ map = "room.txt", set = { ep_rule = 3 }, '
+    'vary = { alpha = [0.3, 0.6], method = ["rsrl", "qlearning"] } }]\n'
+    '[[experiment]]\nname = "other"\n'
+    'panels = [{ map = "room.txt", set = { ep_rule = 3, alpha = 0.6 } }]\n'
+)
+
+
+@pytest.fixture
+def sweep(tmp_path: Path) -> Path:
+    (tmp_path / "room.txt").write_text(ROOM)
+    path = tmp_path / "sweep.toml"
+    path.write_text(SWEEP)
+    return path
+
+
+def settings(out: Path, **changes) -> Settings:
+    base = {"seeds": 30, "episodes": 20, "root_seed": 0, "jobs": 1, "out": out}
+    return Settings(**(base | changes))
+
+
+def experiments(sweep: Path, names=("small", "other")):
+    return select(load_registry([sweep]), names)
+
+
+@pytest.fixture
+def count_units(monkeypatch):
+    calls = []
+    original = runner.run_chunk
+
+    def counting(*args, **kwargs):
+        calls.append(args[2])
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "run_chunk", counting)
+    return calls
+
+
+def test_tables_have_every_configuration_seed_and_episode(sweep, tmp_path):
+    (small, other) = run_experiments(experiments(sweep), settings(tmp_path / "out"))
+    table = pd.read_parquet(small)
+    assert table["config_id"].nunique() == 4
+    sizes = table.groupby("config_id").size()
+    assert sizes["small/room/alpha=0.3,method=rsrl"] == 30 * (3 + 20)
+    assert sizes["small/room/alpha=0.3,method=qlearning"] == 30 * 20
+    assert (table["experiment"] == "small").all()
+    meta = read_metadata(small)
+    assert set(meta["configurations"]) == set(table["config_id"])
+    assert meta["configurations"]["small/room/alpha=0.6,method=rsrl"]["swept"] == {
+        "alpha": 0.6, "method": "rsrl"
+    }  # fmt: skip
+    assert meta["seeds"] == 30 and meta["root_seed"] == 0 and "git_commit" in meta
+
+
+def test_identical_configurations_are_computed_once_and_cached(sweep, tmp_path, count_units):
+    run_experiments(experiments(sweep), settings(tmp_path / "out"))
+    # 4 distinct configurations ("other" repeats alpha=0.6 rsrl) x 2 units of <= 25 seeds.
+    assert len(count_units) == 8
+    count_units.clear()
+    first = pd.read_parquet(tmp_path / "out" / "other.parquet")
+    run_experiments(experiments(sweep), settings(tmp_path / "out"))
+    assert count_units == []
+    pd.testing.assert_frame_equal(first, pd.read_parquet(tmp_path / "out" / "other.parquet"))
+    small = pd.read_parquet(tmp_path / "out" / "small.parquet")
+    same = small[small["config_id"] == "small/room/alpha=0.6,method=rsrl"]
+    assert same["steps"].tolist() == first["steps"].tolist()
+
+
+def test_force_recomputes_and_more_seeds_reuse_the_first_units(sweep, tmp_path, count_units):
+    run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out"))
+    count_units.clear()
+    run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out", force=True))
+    assert len(count_units) == 2
+    count_units.clear()
+    run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out", seeds=60))
+    assert [s.start for s in count_units] == [30, 50]  # units 0-25 cached; 25-50 had 25-30 only
+
+
+def test_a_damaged_cache_file_is_reported_and_recomputed(sweep, tmp_path, capsys):
+    out = tmp_path / "out"
+    run_experiments(experiments(sweep, ["other"]), settings(out))
+    clean = pd.read_parquet(out / "other.parquet")
+    (out / "other.parquet").unlink()
+    victim = sorted((out / ".cache").rglob("*.npz"))[0]
+    victim.write_bytes(victim.read_bytes()[:100])
+    run_experiments(experiments(sweep, ["other"]), settings(out))
+    assert "is damaged" in capsys.readouterr().err
+    pd.testing.assert_frame_equal(clean, pd.read_parquet(out / "other.parquet"))
+
+
+def test_job_counts_give_identical_tables(sweep, tmp_path):
+    one = run_experiments(experiments(sweep), settings(tmp_path / "one", jobs=1))
+    two = run_experiments(experiments(sweep), settings(tmp_path / "two", jobs=2))
+    for a, b in zip(one, two, strict=True):
+        pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b))
+
+
+def test_dask_on_a_local_cluster_gives_the_same_tables(sweep, tmp_path):
+    pytest.importorskip("distributed")
+    local = run_experiments(experiments(sweep), settings(tmp_path / "loky", jobs=2))
+    dask = run_experiments(experiments(sweep), settings(tmp_path / "dask", jobs=2, backend="dask"))
+    for a, b in zip(local, dask, strict=True):
+        pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b))
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "rsrl.cli", "run", *args], cwd=cwd,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def test_a_killed_run_resumes_to_the_tables_of_a_clean_run(sweep, tmp_path):
+    args = ("small", "--experiments", str(sweep), "--seeds", "300", "--episodes", "200",
+            "--jobs", "1")  # fmt: skip
+    killed = _cli(*args, "--out", "data", cwd=tmp_path)
+    cache = tmp_path / "data" / ".cache"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(cache.rglob("*.npz"))) < 3:
+        time.sleep(0.05)
+    os.kill(killed.pid, signal.SIGKILL)
+    killed.wait()
+    assert 3 <= len(list(cache.rglob("*.npz"))) < 4 * 12, "killed too late to test resumption"
+    assert not (tmp_path / "data" / "small.parquet").exists()
+    resumed = _cli(*args, "--out", "data", cwd=tmp_path)
+    assert resumed.wait() == 0, resumed.stderr.read()
+    clean = _cli(*args, "--out", "clean", cwd=tmp_path)
+    assert clean.wait() == 0
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "data" / "small.parquet"),
+        pd.read_parquet(tmp_path / "clean" / "small.parquet"),
+    )
+    leftovers = [p for p in (tmp_path / "data").rglob("*") if p.name.endswith(".tmp")]
+    assert leftovers == []
+
+
+def test_progress_is_quiet_without_a_terminal_and_shown_when_asked(sweep, tmp_path, capsys):
+    done = _cli("other", "--experiments", str(sweep), "--seeds", "5", "--episodes", "5",
+                "--out", "data", cwd=tmp_path)  # fmt: skip
+    assert done.wait() == 0
+    assert done.stderr.read() == ""
+    assert "wrote data/other.parquet" in done.stdout.read()
+    run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "x", progress=True))
+    assert "30/30" in capsys.readouterr().err
+
+
+def test_cli_refuses_mixed_and_missing_targets(sweep, tmp_path, capfd):
+    def code(*args):
+        try:
+            return main(["run", *args, "--out", str(tmp_path / "o")])
+        except SystemExit as stop:
+            return stop.code
+
+    assert code() == 2
+    assert "name experiments to run" in capfd.readouterr().err
+    assert code("fig2", "--map", "map_a") == 2
+    assert code("fig2", "--alpha", "0.3") == 2
+    assert "--alpha applies to --map runs" in capfd.readouterr().err
+    assert code("fig9") == 2
+    assert "unknown experiment 'fig9'" in capfd.readouterr().err
+    assert code("fig2", "--backend", "ray") == 2
+    assert "--backend = 'ray' is unknown; allowed: loky, dask" in capfd.readouterr().err
+    assert code("fig2", "--scheduler", "tcp://127.0.0.1:1") == 2
+    assert not (tmp_path / "o").exists()
