@@ -5,8 +5,17 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 INSTALLED := $(VENV)/.installed
+LAB := $(VENV)/.lab
 
-.PHONY: help install test lint format bench clean
+EXPERIMENTS := fig2 fig3 fig4 fig5
+REPORT_NAMES := fig1_maps table1 fig2_learning_rate fig3_exploration fig4_rule_episodes \
+	fig5_rsrl_vs_qlearning
+TABLES := $(EXPERIMENTS:%=data/%.parquet)
+PAGES := $(REPORT_NAMES:%=reports/%.html)
+CSV := reports/tables/convergence.csv reports/tables/claims.csv
+SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
+
+.PHONY: help install test lint format bench report lab clean
 
 help: ## list the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
@@ -16,9 +25,10 @@ $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
+	$(BIN)/python -m ipykernel install --sys-prefix --name rsrl --display-name "rsrl (.venv)"
 	touch $@
 
-install: $(INSTALLED) ## create .venv/ and install rsrl (editable) with its dev extras
+install: $(INSTALLED) ## create .venv/ and install rsrl (editable), its dev extras and its kernel
 	@echo "rsrl installed in $(VENV)/"
 
 lint: $(INSTALLED) ## ruff lint and format check
@@ -35,6 +45,31 @@ test: lint ## lint, then the test suite
 bench: $(INSTALLED) ## benchmarks: engine speed and memory (prints figures)
 	$(BIN)/python benchmarks/bench_engine.py
 
+# rsrl run computes only what its cache lacks and leaves fresh tables alone; touching them
+# tells Make they are fresh for these sources.
+$(TABLES) &: $(INSTALLED) $(SOURCES)
+	$(BIN)/rsrl run all
+	touch $(TABLES)
+
+$(CSV) &: $(TABLES)
+	$(BIN)/rsrl report --tables
+
+reports/%.html: notebooks/%.ipynb $(TABLES) $(SOURCES)
+	$(BIN)/rsrl report $*
+
+reports/index.html: $(PAGES) $(CSV)
+	$(BIN)/rsrl report --index
+
+report: reports/index.html ## run what is not cached, execute the notebooks, write reports/*.html
+	@echo "open reports/index.html"
+
+$(LAB): $(INSTALLED)
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask,notebooks]'
+	touch $@
+
+lab: $(LAB) ## start JupyterLab on notebooks/ with the project's kernel
+	cd notebooks && ../$(BIN)/jupyter lab
+
 clean: ## remove the environment, caches and build files (keeps data/ and reports/)
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

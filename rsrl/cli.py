@@ -85,6 +85,23 @@ def build_parser() -> Parser:
     maps.add_argument("--root-seed", type=int, default=0, help="root of the walks' seed (0)")
     maps.add_argument("--out", type=Path, default=Path("reports/figures"), help="PNG folder")
 
+    report = commands.add_parser("report", help="execute notebooks into reports/*.html")
+    report.description = (
+        "With no options: the CSV tables, every report and the index. NAME... renders only "
+        "those notebooks; --tables and --index write only the tables or the index."
+    )
+    report.add_argument("name", nargs="*", help="report names (default: all)")
+    report.add_argument("--tables", action="store_true", help="write reports/tables/*.csv")
+    report.add_argument("--index", action="store_true", help="write reports/index.html")
+    report.add_argument("--data", type=Path, default=None, help="experiment tables (data/)")
+    report.add_argument("--reports", type=Path, default=None, help="output folder (reports/)")
+
+    export = commands.add_parser("export", help="write episode tables in another format")
+    export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
+    export.add_argument("--format", choices=("csv",), default="csv")
+    export.add_argument("--data", type=Path, default=Path("data"), help="parquet folder (data)")
+    export.add_argument("--out", type=Path, default=Path("reports/tables"), help="CSV folder")
+
     info = commands.add_parser("info", help="print the provenance of a results file")
     info.add_argument("file", type=Path)
     return parser
@@ -95,7 +112,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from rsrl.experiments.registry import RegistryError
 
-    handlers = {"run": _run, "experiments": _experiments, "maps": _maps, "info": _info}
+    handlers = {
+        "run": _run, "experiments": _experiments, "maps": _maps, "report": _report,
+        "export": _export, "info": _info,
+    }  # fmt: skip
     try:
         return handlers[args.command](args)
     except ConfigError as error:
@@ -200,6 +220,54 @@ def _maps(args: argparse.Namespace) -> int:
         stats = walk_statistics(grid, n_walks=args.walks, root_seed=args.root_seed)
         path = draw_map(grid, args.out)
         print(f"{grid.name}: {stats.describe()}; drawn to {path}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from rsrl import paths, report
+
+    data = paths.folder(args.data, paths.DATA)
+    reports = paths.folder(args.reports, paths.REPORTS)
+    unknown = [n for n in args.name if n not in report.REPORTS]
+    if unknown:
+        raise UsageError(f"unknown report {unknown[0]!r}; allowed: {', '.join(report.REPORTS)}")
+    everything = not (args.name or args.tables or args.index)
+    needed = {e for n in (args.name or report.REPORTS) for e in report.REPORTS[n][1]}
+    needed |= set(report.EXPERIMENTS) if (everything or args.tables) else set()
+    missing = sorted(e for e in needed if not (data / f"{e}.parquet").exists())
+    if missing and (args.name or args.tables or everything):
+        raise UsageError(
+            f"{data}: no {missing[0]}.parquet; run `rsrl run {' '.join(missing)}` first"
+        )
+    parameters = {
+        "data_dir": str(data.resolve()),
+        "figures_dir": str((reports / "figures").resolve()),
+    }
+    if everything or args.tables:
+        for path in report.write_tables(data, reports / "tables"):
+            print(f"wrote {path}")
+    for name in args.name or (report.REPORTS if everything else ()):
+        print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
+    if everything or args.index:
+        print(f"wrote {report.write_index(reports, reports / 'tables' / 'claims.csv')}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from rsrl.store import atomic_write, read_table
+
+    names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
+    if not names:
+        raise UsageError(f"--data = {args.data}: no parquet tables to export")
+    missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
+    if missing:
+        raise UsageError(f"{args.data}: no {missing[0]}.parquet to export")
+    for name in names:
+        table = read_table(args.data / f"{name}.parquet")
+        path = atomic_write(
+            args.out / f"{name}.csv", lambda t, table=table: table.to_csv(t, index=False)
+        )
+        print(f"wrote {path} ({len(table):,} rows)")
     return 0
 
 

@@ -6,10 +6,12 @@ exactly the first shallow-trial episode of run `w` (when that reaches the goal w
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from rsrl.engine import rule_walk_lengths
 from rsrl.grid import Grid, shortest_path
@@ -87,6 +89,45 @@ def draw_map(grid: Grid, out: Path) -> Path:
     plot_map(grid.obstacles, grid.start, grid.goal, {"shortest path": shortest_path(grid)}, ax=ax)
     ax.set_title(f"{grid.name} (L* = {grid.shortest_path})")
     path = Path(out) / f"{grid.name}.png"
-    atomic_write(path, lambda temporary: fig.savefig(temporary, format="png", dpi=120))
+    atomic_write(
+        path, lambda temporary: fig.savefig(temporary, format="png", dpi=120, bbox_inches="tight")
+    )
     plt.close(fig)
     return path
+
+
+def statistics_table(stats: Iterable[WalkStatistics]) -> pd.DataFrame:
+    """Walk statistics, one row per map."""
+    return pd.DataFrame(
+        [
+            {
+                "map": s.map, "L*": s.shortest_path, "walks": s.walks,
+                "reached within 10·L*": s.within_10, "reached within 100·L*": s.within_100,
+                "median steps": s.median, "median / L*": s.median / s.shortest_path,
+                "mean steps": s.mean, "95th percentile": s.p95,
+            }
+            for s in stats
+        ]
+    )  # fmt: skip
+
+
+def map_properties(a: WalkStatistics, b: WalkStatistics) -> list[tuple[str, bool, str]]:
+    """SPEC §1's requirements of map_a (`a`) and map_b (`b`): (requirement, met, measured)."""
+    return [
+        ("map_a: rules reach the goal within 10·L* in ≥ 99 % of walks", a.within_10 >= 0.99,
+         f"{a.within_10:.1%}"),
+        ("map_a: median walk ≤ 2.5·L*", a.median <= 2.5 * a.shortest_path,
+         f"{a.median:g} steps = {a.median / a.shortest_path:.2f}·L*"),
+        ("map_b: rules reach the goal within 100·L* in ≥ 95 % of walks", b.within_100 >= 0.95,
+         f"{b.within_100:.1%}"),
+        ("map_b: median walk ≥ 2 × map_a's", b.median >= 2 * a.median,
+         f"{b.median:g} vs {a.median:g} steps ({b.median / a.median:.2f}×)"),
+    ]  # fmt: skip
+
+
+def property_report(a: WalkStatistics, b: WalkStatistics) -> str:
+    """`map_properties` as Markdown lines, each with its verdict."""
+    return "  \n".join(
+        f"{'**met**' if met else '**not met**'}: {text} (measured {measured})"
+        for text, met, measured in map_properties(a, b)
+    )

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from rsrl.config import LearnerConfig
+from rsrl.config import FIELD_NAMES, LearnerConfig
 from rsrl.engine import run_fast
-from rsrl.grid import Cell, Grid
+from rsrl.grid import Cell, Grid, parse_map
 from rsrl.reference import RunResult
 from rsrl.rules import PAPER_RULES, Rule
 
@@ -134,3 +134,31 @@ def greedy_path(grid: Grid, q: np.ndarray, max_length: int | None = None) -> lis
             break
         seen.add(state)
     return path
+
+
+@dataclass(frozen=True)
+class Replay:
+    """Run `run` of a stored configuration recomputed: its map, final Q and a consistency check."""
+
+    grid: Grid
+    q: np.ndarray
+    matches: bool
+    """True when every episode's steps and return equal the stored table's."""
+
+
+def replay_run(table: pd.DataFrame, metadata: dict, config_id: str, run: int) -> Replay:
+    """Recompute run `run` of `config_id` from a results file's table and metadata.
+
+    The map, parameters, root seed and episodes all come from the metadata, so the replay is
+    the stored run itself; `matches` confirms it episode for episode.
+    """
+    stored_config = metadata["configurations"][config_id]
+    map_name = stored_config["map"]
+    grid = parse_map(metadata["maps"][map_name], source=f"{map_name} (metadata)", name=map_name)
+    config = LearnerConfig(**{k: v for k, v in stored_config.items() if k in FIELD_NAMES})
+    result = run_fast(grid, config, metadata["episodes"], run_generator(metadata["root_seed"], run))
+    rows = table[(table["config_id"] == config_id) & (table["seed"] == run)].sort_values("episode")
+    matches = np.array_equal(rows["steps"].to_numpy(), result.steps) and np.array_equal(
+        rows["return"].to_numpy(), result.returns
+    )
+    return Replay(grid=grid, q=result.q, matches=bool(matches))

@@ -39,7 +39,8 @@ def test_run_writes_a_tidy_table_with_metadata(user_map: Path, tmp_path: Path):
     assert (table["alpha"] == 0.6).all() and (table["ep_rule"] == 2).all()  # map_a's Table I
     assert table["steps"].dtype == np.int64 and table["reached_goal"].dtype == bool
     meta = read_metadata(out / "trial.parquet")
-    assert meta["configurations"]["trial"]["ep_rule"] == 2
+    assert (table["config_id"] == "trial/mine/rsrl").all()
+    assert meta["configurations"]["trial/mine/rsrl"]["ep_rule"] == 2
     assert meta["root_seed"] == 0 and meta["seeds"] == 3 and meta["episodes"] == 4
     assert meta["maps"]["mine"] == MAP
     assert {"package_version", "git_commit", "dependencies"} <= set(meta)
@@ -129,7 +130,7 @@ def test_an_existing_table_survives_a_refused_run(user_map: Path, tmp_path: Path
     before = (tmp_path / "mine_rsrl.parquet").read_bytes()
     assert _run_cli(["run", "--map", str(user_map), "--alpha", "7", "--out", str(tmp_path)]) == 2
     assert (tmp_path / "mine_rsrl.parquet").read_bytes() == before
-    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    assert [p.name for p in tmp_path.rglob("*.tmp")] == []
 
 
 def test_console_script_runs_without_a_traceback(user_map: Path, tmp_path: Path):

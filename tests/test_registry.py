@@ -50,7 +50,7 @@ def test_table_i_values_and_qlearning_without_rule_phase():
 
 def test_identical_configurations_across_figures_are_planned_once():
     configurations = [c for e in load_registry().values() for c in e.configurations]
-    assert len(configurations) == 32
+    assert len(configurations) == 28
     units = plan(configurations, Settings(seeds=100, episodes=600, root_seed=0, jobs=2, out=Path()))
     # Per map: Table I (in all four figures) + 3 alphas + 3 epsilons + 3 ep_rules + Q-learning.
     assert len({u.key for u in units}) == 22

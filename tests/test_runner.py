@@ -21,11 +21,12 @@ from rsrl.store import read_metadata
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
+    "[base.room]\nep_rule = 3\n"
     '[[experiment]]\nname = "small"\ntitle = "A small sweep"\n'
-    'panels = [{ map = "room.txt", set = { ep_rule = 3 }, '
+    'panels = [{ map = "room.txt", '
     'vary = { alpha = [0.3, 0.6], method = ["rsrl", "qlearning"] } }]\n'
     '[[experiment]]\nname = "other"\n'
-    'panels = [{ map = "room.txt", set = { ep_rule = 3, alpha = 0.6 } }]\n'
+    'panels = [{ map = "room.txt", set = { alpha = 0.6 } }]\n'
 )
 
 
@@ -60,7 +61,7 @@ def count_units(monkeypatch):
 
 
 def test_tables_have_every_configuration_seed_and_episode(sweep, tmp_path):
-    (small, other) = run_experiments(experiments(sweep), settings(tmp_path / "out"))
+    small, _ = run_experiments(experiments(sweep), settings(tmp_path / "out"))
     table = pd.read_parquet(small)
     assert table["config_id"].nunique() == 4
     sizes = table.groupby("config_id").size()
@@ -96,7 +97,7 @@ def test_force_recomputes_and_more_seeds_reuse_the_first_units(sweep, tmp_path, 
     assert len(count_units) == 2
     count_units.clear()
     run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out", seeds=60))
-    assert [s.start for s in count_units] == [30, 50]  # units 0-25 cached; 25-50 had 25-30 only
+    assert [(s.start, s.stop) for s in count_units] == [(25, 50), (50, 60)]  # 0-25 was cached
 
 
 def test_a_damaged_cache_file_is_reported_and_recomputed(sweep, tmp_path, capsys):

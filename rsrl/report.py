@@ -1,0 +1,164 @@
+"""Notebooks to HTML reports, the tables for papers, and the index page.
+
+Each notebook is executed headlessly with nbclient on the project's own kernel (`KERNEL`, named
+explicitly, installed by `make install`), with a timeout per cell; values for its cell tagged
+``parameters`` are injected in a cell right after it, as papermill does. The HTML hides code.
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import nbformat
+import pandas as pd
+from nbclient import NotebookClient
+from nbconvert import HTMLExporter
+
+from rsrl import analysis
+from rsrl.store import atomic_write, read_table
+
+KERNEL = "rsrl"
+CELL_TIMEOUT = 600
+REPORTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "fig1_maps": ("Fig. 1: the two maps", ("fig5",)),
+    "table1": ("Table I: parameters and outcomes", ("fig5",)),
+    "fig2_learning_rate": ("Fig. 2: learning rate", ("fig2",)),
+    "fig3_exploration": ("Fig. 3: exploration rate", ("fig3",)),
+    "fig4_rule_episodes": ("Fig. 4: shallow-trial episodes", ("fig4",)),
+    "fig5_rsrl_vs_qlearning": ("Fig. 5: RSRL vs Q-learning", ("fig5",)),
+}
+"""Report name -> (title, the experiments whose tables it reads)."""
+EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
+
+
+def parameters_cell_index(notebook: nbformat.NotebookNode) -> int:
+    """Index of the cell tagged ``parameters``."""
+    for index, cell in enumerate(notebook.cells):
+        if "parameters" in cell.get("metadata", {}).get("tags", []):
+            return index
+    raise ValueError("the notebook has no cell tagged 'parameters'")
+
+
+def inject_parameters(notebook: nbformat.NotebookNode, parameters: Mapping[str, Any]) -> None:
+    """Insert a cell assigning `parameters` right after the ``parameters`` cell."""
+    if not parameters:
+        return
+    source = "\n".join(f"{name} = {value!r}" for name, value in parameters.items())
+    cell = nbformat.v4.new_code_cell(source, metadata={"tags": ["injected-parameters"]})
+    notebook.cells.insert(parameters_cell_index(notebook) + 1, cell)
+
+
+def execute(
+    path: Path,
+    parameters: Mapping[str, Any] | None = None,
+    kernel: str = KERNEL,
+    timeout: int = CELL_TIMEOUT,
+) -> nbformat.NotebookNode:
+    """The notebook at `path`, executed in its own folder with `parameters` injected."""
+    notebook = nbformat.read(path, as_version=4)
+    inject_parameters(notebook, parameters or {})
+    client = NotebookClient(
+        notebook, kernel_name=kernel, timeout=timeout,
+        resources={"metadata": {"path": str(path.parent)}},
+    )  # fmt: skip
+    client.execute()
+    return notebook
+
+
+def to_html(notebook: nbformat.NotebookNode, title: str) -> str:
+    """HTML of an executed notebook, code cells hidden."""
+    exporter = HTMLExporter(
+        exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
+    )
+    notebook.metadata["title"] = title
+    body, _ = exporter.from_notebook_node(notebook)
+    return body
+
+
+def render(
+    name: str,
+    notebooks: Path,
+    reports: Path,
+    parameters: Mapping[str, Any] | None = None,
+    kernel: str = KERNEL,
+) -> Path:
+    """Execute `notebooks/<name>.ipynb` and write `reports/<name>.html`."""
+    title = REPORTS.get(name, (name, ()))[0]
+    notebook = execute(notebooks / f"{name}.ipynb", parameters, kernel)
+    page = to_html(notebook, title)
+    return atomic_write(reports / f"{name}.html", lambda t: t.write_text(page))
+
+
+def experiment_tables(data: Path, experiments: tuple[str, ...] = EXPERIMENTS) -> pd.DataFrame:
+    """The episode tables of `experiments` that exist under `data`, as one table."""
+    frames = [
+        read_table(data / f"{e}.parquet") for e in experiments if (data / f"{e}.parquet").exists()
+    ]
+    if not frames:
+        raise FileNotFoundError(f"no experiment tables under {data}; run `rsrl run all` first")
+    return pd.concat(frames, ignore_index=True)
+
+
+def write_tables(
+    data: Path, tables: Path, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
+) -> tuple[Path, Path]:
+    """`tables/convergence.csv` and `tables/claims.csv` from the experiment tables in `data`."""
+    episodes = experiment_tables(data)
+    runs = analysis.run_convergence(episodes)
+    summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
+    convergence = analysis.convergence_table(summary)
+    claims = analysis.claims_table(runs, n_boot=n_boot, seed=seed)
+    paths = []
+    for frame, stem in ((convergence, "convergence"), (claims, "claims")):
+        text = frame.to_csv(index=False)
+        paths.append(atomic_write(tables / f"{stem}.csv", lambda t, text=text: t.write_text(text)))
+    return paths[0], paths[1]
+
+
+def write_index(reports: Path, claims_csv: Path) -> Path:
+    """`reports/index.html`: the claims table, then a link to every report."""
+    claims = pd.read_csv(claims_csv)
+    rows = "\n".join(
+        "<tr class='{cls}'><td>{claim}</td><td>{map}</td><td><b>{verdict}</b></td>"
+        "<td>{criterion}</td><td>{evidence}</td></tr>".format(
+            cls=row.verdict.replace(" ", "-"),
+            **{
+                k: html.escape(str(getattr(row, k)))
+                for k in ("claim", "map", "verdict", "criterion", "evidence")
+            },
+        )
+        for row in claims.itertuples()
+    )
+    links = "\n".join(
+        f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
+        for name, (title, _) in REPORTS.items()
+        if (reports / f"{name}.html").exists()
+    )
+    page = INDEX_TEMPLATE.format(rows=rows, links=links)
+    return atomic_write(reports / "index.html", lambda t: t.write_text(page))
+
+
+INDEX_TEMPLATE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>rsrl: the paper's results recomputed</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 75rem; margin: 2rem auto; padding: 0 1rem; }}
+table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: .3rem .5rem;
+vertical-align: top; text-align: left; }} tr.reproduced td:nth-child(3) {{ color: #0072b2; }}
+tr.not-reproduced td:nth-child(3) {{ color: #d55e00; }}
+</style></head><body>
+<h1>Reinforcement Learning for Robots Path Planning with Rule-based Shallow-trial: recomputed</h1>
+<p>Each claim of the paper is decided by the stated criterion on the runs under <code>data/</code>
+(see <code>tables/claims.csv</code> and <code>tables/convergence.csv</code>).</p>
+<h2>Claims</h2>
+<table><tr><th>claim</th><th>map</th><th>verdict</th><th>criterion</th><th>evidence</th></tr>
+{rows}
+</table>
+<h2>Reports</h2>
+<ul>
+{links}
+</ul>
+</body></html>
+"""

@@ -1,0 +1,60 @@
+"""Table I as the runs used it, and the measured outcome per map and method."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from rsrl import analysis
+
+TABLE_I_ROWS = {
+    "alpha": "α",
+    "epsilon": "ε",
+    "gamma": "γ",
+    "ep_rule": "Ep_rule",
+    "r_goal": "R_goal",
+    "r_rule_step": "R_rule-step",
+    "r_learn_step": "R_learning-step",
+}
+
+
+def parameter_table(metadata: dict) -> pd.DataFrame:
+    """Table I from a results file's metadata: the RSRL configuration of each map."""
+    columns = {
+        config["map"]: [config[name] for name in TABLE_I_ROWS]
+        for config in metadata["configurations"].values()
+        if config["method"] == "rsrl"
+    }
+    return pd.DataFrame(columns, index=pd.Index(list(TABLE_I_ROWS.values()), name="parameter"))
+
+
+def outcome_table(
+    episodes: pd.DataFrame, runs: pd.DataFrame, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
+) -> pd.DataFrame:
+    """Per map and method: convergence, final return, final path length against L*, cost."""
+    summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
+    learning = episodes[episodes["phase"] == "learn"]
+    last = learning[learning["episode"] > learning.groupby("config_id")["episode"].transform("max")
+                    - analysis.FINAL_EPISODES]  # fmt: skip
+    final_steps = last.groupby("config_id")["steps"].mean()
+    steps_per_run = (
+        episodes.groupby(["config_id", "seed"])["steps"].sum().groupby("config_id").mean()
+    )
+    table = summary.assign(
+        final_steps=summary["config_id"].map(final_steps),
+        mean_total_steps=summary["config_id"].map(steps_per_run),
+        shortest_path=summary["config_id"].map(
+            episodes.groupby("config_id")["shortest_path"].first()
+        ),
+    )
+    columns = {
+        "map": "map", "method": "method", "runs": "runs",
+        "converged_fraction": "converged fraction",
+        "median_convergence_episode": "median convergence episode",
+        "ci_low": "CI low", "ci_high": "CI high",
+        "final_return": f"mean return, last {analysis.FINAL_EPISODES}",
+        "optimal_return": "optimal return",
+        "final_steps": f"mean steps, last {analysis.FINAL_EPISODES}",
+        "shortest_path": "L*",
+        "mean_total_steps": "env steps per run (incl. shallow trials)",
+    }  # fmt: skip
+    return table[list(columns)].rename(columns=columns).round(3)
