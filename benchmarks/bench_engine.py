@@ -22,13 +22,13 @@ from rsrl.engine import run_fast
 from rsrl.experiments.registry import base_config
 from rsrl.grid import load_map
 from rsrl.reference import run_reference
-from rsrl.runs import run_seeds
+from rsrl.runs import run_chunk
 
 
 def timed_steps(engine, grid, config, seeds: int, episodes: int) -> tuple[int, float]:
     start = time.perf_counter()
-    results = run_seeds(grid, config, range(seeds), episodes, engine=engine)
-    return sum(int(r.steps.sum()) for r in results), time.perf_counter() - start
+    chunk = run_chunk(grid, config, range(seeds), episodes, engine=engine)
+    return int(chunk.steps.sum()), time.perf_counter() - start
 
 
 def marginal_rate(engine, grid, config, small: int, large: int, episodes: int) -> float:

@@ -53,6 +53,7 @@ def map_figure(grids: Sequence, paths: Sequence[dict]) -> Figure:
     )
     for letter, ax, grid, drawn in zip("abcdefgh", axes[0], grids, paths, strict=False):
         plots.plot_map(grid.obstacles, grid.start, grid.goal, drawn, ax=ax)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize="small")
         ax.set_title(f"({letter}) {grid.name}: L* = {grid.shortest_path}")
     return fig
 

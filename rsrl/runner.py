@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
 from joblib import Parallel, delayed, parallel_config
 from tqdm import tqdm
 
@@ -31,7 +32,7 @@ from rsrl.config import LearnerConfig
 from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
 from rsrl.provenance import provenance
-from rsrl.runs import Chunk, Labels, episode_table, run_chunk
+from rsrl.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.store import read_metadata, write_table
 
 SEEDS_PER_UNIT = 25
@@ -175,13 +176,13 @@ def _write_experiment(experiment: Experiment, settings: Settings, cache: Cache) 
     metadata = _metadata(experiment, settings)
     if not settings.force and path.exists() and _is_fresh(path, metadata["table_key"]):
         return path
-    frames = [
-        episode_table(
+    tables = [
+        episode_arrow(
             c.grid, c.learner, _load_chunks(c, settings, cache), Labels(c.experiment, c.config_id)
         )
         for c in experiment.configurations
     ]
-    return write_table(pd.concat(frames, ignore_index=True), path, metadata | provenance())
+    return write_table(pa.concat_tables(tables), path, metadata | provenance())
 
 
 def _is_fresh(path: Path, table_key: str) -> bool:

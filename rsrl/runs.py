@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from rsrl.config import FIELD_NAMES, LearnerConfig
 from rsrl.engine import run_fast
@@ -83,39 +84,54 @@ def run_chunk(
     )
 
 
-def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pd.DataFrame:
-    """The tidy table of `chunk`: a row per run and episode, columns `EPISODE_COLUMNS`."""
+def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pa.Table:
+    """The tidy table of `chunk` as Arrow: a row per run and episode, columns `EPISODE_COLUMNS`.
+
+    Built column by column in Arrow (text columns from a one-word dictionary), which is much
+    faster than a DataFrame of Python strings for the tens of millions of rows of a large sweep.
+    """
     n_runs, n_episodes = chunk.steps.shape
     n_rows = n_runs * n_episodes
     episode = np.tile(np.arange(1, n_episodes + 1, dtype=np.int64), n_runs)
     seeds = np.arange(chunk.seeds.start, chunk.seeds.stop, dtype=np.int64)
 
-    def constant(value: object, dtype: object = None) -> np.ndarray:
+    def text(*values: str, codes: np.ndarray | None = None) -> pa.Array:
+        indices = np.zeros(n_rows, dtype=np.int8) if codes is None else codes.astype(np.int8)
+        return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string())).cast(
+            pa.string()
+        )
+
+    def constant(value: float | int, dtype: type) -> np.ndarray:
         return np.full(n_rows, value, dtype=dtype)
 
     columns = {
-        "experiment": constant(labels.experiment, object),
-        "config_id": constant(labels.config_id, object),
-        "map": constant(grid.name, object),
-        "method": constant(config.method, object),
-        "alpha": constant(config.alpha),
-        "epsilon": constant(config.epsilon),
-        "gamma": constant(config.gamma),
+        "experiment": text(labels.experiment),
+        "config_id": text(labels.config_id),
+        "map": text(grid.name),
+        "method": text(config.method),
+        "alpha": constant(config.alpha, np.float64),
+        "epsilon": constant(config.epsilon, np.float64),
+        "gamma": constant(config.gamma, np.float64),
         "ep_rule": constant(config.ep_rule, np.int64),
-        "r_goal": constant(config.r_goal),
-        "r_rule_step": constant(config.r_rule_step),
-        "r_learn_step": constant(config.r_learn_step),
+        "r_goal": constant(config.r_goal, np.float64),
+        "r_rule_step": constant(config.r_rule_step, np.float64),
+        "r_learn_step": constant(config.r_learn_step, np.float64),
         "max_steps": constant(config.max_steps, np.int64),
         "seed": np.repeat(seeds, n_episodes),
         "episode": episode,
-        "phase": np.where(episode <= config.ep_rule, "rule", "learn").astype(object),
+        "phase": text("learn", "rule", codes=episode <= config.ep_rule),
         "steps": chunk.steps.reshape(-1).astype(np.int64),
         "return": chunk.returns.reshape(-1).astype(np.float64),
         "reached_goal": chunk.reached_goal.reshape(-1).astype(bool),
         "truncated": chunk.truncated.reshape(-1).astype(bool),
         "shortest_path": constant(grid.shortest_path, np.int64),
     }
-    return pd.DataFrame(columns, columns=list(EPISODE_COLUMNS))
+    return pa.table({name: columns[name] for name in EPISODE_COLUMNS})
+
+
+def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pd.DataFrame:
+    """`episode_arrow` as a pandas DataFrame."""
+    return episode_arrow(grid, config, chunk, labels).to_pandas()
 
 
 def greedy_path(grid: Grid, q: np.ndarray, max_length: int | None = None) -> list[Cell]:
