@@ -4,8 +4,8 @@
    Figs. 2-5) into an empty folder, compiled code cached: wall time, peak memory of the whole
    process tree (sampled from /proc), environment steps, rows and bytes on disk.
 2. The same command again, everything cached.
-3. Scaling: `rsrl run all --seeds N` with one job and with two (N = 1000 by default; pass
-   another N as the first argument for a quicker look).
+3. Scaling: `rsrl run all --seeds N` with one job and with two, each twice, interleaved, into
+   empty folders (N = 1000 by default; pass another N as the first argument for a quicker look).
 """
 
 from __future__ import annotations
@@ -19,6 +19,9 @@ import time
 from pathlib import Path
 
 import pandas as pd
+
+REPEATS = 2
+"""Timings on a shared machine vary by several seconds: each scaling run is repeated."""
 
 
 def tree_rss_mb(root: int) -> float:
@@ -86,14 +89,18 @@ def main() -> None:
         print(f"  on disk: tables {table_bytes / 1e6:.1f} MB, cache {cache_bytes / 1e6:.1f} MB")
         wall, _ = timed(rsrl("--out", str(out)))
         print(f"  again, everything cached   {wall:8.2f} s")
-        walls = {}
-        for jobs in ("1", "2"):
-            target = Path(folder) / f"scale{jobs}"
-            walls[jobs], _ = timed(rsrl("--seeds", seeds_for_scaling, "--jobs", jobs,
-                                        "--out", str(target)))  # fmt: skip
-        print(f"rsrl run all --seeds {seeds_for_scaling}")
-        print(f"  one job {walls['1']:.1f} s, two jobs {walls['2']:.1f} s: "
-              f"speed-up {walls['1'] / walls['2']:.2f}x")  # fmt: skip
+        walls: dict[str, list[float]] = {"1": [], "2": []}
+        for repeat in range(REPEATS):
+            for jobs in ("1", "2"):
+                target = Path(folder) / f"scale{jobs}-{repeat}"
+                wall, _ = timed(rsrl("--seeds", seeds_for_scaling, "--jobs", jobs,
+                                     "--out", str(target)))  # fmt: skip
+                walls[jobs].append(wall)
+        best = {jobs: min(times) for jobs, times in walls.items()}
+        print(f"rsrl run all --seeds {seeds_for_scaling} (best of {REPEATS}, interleaved)")
+        for jobs, times in walls.items():
+            print(f"  {jobs} job(s): " + ", ".join(f"{t:.1f} s" for t in times))
+        print(f"  speed-up of two jobs over one: {best['1'] / best['2']:.2f}x")
 
 
 if __name__ == "__main__":

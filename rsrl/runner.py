@@ -88,8 +88,19 @@ def _key(configuration: Configuration, settings: Settings) -> str:
     )
 
 
-def _compute(unit: Unit, episodes: int, root_seed: int) -> tuple[Unit, Chunk]:
-    return unit, run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
+def _compute(
+    unit: Unit, episodes: int, root_seed: int, cache_root: Path | None
+) -> tuple[Unit, Chunk]:
+    """Compute a unit; a worker that shares the disk stores it too (`cache_root`)."""
+    chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
+    if cache_root is not None:
+        Cache(cache_root).save(unit.key, chunk)
+    return unit, chunk
+
+
+def _workers_share_disk(settings: Settings) -> bool:
+    """Local processes and a local Dask cluster write the cache themselves; remote ones don't."""
+    return settings.backend == "loky" or settings.scheduler is None
 
 
 def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> list[Path]:
@@ -104,12 +115,16 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
         pending = [u for u in units if not cache.path(u.key, u.seeds).exists()]
     show = sys.stderr.isatty() if settings.progress is None else settings.progress
     total_runs = sum(len(u.seeds) for u in units)
+    computed: dict[tuple[str, int], Chunk] = {}
     with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
-        for unit, chunk in _execute(pending, settings):
-            cache.save(unit.key, chunk)
+        shared = _workers_share_disk(settings)
+        for unit, chunk in _execute(pending, settings, cache.root if shared else None):
+            if not shared:
+                cache.save(unit.key, chunk)
+            computed[unit.key, unit.seeds.start] = chunk
             bar.update(len(unit.seeds))
-    return [_write_experiment(e, settings, cache) for e in experiments]
+    return [_write_experiment(e, settings, cache, computed) for e in experiments]
 
 
 def remove_stale_temporaries(folder: Path) -> None:
@@ -119,10 +134,13 @@ def remove_stale_temporaries(folder: Path) -> None:
             temporary.unlink(missing_ok=True)
 
 
-def _execute(units: Sequence[Unit], settings: Settings) -> Iterator[tuple[Unit, Chunk]]:
-    tasks = (delayed(_compute)(u, settings.episodes, settings.root_seed) for u in units)
+def _execute(
+    units: Sequence[Unit], settings: Settings, cache_root: Path | None
+) -> Iterator[tuple[Unit, Chunk]]:
+    arguments = (settings.episodes, settings.root_seed, cache_root)
+    tasks = (delayed(_compute)(u, *arguments) for u in units)
     if settings.backend == "loky" and (settings.jobs == 1 or len(units) <= 1):
-        yield from (_compute(u, settings.episodes, settings.root_seed) for u in units)
+        yield from (_compute(u, *arguments) for u in units)
         return
     with _backend(settings):
         yield from Parallel(n_jobs=settings.jobs, return_as="generator_unordered")(tasks)
@@ -155,12 +173,18 @@ def _backend(settings: Settings) -> Iterator[None]:
             yield
 
 
-def _load_chunks(configuration: Configuration, settings: Settings, cache: Cache) -> Chunk:
+def _load_chunks(
+    configuration: Configuration,
+    settings: Settings,
+    cache: Cache,
+    computed: dict[tuple[str, int], Chunk],
+) -> Chunk:
+    """All runs of `configuration`: from this run's results, else from the cache."""
     key = _key(configuration, settings)
     n_episodes = configuration.learner.ep_rule + settings.episodes
     chunks = []
     for seeds in seed_chunks(settings.seeds):
-        chunk = cache.load(key, seeds, n_episodes)
+        chunk = computed.get((key, seeds.start)) or cache.load(key, seeds, n_episodes)
         if chunk is None:  # damaged since it was written: recompute it now
             chunk = run_chunk(
                 configuration.grid, configuration.learner, seeds, settings.episodes,
@@ -171,14 +195,22 @@ def _load_chunks(configuration: Configuration, settings: Settings, cache: Cache)
     return Chunk.join(chunks)
 
 
-def _write_experiment(experiment: Experiment, settings: Settings, cache: Cache) -> Path:
+def _write_experiment(
+    experiment: Experiment,
+    settings: Settings,
+    cache: Cache,
+    computed: dict[tuple[str, int], Chunk],
+) -> Path:
     path = settings.out / f"{experiment.name}.parquet"
     metadata = _metadata(experiment, settings)
     if not settings.force and path.exists() and _is_fresh(path, metadata["table_key"]):
         return path
     tables = [
         episode_arrow(
-            c.grid, c.learner, _load_chunks(c, settings, cache), Labels(c.experiment, c.config_id)
+            c.grid,
+            c.learner,
+            _load_chunks(c, settings, cache, computed),
+            Labels(c.experiment, c.config_id),
         )
         for c in experiment.configurations
     ]

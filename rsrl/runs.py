@@ -87,8 +87,9 @@ def run_chunk(
 def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pa.Table:
     """The tidy table of `chunk` as Arrow: a row per run and episode, columns `EPISODE_COLUMNS`.
 
-    Built column by column in Arrow (text columns from a one-word dictionary), which is much
-    faster than a DataFrame of Python strings for the tens of millions of rows of a large sweep.
+    Built column by column in Arrow, text columns dictionary-encoded (one word each), which is
+    much faster than a DataFrame of Python strings for the tens of millions of rows of a large
+    sweep; parquet stores them dictionary-encoded and they read back as plain strings.
     """
     n_runs, n_episodes = chunk.steps.shape
     n_rows = n_runs * n_episodes
@@ -97,9 +98,7 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
 
     def text(*values: str, codes: np.ndarray | None = None) -> pa.Array:
         indices = np.zeros(n_rows, dtype=np.int8) if codes is None else codes.astype(np.int8)
-        return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string())).cast(
-            pa.string()
-        )
+        return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string()))
 
     def constant(value: float | int, dtype: type) -> np.ndarray:
         return np.full(n_rows, value, dtype=dtype)
@@ -120,18 +119,22 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
         "seed": np.repeat(seeds, n_episodes),
         "episode": episode,
         "phase": text("learn", "rule", codes=episode <= config.ep_rule),
-        "steps": chunk.steps.reshape(-1).astype(np.int64),
-        "return": chunk.returns.reshape(-1).astype(np.float64),
-        "reached_goal": chunk.reached_goal.reshape(-1).astype(bool),
-        "truncated": chunk.truncated.reshape(-1).astype(bool),
+        "steps": chunk.steps.reshape(-1).astype(np.int64, copy=False),
+        "return": chunk.returns.reshape(-1).astype(np.float64, copy=False),
+        "reached_goal": chunk.reached_goal.reshape(-1).astype(bool, copy=False),
+        "truncated": chunk.truncated.reshape(-1).astype(bool, copy=False),
         "shortest_path": constant(grid.shortest_path, np.int64),
     }
     return pa.table({name: columns[name] for name in EPISODE_COLUMNS})
 
 
 def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pd.DataFrame:
-    """`episode_arrow` as a pandas DataFrame."""
-    return episode_arrow(grid, config, chunk, labels).to_pandas()
+    """`episode_arrow` as a pandas DataFrame (text columns as strings, as read from parquet)."""
+    table = episode_arrow(grid, config, chunk, labels)
+    plain = [pa.string() if pa.types.is_dictionary(f.type) else f.type for f in table.schema]
+    return table.cast(
+        pa.schema([pa.field(f.name, t) for f, t in zip(table.schema, plain, strict=True)])
+    ).to_pandas()
 
 
 def greedy_path(grid: Grid, q: np.ndarray, max_length: int | None = None) -> list[Cell]:

@@ -37,14 +37,23 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
 
 
 def write_table(frame: pd.DataFrame | pa.Table, path: Path, metadata: dict[str, Any]) -> Path:
-    """Write `frame` to parquet at `path` with `metadata` (JSON) under the key ``rsrl``."""
+    """Write `frame` to parquet at `path` with `metadata` (JSON) under the key ``rsrl``.
+
+    The Arrow schema is not stored, so dictionary-encoded text columns read back as plain
+    strings; the metadata goes into the file's key-value metadata.
+    """
     table = (
         frame if isinstance(frame, pa.Table) else pa.Table.from_pandas(frame, preserve_index=False)
     )
-    schema_metadata = dict(table.schema.metadata or {})
-    schema_metadata[METADATA_KEY] = json.dumps(metadata, sort_keys=True).encode()
-    table = table.replace_schema_metadata(schema_metadata)
-    return atomic_write(path, lambda temporary: pq.write_table(table, temporary))
+    table = table.replace_schema_metadata(None)
+    entry = {METADATA_KEY.decode(): json.dumps(metadata, sort_keys=True)}
+
+    def write(temporary: Path) -> None:
+        with pq.ParquetWriter(temporary, table.schema, store_schema=False) as writer:
+            writer.write_table(table)
+            writer.add_key_value_metadata(entry)
+
+    return atomic_write(path, write)
 
 
 def read_table(path: Path) -> pd.DataFrame:
