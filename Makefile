@@ -12,7 +12,7 @@ REPORT_NAMES := fig1_maps table1 fig2_learning_rate fig3_exploration fig4_rule_e
 	fig5_rsrl_vs_qlearning
 TABLES := $(EXPERIMENTS:%=data/%.parquet)
 PAGES := $(REPORT_NAMES:%=reports/%.html)
-CSV := reports/tables/convergence.csv reports/tables/claims.csv
+CSV := reports/tables/convergence.csv reports/tables/claims.csv reports/tables/claims_sensitivity.csv
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
 .PHONY: help install test lint format bench report lab clean

@@ -249,7 +249,7 @@ def _report(args: argparse.Namespace) -> int:
     for name in args.name or (report.REPORTS if everything else ()):
         print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
     if everything or args.index:
-        print(f"wrote {report.write_index(reports, reports / 'tables' / 'claims.csv')}")
+        print(f"wrote {report.write_index(reports, reports / 'tables')}")
     return 0
 
 

@@ -163,13 +163,7 @@ def run_fast(
     first = 0
     if codes is None:
         for index in range(config.ep_rule):
-            outcome = run_episode(grid, config, result.q, rng, rules)
-            (
-                result.steps[index],
-                result.returns[index],
-                result.reached_goal[index],
-                result.truncated[index],
-            ) = outcome
+            result.record(index, run_episode(grid, config, result.q, rng, rules))
         first, codes = config.ep_rule, ()
     failed_state = _run_episodes(
         grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,

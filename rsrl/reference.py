@@ -44,6 +44,15 @@ class RunResult:
     truncated: np.ndarray
     q: np.ndarray
 
+    def record(self, index: int, outcome: tuple[int, float, bool, bool]) -> None:
+        """Store episode `index`'s (steps, return, reached_goal, truncated)."""
+        (
+            self.steps[index],
+            self.returns[index],
+            self.reached_goal[index],
+            self.truncated[index],
+        ) = outcome
+
 
 def new_result(n_episodes: int, n_states: int) -> RunResult:
     """Zeroed output arrays for a run of `n_episodes` on a map of `n_states`."""
@@ -123,11 +132,5 @@ def run_reference(
     result = new_result(n_episodes, grid.n_states)
     for index in range(n_episodes):
         phase_rules = rules if index < config.ep_rule else None
-        outcome = run_episode(grid, config, result.q, rng, phase_rules)
-        (
-            result.steps[index],
-            result.returns[index],
-            result.reached_goal[index],
-            result.truncated[index],
-        ) = outcome
+        result.record(index, run_episode(grid, config, result.q, rng, phase_rules))
     return result

@@ -102,25 +102,49 @@ def experiment_tables(data: Path, experiments: tuple[str, ...] = EXPERIMENTS) ->
     return pd.concat(frames, ignore_index=True)
 
 
+SENSITIVITY_TOLERANCES = (1.0, 1.1, 1.2, 1.5)
+"""Convergence tolerances (steps ≤ ⌈tolerance·L*⌉) of the sensitivity table; SPEC §6 uses 1.1."""
+
+
+def claims_sensitivity(
+    episodes: pd.DataFrame, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
+) -> pd.DataFrame:
+    """The verdict of each claim and map under each of `SENSITIVITY_TOLERANCES`.
+
+    Beyond the paper: it shows how much a verdict depends on how near-optimal a run must be to
+    count as converged. The verdicts that count are those at SPEC §6's 1.1.
+    """
+    columns = {}
+    for tolerance in SENSITIVITY_TOLERANCES:
+        runs = analysis.run_convergence(episodes, tolerance=tolerance)
+        claims = analysis.claims_table(runs, n_boot=n_boot, seed=seed)
+        columns[f"tolerance {tolerance:g}"] = claims.set_index(["claim", "map"])["verdict"]
+    return pd.DataFrame(columns).reset_index()
+
+
 def write_tables(
     data: Path, tables: Path, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
-) -> tuple[Path, Path]:
-    """`tables/convergence.csv` and `tables/claims.csv` from the experiment tables in `data`."""
+) -> tuple[Path, ...]:
+    """`tables/convergence.csv`, `claims.csv` and `claims_sensitivity.csv` from `data`."""
     episodes = experiment_tables(data)
     runs = analysis.run_convergence(episodes)
     summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
-    convergence = analysis.convergence_table(summary)
-    claims = analysis.claims_table(runs, n_boot=n_boot, seed=seed)
+    frames = {
+        "convergence": analysis.convergence_table(summary),
+        "claims": analysis.claims_table(runs, n_boot=n_boot, seed=seed),
+        "claims_sensitivity": claims_sensitivity(episodes, n_boot=n_boot, seed=seed),
+    }
     paths = []
-    for frame, stem in ((convergence, "convergence"), (claims, "claims")):
+    for stem, frame in frames.items():
         text = frame.to_csv(index=False)
         paths.append(atomic_write(tables / f"{stem}.csv", lambda t, text=text: t.write_text(text)))
-    return paths[0], paths[1]
+    return tuple(paths)
 
 
-def write_index(reports: Path, claims_csv: Path) -> Path:
-    """`reports/index.html`: the claims table, then a link to every report."""
-    claims = pd.read_csv(claims_csv)
+def write_index(reports: Path, tables: Path) -> Path:
+    """`reports/index.html`: the claims table, its sensitivity, then a link to every report."""
+    claims = pd.read_csv(tables / "claims.csv")
+    sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
     rows = "\n".join(
         "<tr class='{cls}'><td>{claim}</td><td>{map}</td><td><b>{verdict}</b></td>"
         "<td>{criterion}</td><td>{evidence}</td></tr>".format(
@@ -137,7 +161,9 @@ def write_index(reports: Path, claims_csv: Path) -> Path:
         for name, (title, _) in REPORTS.items()
         if (reports / f"{name}.html").exists()
     )
-    page = INDEX_TEMPLATE.format(rows=rows, links=links)
+    page = INDEX_TEMPLATE.format(
+        rows=rows, links=links, sensitivity=sensitivity.to_html(index=False, border=0)
+    )
     return atomic_write(reports / "index.html", lambda t: t.write_text(page))
 
 
@@ -156,6 +182,10 @@ tr.not-reproduced td:nth-child(3) {{ color: #d55e00; }}
 <table><tr><th>claim</th><th>map</th><th>verdict</th><th>criterion</th><th>evidence</th></tr>
 {rows}
 </table>
+<h2>Sensitivity of the verdicts to the convergence tolerance</h2>
+<p>Beyond the paper: the same criteria when a converged run must reach the goal in at most
+⌈tolerance·L*⌉ steps, for several tolerances. The verdicts above use SPEC's 1.1.</p>
+{sensitivity}
 <h2>Reports</h2>
 <ul>
 {links}

@@ -74,6 +74,10 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
     assert set(claims["claim"]) == {"C2", "C3", "C4", "C5"}
     assert set(claims["verdict"]) <= {"reproduced", "not reproduced"}
+    sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")
+    assert list(sensitivity.columns[:2]) == ["claim", "map"]
+    assert len(sensitivity) == len(claims)
+    assert (sensitivity["tolerance 1.1"].to_numpy() == claims["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")
     assert len(convergence) == 28 and {"ci_low", "ci_high", "parameter", "value"} <= set(
         convergence.columns
