@@ -10,6 +10,7 @@ from collections.abc import Sequence
 import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
+from pandas.io.formats.style import Styler
 
 from rsrl import analysis, plots
 
@@ -48,13 +49,12 @@ def convergence_figure(summary: pd.DataFrame, parameter: str) -> Figure:
 
 def map_figure(grids: Sequence, paths: Sequence[dict]) -> Figure:
     """Fig. 1: each map with start, goal and the given paths, side by side."""
-    fig, axes = plt.subplots(
-        1, len(grids), figsize=(11.0, 6.0), layout="constrained", squeeze=False
-    )
+    fig, axes = plt.subplots(1, len(grids), figsize=(11.0, 6.5), squeeze=False)
     for letter, ax, grid, drawn in zip("abcdefgh", axes[0], grids, paths, strict=False):
         plots.plot_map(grid.obstacles, grid.start, grid.goal, drawn, ax=ax)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize="small")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize="small")
         ax.set_title(f"({letter}) {grid.name}: L* = {grid.shortest_path}")
+    fig.subplots_adjust(bottom=0.22, wspace=0.25)
     return fig
 
 
@@ -78,7 +78,20 @@ def claims_markdown(claims: Sequence[analysis.Claim]) -> str:
     )
 
 
-def readable_table(table: pd.DataFrame) -> pd.DataFrame:
-    """A convergence table with the ids dropped and numbers rounded, for display."""
-    shown = table.drop(columns=["experiment", "config_id"], errors="ignore")
-    return shown.round({"converged_fraction": 3, "final_return": 1})
+def show(fig: Figure) -> None:
+    """Display `fig` now (so text after it follows it) and close it."""
+    from IPython.display import display
+
+    display(fig)
+    plt.close(fig)
+
+
+def table_view(table: pd.DataFrame, drop: Sequence[str] = ("experiment", "config_id")) -> Styler:
+    """A table for reading: without the row index and the id columns, numbers to 3 decimals."""
+    shown = table.drop(columns=list(drop), errors="ignore")
+    return shown.style.hide(axis="index").format(precision=3, thousands=",", na_rep="–")
+
+
+def comparison_view(comparison: pd.DataFrame) -> Styler:
+    """`analysis.method_comparison` for reading: map, metric, pairs, censored, estimate, CI."""
+    return table_view(comparison, drop=("experiment", "treatment", "control", "statistic"))

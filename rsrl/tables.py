@@ -18,9 +18,9 @@ TABLE_I_ROWS = {
 
 
 def parameter_table(metadata: dict) -> pd.DataFrame:
-    """Table I from a results file's metadata: the RSRL configuration of each map."""
+    """Table I from a results file's metadata: the RSRL configuration of each map, as text."""
     columns = {
-        config["map"]: [config[name] for name in TABLE_I_ROWS]
+        config["map"]: [f"{config[name]:g}" for name in TABLE_I_ROWS]
         for config in metadata["configurations"].values()
         if config["method"] == "rsrl"
     }

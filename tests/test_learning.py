@@ -109,3 +109,14 @@ def test_paper_rules_reach_the_goal_in_the_rule_phase():
     assert result.reached_goal.all()
     assert (result.steps >= grid.shortest_path).all()
     assert (result.returns == 1000.0 + (result.steps - 1) * 1.0).all()
+
+
+def test_greedy_path_follows_the_best_action_and_stops_on_a_loop():
+    from rsrl.runs import greedy_path
+
+    q = np.zeros((3, 4))
+    q[0, 3] = q[1, 3] = 1.0
+    assert greedy_path(LINE, q) == [(0, 0), (1, 0), (2, 0)]
+    q[1] = [0.0, 0.0, 2.0, 0.0]  # the middle sends the agent back: a loop
+    assert greedy_path(LINE, q) == [(0, 0), (1, 0), (0, 0)]
+    assert greedy_path(LINE, np.zeros((3, 4)), max_length=3) == [(0, 0), (0, 0)]  # up: blocked
