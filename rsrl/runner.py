@@ -104,7 +104,11 @@ def _workers_share_disk(settings: Settings) -> bool:
 
 
 def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> list[Path]:
-    """Compute every missing unit of `experiments`, then write `out/<experiment>.parquet` each."""
+    """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
+
+    A table is written as soon as all its units exist, so the main process writes earlier
+    experiments' tables while the workers compute later ones.
+    """
     cache = Cache(settings.out / CACHE_FOLDER)
     remove_stale_temporaries(settings.out)
     configurations = [c for e in experiments for c in e.configurations]
@@ -115,16 +119,31 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
         pending = [u for u in units if not cache.path(u.key, u.seeds).exists()]
     show = sys.stderr.isatty() if settings.progress is None else settings.progress
     total_runs = sum(len(u.seeds) for u in units)
+    waiting = {(u.key, u.seeds.start) for u in pending}
+    missing = {e.name: {(u.key, u.seeds.start) for u in plan(e.configurations, settings)} & waiting
+               for e in experiments}  # fmt: skip
     computed: dict[tuple[str, int], Chunk] = {}
+    paths: dict[str, Path] = {}
+
+    def write_complete_tables() -> None:
+        # Written as soon as their units are in, while the workers go on with the rest.
+        for experiment in experiments:
+            if experiment.name not in paths and not missing[experiment.name]:
+                paths[experiment.name] = _write_experiment(experiment, settings, cache, computed)
+
     with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
+        write_complete_tables()
         shared = _workers_share_disk(settings)
         for unit, chunk in _execute(pending, settings, cache.root if shared else None):
             if not shared:
                 cache.save(unit.key, chunk)
             computed[unit.key, unit.seeds.start] = chunk
             bar.update(len(unit.seeds))
-    return [_write_experiment(e, settings, cache, computed) for e in experiments]
+            for names in missing.values():
+                names.discard((unit.key, unit.seeds.start))
+            write_complete_tables()
+    return [paths[e.name] for e in experiments]
 
 
 def remove_stale_temporaries(folder: Path) -> None:
