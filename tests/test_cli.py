@@ -6,12 +6,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import independent
 import numpy as np
 import pandas as pd
 import pytest
 
 from rsrl.cli import main
-from rsrl.runs import EPISODE_COLUMNS
+from rsrl.runs import EPISODE_COLUMNS, run_generator
 from rsrl.store import read_metadata
 
 MAP = "S....#....\n..##.#.##.\n...#......\n.#...##.#.\n....#....G\n"
@@ -152,3 +153,18 @@ def test_info_prints_the_provenance(user_map: Path, tmp_path: Path, capsys):
     assert main(["info", str(tmp_path / "mine_rsrl.parquet")]) == 0
     printed = capsys.readouterr().out
     assert '"root_seed": 0' in printed and '"git_commit"' in printed
+
+
+def test_rsrl_run_on_a_new_map_agrees_with_an_independent_implementation(tmp_path: Path):
+    text = "..#....S\n..#.##..\n......#.\n.###..#.\nG.....#.\n"
+    (tmp_path / "new.txt").write_text(text)
+    assert main(["run", "--map", str(tmp_path / "new.txt"), "--seeds", "4", "--episodes", "25",
+                 "--ep-rule", "5", "--epsilon", "0.1", "--out", str(tmp_path)]) == 0  # fmt: skip
+    table = pd.read_parquet(tmp_path / "new_rsrl.parquet")
+    for seed, rows in table.groupby("seed"):
+        theirs, _ = independent.run(
+            text, 0.6, 0.1, 0.95, 5, 25, 1000.0, 1.0, -1.0, 10_000, run_generator(0, int(seed))
+        )
+        ours = list(zip(rows["steps"], rows["return"], rows["reached_goal"], rows["truncated"],
+                        strict=True))  # fmt: skip
+        assert ours == [tuple(t) for t in theirs]
