@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+import pyarrow as pa
+
 from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.reference import RuleError
@@ -100,7 +102,9 @@ def build_parser() -> Parser:
     export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
     export.add_argument("--format", choices=("csv",), default="csv")
     export.add_argument("--data", type=Path, default=Path("data"), help="parquet folder (data)")
-    export.add_argument("--out", type=Path, default=Path("reports/tables"), help="CSV folder")
+    export.add_argument(
+        "--out", type=Path, default=Path("reports/episodes"), help="CSV folder (reports/episodes)"
+    )
 
     info = commands.add_parser("info", help="print the provenance of a results file")
     info.add_argument("file", type=Path)
@@ -125,7 +129,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         sys.stderr.close()
         return 0
+    except OSError as error:  # a file or folder the system refused, or an unreachable cluster
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"rsrl: error: {where}{error.strerror or error}", file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def _check_output_folder(flag: str, folder: Path) -> None:
+    """Refuse an output folder that is a file or cannot be created or written, before any work."""
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{flag} = {folder}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} = {folder}: {existing} is not writable")
+
+
+def _check_plain_name(flag: str, name: str) -> None:
+    if not name or Path(name).name != name or name.startswith(".") or len(name) > 64:
+        raise UsageError(f"{flag} = {name!r} is not a plain file name (at most 64 characters)")
 
 
 def _check_whole(flag: str, value: int, minimum: int) -> None:
@@ -142,8 +165,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
     if args.scheduler is not None and args.backend != "dask":
         raise UsageError("--scheduler needs --backend dask")
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"--out = {args.out} exists and is not a folder")
+    _check_output_folder("--out", args.out)
     root_seed = 0 if args.root_seed is None else args.root_seed
     _check_whole("--root-seed", root_seed, 0)
     if args.map is not None:
@@ -152,8 +174,7 @@ def _run(args: argparse.Namespace) -> int:
         grid = load_map(args.map)
         config = _config(grid.name, args)
         name = args.name if args.name is not None else f"{grid.name}_{config.method}"
-        if not name or Path(name).name != name or name.startswith("."):
-            raise UsageError(f"--name = {name!r} is not a plain file name")
+        _check_plain_name("--name", name)
         config_id = f"{name}/{grid.name}/{config.method}"
         experiments = [
             Experiment(name, name, (Configuration(name, config_id, grid, config, ()),), "--map")
@@ -174,6 +195,8 @@ def _run(args: argparse.Namespace) -> int:
         experiments = select(load_registry(args.experiments), args.experiment)
         jobs = (os.cpu_count() or 1) if args.jobs is None else args.jobs
     _check_whole("--jobs", jobs, 1)
+    for configuration in (c for e in experiments for c in e.configurations):
+        check_run_size(args.seeds, args.episodes, configuration.learner.ep_rule)
     settings = Settings(
         seeds=args.seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.out,
         backend=args.backend, scheduler=args.scheduler, force=args.force,
@@ -215,6 +238,7 @@ def _maps(args: argparse.Namespace) -> int:
 
     _check_whole("--walks", args.walks, 1)
     _check_whole("--root-seed", args.root_seed, 0)
+    _check_output_folder("--out", args.out)
     grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]
     for grid in grids:
         stats = walk_statistics(grid, n_walks=args.walks, root_seed=args.root_seed)
@@ -239,17 +263,29 @@ def _report(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{data}: no {missing[0]}.parquet; run `rsrl run {' '.join(missing)}` first"
         )
+    _check_output_folder("--reports", reports)
+    tables = reports / "tables"
+    if args.index and not (everything or args.tables):
+        absent = [f for f in report.TABLE_FILES if not (tables / f).exists()]
+        if absent:
+            raise UsageError(f"{tables}: no {absent[0]}; run `rsrl report --tables` first")
     parameters = {
         "data_dir": str(data.resolve()),
         "figures_dir": str((reports / "figures").resolve()),
     }
     if everything or args.tables:
-        for path in report.write_tables(data, reports / "tables"):
+        try:
+            written = report.write_tables(data, tables)
+        except pa.ArrowException as error:
+            raise UsageError(
+                f"{data}: an experiment table is not readable parquet ({error})"
+            ) from None
+        for path in written:
             print(f"wrote {path}")
     for name in args.name or (report.REPORTS if everything else ()):
         print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
     if everything or args.index:
-        print(f"wrote {report.write_index(reports, reports / 'tables')}")
+        print(f"wrote {report.write_index(reports, tables)}")
     return 0
 
 
@@ -257,13 +293,21 @@ def _export(args: argparse.Namespace) -> int:
     from rsrl.store import atomic_write, read_table
 
     names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
+    for name in names:
+        _check_plain_name("experiment", name)
+    _check_output_folder("--out", args.out)
     if not names:
         raise UsageError(f"--data = {args.data}: no parquet tables to export")
     missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
     if missing:
         raise UsageError(f"{args.data}: no {missing[0]}.parquet to export")
     for name in names:
-        table = read_table(args.data / f"{name}.parquet")
+        try:
+            table = read_table(args.data / f"{name}.parquet")
+        except pa.ArrowException as error:
+            raise UsageError(
+                f"{args.data / name}.parquet: not readable parquet ({error})"
+            ) from None
         path = atomic_write(
             args.out / f"{name}.csv", lambda t, table=table: table.to_csv(t, index=False)
         )
@@ -280,6 +324,8 @@ def _info(args: argparse.Namespace) -> int:
         metadata = read_metadata(args.file)
     except Exception as error:
         raise UsageError(f"{args.file}: not a parquet file ({error})") from None
+    if not metadata:
+        raise UsageError(f"{args.file}: a parquet file without rsrl metadata")
     print(json.dumps(metadata, indent=2, sort_keys=True))
     return 0
 

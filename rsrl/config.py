@@ -10,6 +10,13 @@ Method = Literal["rsrl", "qlearning"]
 METHODS: tuple[str, ...] = ("rsrl", "qlearning")
 
 
+MAX_SEEDS = 1_000_000
+MAX_EPISODES = 10_000_000
+MAX_STEPS = 1_000_000_000
+MAX_ROWS = 200_000_000
+"""Upper bounds that keep a run's arrays within a machine's memory (18 bytes per episode row)."""
+
+
 class ConfigError(ValueError):
     """A parameter outside its allowed range; the message names the field and the range."""
 
@@ -61,8 +68,8 @@ class LearnerConfig:
         _check_range("alpha", self.alpha, 0.0, 1.0, low_open=True)
         _check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
         _check_range("epsilon", self.epsilon, 0.0, 1.0, low_open=False)
-        _check_count("ep_rule", self.ep_rule, minimum=0)
-        _check_count("max_steps", self.max_steps, minimum=1)
+        _check_count("ep_rule", self.ep_rule, minimum=0, maximum=MAX_EPISODES)
+        _check_count("max_steps", self.max_steps, minimum=1, maximum=MAX_STEPS)
         if self.method == "qlearning" and self.ep_rule != 0:
             raise ConfigError(
                 "ep_rule",
@@ -88,17 +95,26 @@ def _check_range(name: str, value: float, low: float, high: float, *, low_open: 
         )
 
 
-def _check_count(name: str, value: int, *, minimum: int) -> None:
+def _check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(name, f"{name} = {value!r} is not a whole number")
-    if value < minimum:
-        raise ConfigError(name, f"{name} = {value} is out of range; allowed: {name} >= {minimum}")
+    if not minimum <= value <= maximum:
+        raise ConfigError(
+            name, f"{name} = {value} is out of range; allowed: {minimum} <= {name} <= {maximum:,}"
+        )
 
 
-def check_run_size(seeds: int, episodes: int) -> None:
-    """Refuse a run with no seeds or a negative number of learning episodes."""
-    _check_count("seeds", seeds, minimum=1)
-    _check_count("episodes", episodes, minimum=0)
+def check_run_size(seeds: int, episodes: int, ep_rule: int = 0) -> None:
+    """Refuse a run with no seeds, negative episodes, or more rows than fit in memory."""
+    _check_count("seeds", seeds, minimum=1, maximum=MAX_SEEDS)
+    _check_count("episodes", episodes, minimum=0, maximum=MAX_EPISODES)
+    rows = seeds * (ep_rule + episodes)
+    if rows > MAX_ROWS:
+        raise ConfigError(
+            "seeds",
+            f"seeds × (ep_rule + episodes) = {rows:,} rows for one configuration; "
+            f"allowed: at most {MAX_ROWS:,}",
+        )
 
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(LearnerConfig))

@@ -157,11 +157,13 @@ def parse_map(
     missing or repeated `S`/`G`, a start or goal on an obstacle or outside the grid, an
     unreachable goal or an empty map.
     """
-    lines = [line.rstrip() for line in text.splitlines()]
+    lines = [line.removesuffix("\r") for line in text.split("\n")]
     while lines and not lines[-1]:
         lines.pop()
     if not lines:
         raise MapError(f"{source}:1:1: empty map; expected rows of {' '.join(ALLOWED_CELLS)}")
+    if not lines[0]:
+        raise MapError(f"{source}:1:1: empty first row; a map starts with its top row")
     height, width = len(lines), len(lines[0])
     obstacles = np.zeros((height, width), dtype=bool)
     marks: dict[str, tuple[Cell, int, int]] = {}
@@ -241,8 +243,22 @@ def load_map(spec: str | Path, start: Cell | None = None, goal: Cell | None = No
     path = Path(spec)
     if not path.is_file():
         raise MapError(f"{path}: no such map file; give a path or one of {', '.join(BUNDLED_MAPS)}")
+    if path.stem in BUNDLED_MAPS:
+        raise MapError(
+            f"{path}: a map file may not be named like a bundled map ({', '.join(BUNDLED_MAPS)}); "
+            "rename it"
+        )
     try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise MapError(f"{path}:1:1: not a text file; allowed: {' '.join(ALLOWED_CELLS)}") from None
+        raw = path.read_bytes()
+    except OSError as error:
+        raise MapError(f"{path}: cannot read the map file ({error.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        before = raw[: error.start]
+        line, column = before.count(b"\n") + 1, len(before) - (before.rfind(b"\n") + 1) + 1
+        raise MapError(
+            f"{path}:{line}:{column}: not text (byte {raw[error.start]:#04x}); "
+            f"allowed: {' '.join(ALLOWED_CELLS)}"
+        ) from None
     return parse_map(text, source=str(path), start=start, goal=goal)

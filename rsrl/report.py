@@ -102,6 +102,8 @@ def experiment_tables(data: Path, experiments: tuple[str, ...] = EXPERIMENTS) ->
     return pd.concat(frames, ignore_index=True)
 
 
+TABLE_FILES = ("convergence.csv", "claims.csv", "claims_sensitivity.csv")
+"""What `write_tables` writes under the tables folder."""
 SENSITIVITY_TOLERANCES = (1.0, 1.1, 1.2, 1.5)
 """Convergence tolerances (steps ≤ ⌈tolerance·L*⌉) of the sensitivity table; SPEC §6 uses 1.1."""
 

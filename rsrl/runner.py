@@ -33,7 +33,7 @@ from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
 from rsrl.provenance import provenance
 from rsrl.runs import Chunk, Labels, episode_arrow, run_chunk
-from rsrl.store import read_metadata, write_table
+from rsrl.store import read_metadata, remove_stale_temporaries, write_table
 
 SEEDS_PER_UNIT = 25
 BACKENDS = ("loky", "dask")
@@ -110,7 +110,8 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
     experiments' tables while the workers compute later ones.
     """
     cache = Cache(settings.out / CACHE_FOLDER)
-    remove_stale_temporaries(settings.out)
+    for folder in (settings.out, *cache.root.glob("*/")):
+        remove_stale_temporaries(folder)
     configurations = [c for e in experiments for c in e.configurations]
     units = plan(configurations, settings)
     if settings.force:
@@ -144,13 +145,6 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
                 names.discard((unit.key, unit.seeds.start))
             write_complete_tables()
     return [paths[e.name] for e in experiments]
-
-
-def remove_stale_temporaries(folder: Path) -> None:
-    """Delete temporary files a killed run left (they are never whole results)."""
-    if folder.is_dir():
-        for temporary in folder.rglob(".*.tmp"):
-            temporary.unlink(missing_ok=True)
 
 
 def _execute(

@@ -18,13 +18,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 METADATA_KEY = b"rsrl"
+TEMPORARY_PREFIX, TEMPORARY_SUFFIX = ".rsrl-", ".tmp"
+"""Temporary files are `.rsrl-PID-NAME.XXXX.tmp`: recognisable, and owned by a process."""
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Call `write(temporary_path)`, then rename the result to `path` (mode 0644)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    prefix = f"{TEMPORARY_PREFIX}{os.getpid()}-{path.name}."
+    fd, temporary = tempfile.mkstemp(prefix=prefix, suffix=TEMPORARY_SUFFIX, dir=path.parent)
     os.close(fd)
     try:
         write(Path(temporary))
@@ -34,6 +37,26 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
         Path(temporary).unlink(missing_ok=True)
         raise
     return path
+
+
+def remove_stale_temporaries(folder: Path) -> None:
+    """Delete rsrl's temporary files in `folder` whose writing process is gone (a killed run)."""
+    if not Path(folder).is_dir():
+        return
+    for temporary in Path(folder).glob(f"{TEMPORARY_PREFIX}*{TEMPORARY_SUFFIX}"):
+        pid = temporary.name[len(TEMPORARY_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            temporary.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def write_table(frame: pd.DataFrame | pa.Table, path: Path, metadata: dict[str, Any]) -> Path:

@@ -53,14 +53,18 @@ def test_bundled_map_defaults_to_its_table_i_and_qlearning_has_no_rule_phase(tmp
     table = pd.read_parquet(tmp_path / "map_b_qlearning.parquet")
     assert (table["alpha"] == 0.12).all() and (table["ep_rule"] == 0).all()
     assert (table["phase"] == "learn").all() and len(table) == 6
-    assert table["truncated"].any() or table["reached_goal"].all()
+    # A 50-step cap on map_b (L* 42) truncates the first, untrained episodes, exactly at the cap.
+    assert table.loc[table["episode"] == 1, "truncated"].all()
+    assert (table.loc[table["truncated"], "steps"] == 50).all()
+    assert (table["truncated"] != table["reached_goal"]).all()
 
 
 def test_jobs_do_not_change_the_table(user_map: Path, tmp_path: Path):
     tables = []
     for jobs in ("1", "2"):
         out = tmp_path / jobs
-        assert main(["run", "--map", str(user_map), "--seeds", "5", "--episodes", "10",
+        # 60 seeds are three units of work, so two jobs really run in two processes.
+        assert main(["run", "--map", str(user_map), "--seeds", "60", "--episodes", "10",
                      "--jobs", jobs, "--out", str(out)]) == 0  # fmt: skip
         tables.append(pd.read_parquet(out / "mine_rsrl.parquet"))
     pd.testing.assert_frame_equal(tables[0], tables[1])
@@ -84,16 +88,23 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         (["--gamma", "0"], "--gamma: gamma = 0 is out of range; allowed: 0 < gamma <= 1"),
         (["--epsilon", "-0.1"], "--epsilon: epsilon = -0.1 is out of range; allowed: 0 <= epsilon"),
         (["--epsilon", "nan"], "--epsilon: epsilon = nan is not finite"),
-        (["--ep-rule", "-1"], "--ep-rule: ep_rule = -1 is out of range; allowed: ep_rule >= 0"),
+        (
+            ["--ep-rule", "-1"],
+            "--ep-rule: ep_rule = -1 is out of range; allowed: 0 <= ep_rule <= 10,000,000",
+        ),
         (["--max-steps", "0"], "--max-steps: max_steps = 0 is out of range"),
-        (["--seeds", "0"], "--seeds: seeds = 0 is out of range; allowed: seeds >= 1"),
-        (["--episodes", "-2"], "--episodes: episodes = -2 is out of range; allowed: episodes >= 0"),
+        (["--seeds", "0"], "--seeds: seeds = 0 is out of range; allowed: 1 <= seeds <= 1,000,000"),
+        (["--episodes", "-2"], "--episodes: episodes = -2 is out of range; allowed: 0 <= episodes"),
         (["--jobs", "0"], "--jobs = 0 is out of range; allowed: jobs >= 1"),
         (["--method", "sarsa"], "argument --method: invalid choice: 'sarsa'"),
         (["--method", "qlearning", "--ep-rule", "5"], "ep_rule = 5 with method qlearning"),
         (["--alpha", "abc"], "argument --alpha: invalid float value: 'abc'"),
         (["--name", "../x"], "--name = '../x' is not a plain file name"),
         (["--root-seed", "-1"], "--root-seed = -1 is out of range"),
+        (["--max-steps", "100000000000000000000"], "allowed: 1 <= max_steps <= 1,000,000,000"),
+        (["--seeds", "100000000000000"], "allowed: 1 <= seeds <= 1,000,000"),
+        (["--seeds", "1000000", "--episodes", "1000"], "allowed: at most 200,000,000"),
+        (["--out", "/etc/passwd/x"], "--out = /etc/passwd/x: /etc/passwd is not a folder"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(user_map, tmp_path, capfd, args, message):

@@ -51,7 +51,8 @@ def test_engine_equals_reference_on_the_bundled_maps(name, method):
     expected = run_reference(grid, config, 25, run_generator(11, 0))
     actual = run_fast(grid, config, 25, run_generator(11, 0))
     assert_identical(actual, expected)
-    assert actual.truncated.any() or actual.reached_goal.all()
+    assert (actual.steps[actual.truncated] == config.max_steps).all()
+    assert (actual.steps[~actual.truncated] <= config.max_steps).all()
 
 
 def test_engine_leaves_the_generator_where_the_reference_does():

@@ -64,6 +64,10 @@ def test_grid_is_frozen():
     ("text", "kwargs", "message"),
     [
         ("", {}, r"m\.txt:1:1: empty map"),
+        ("\nS..\n..G\n", {}, r"m\.txt:1:1: empty first row"),
+        ("S.. \n...\n..G\n", {}, r"m\.txt:1:4: unknown character ' '"),
+        ("S..\n...\n..G \n", {}, r"m\.txt:3:4: row has 4 cells, expected 3"),
+        ("S.\t\n...\n..G\n", {}, r"m\.txt:1:3: unknown character '\\t'"),
         ("\n\n", {}, r"m\.txt:1:1: empty map"),
         ("S..\n..\n..G\n", {}, r"m\.txt:2:3: row has 2 cells, expected 3"),
         ("S..\n.x.\n..G\n", {}, r"m\.txt:2:2: unknown character 'x'; allowed: \. # S G"),
@@ -96,8 +100,18 @@ def test_missing_and_binary_map_files_are_refused(tmp_path: Path):
         load_map(tmp_path / "absent.txt")
     binary = tmp_path / "bin.txt"
     binary.write_bytes(b"\xff\xfe\x00")
-    with pytest.raises(MapError, match="not a text file"):
+    with pytest.raises(MapError, match=r"bin\.txt:1:1: not text \(byte 0xff\)"):
         load_map(binary)
+    latin = tmp_path / "latin.txt"
+    latin.write_bytes(b"S..\n.\xe9.\n..G\n")
+    with pytest.raises(MapError, match=r"latin\.txt:2:2: not text \(byte 0xe9\)"):
+        load_map(latin)
+
+
+def test_a_user_file_may_not_take_a_bundled_maps_name(tmp_path: Path):
+    (tmp_path / "map_b.txt").write_text("S.\n.G\n")
+    with pytest.raises(MapError, match="may not be named like a bundled map"):
+        load_map(tmp_path / "map_b.txt")
 
 
 @pytest.mark.parametrize("name", ["map_a", "map_b"])

@@ -108,3 +108,18 @@ def test_report_refuses_unknown_names_and_missing_data(tmp_path: Path, capfd):
     assert main(["report", "--data", str(tmp_path), "--reports", str(tmp_path / "r")]) == 2
     assert "no fig2.parquet; run `rsrl run fig2 fig3 fig4 fig5` first" in capfd.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_export_and_report_refuse_bad_names_and_unreadable_files(tiny_data, tmp_path, capfd):
+    assert main(["export", str(tmp_path / "abs"), "--data", str(tiny_data)]) == 2
+    assert "is not a plain file name" in capfd.readouterr().err
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "fig2.parquet").write_text("not parquet")
+    assert main(["export", "fig2", "--data", str(junk), "--out", str(tmp_path / "e")]) == 2
+    assert "fig2.parquet: not readable parquet" in capfd.readouterr().err
+    assert main(["report", "--index", "--reports", str(tmp_path / "r")]) == 2
+    assert "no convergence.csv; run `rsrl report --tables` first" in capfd.readouterr().err
+    assert main(["info", str(junk / "fig2.parquet")]) == 2
+    assert "not a parquet file" in capfd.readouterr().err
+    assert not (tmp_path / "e").exists() and not (tmp_path / "r").exists()

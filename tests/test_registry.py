@@ -114,6 +114,16 @@ def test_a_user_map_without_a_base_starts_from_map_a(tmp_path: Path):
          "vary = { method = ['qlearning'] }, set = { ep_rule = 3 } }]",
          "ep_rule = 3 with method qlearning"),
         ("experiment = [", "x.toml: not valid TOML"),
+        ("[[experiment]]\nname = 'x'\npanels = [{ map = 'map_a', set = 5 }]",
+         "'set' must be a table of parameters"),
+        ("[[experiment]]\nname = 'x'\npanels = [{ map = 'map_a', vary = [1, 2] }]",
+         "'vary' must be a table of parameters"),
+        ("experiment = 5", "'experiment' must be an array of tables"),
+        ("base = 5", "'base' must be tables [base.MAP]"),
+        ("[[experiment]]\nname = '.hidden'\npanels = [{ map = 'map_a' }]", "needs a name"),
+        ("[[experiment]]\nname = 'a/b'\npanels = [{ map = 'map_a' }]", "needs a name"),
+        ("[[experiment]]\nname = '" + "x" * 65 + "'\npanels = [{ map = 'map_a' }]",
+         "at most 64 characters"),
         ("[[experiment]]\nname = 'fig2'\npanels = [{ map = 'map_a' }]",
          "experiment 'fig2' is already defined in paper.toml"),
     ],
@@ -124,6 +134,23 @@ def test_bad_registry_entries_are_refused_with_a_clear_message(tmp_path, text, m
     with pytest.raises(RegistryError) as caught:
         load_registry([path])
     assert message in str(caught.value).replace(str(tmp_path) + "/", "")
+
+
+def test_non_utf8_files_and_two_maps_with_one_name_are_refused(tmp_path: Path):
+    binary = tmp_path / "b.toml"
+    binary.write_bytes(b"\xff\xfe[[experiment]]")
+    with pytest.raises(RegistryError, match=r"b\.toml: not a UTF-8 text file"):
+        load_registry([binary])
+    for folder, text in (("u1", USER_MAP), ("u2", "S.\n.G\n")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "maze.txt").write_text(text)
+    two = tmp_path / "two.toml"
+    two.write_text(
+        "[[experiment]]\nname = 'two'\npanels = [{ map = 'u1/maze.txt' }, "
+        "{ map = 'u2/maze.txt', set = { alpha = 0.5 } }]\n"
+    )
+    with pytest.raises(RegistryError, match="two different maps are named 'maze'; rename one"):
+        load_registry([two])
 
 
 def test_an_unknown_experiment_name_is_refused():

@@ -186,3 +186,18 @@ def test_cli_refuses_mixed_and_missing_targets(sweep, tmp_path, capfd):
     assert "--backend = 'ray' is unknown; allowed: loky, dask" in capfd.readouterr().err
     assert code("fig2", "--scheduler", "tcp://127.0.0.1:1") == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_only_rsrls_own_temporaries_of_dead_processes_are_removed(sweep, tmp_path):
+    out = tmp_path / "out"
+    (out / "sub").mkdir(parents=True)
+    mine = [out / ".notes.tmp", out / "sub" / ".important.tmp", out / "x.rsrl-1-y.tmp"]
+    for path in mine:
+        path.write_text("keep")
+    alive = out / f".rsrl-{os.getpid()}-other.parquet.abc.tmp"
+    alive.write_text("a write in progress")
+    dead = out / ".rsrl-999999999-fig2.parquet.abc.tmp"
+    dead.write_text("left by a killed run")
+    run_experiments(experiments(sweep, ["other"]), settings(out, seeds=2, episodes=2))
+    assert all(path.read_text() == "keep" for path in mine)
+    assert alive.exists() and not dead.exists()

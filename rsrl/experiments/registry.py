@@ -15,6 +15,7 @@ A user's own file (``rsrl run --experiments FILE``) is read the same way; its ma
 from __future__ import annotations
 
 import itertools
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -30,6 +31,8 @@ FALLBACK_BASE_MAP = "map_a"
 PARAMETERS = tuple(name for name in FIELD_NAMES)
 EXPERIMENT_KEYS = ("name", "title", "panels")
 PANEL_KEYS = ("map", "set", "vary")
+EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+"""An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
 
 
 class RegistryError(ValueError):
@@ -85,17 +88,20 @@ def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
     for path in extra:
         path = Path(path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as error:
             raise RegistryError(
                 f"{path}: cannot read the experiments file ({error.strerror})"
             ) from None
+        except UnicodeDecodeError:
+            raise RegistryError(f"{path}: not a UTF-8 text file (TOML)") from None
         for name, experiment in read_registry(text, str(path), base_dir=path.parent).items():
             if name in experiments:
                 raise RegistryError(
                     f"{path}: experiment {name!r} is already defined in {experiments[name].source}"
                 )
             experiments[name] = experiment
+        _check_map_names(str(path), [c for e in experiments.values() for c in e.configurations])
     return experiments
 
 
@@ -108,18 +114,25 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
     _only_keys(source, "the file", data, ("base", "experiment"))
     paper = paper_bases() if source != PAPER_REGISTRY else {}
     bases = {**paper}
-    for name, params in data.get("base", {}).items():
+    base_tables = data.get("base", {})
+    if not isinstance(base_tables, Mapping):
+        raise RegistryError(f"{source}: 'base' must be tables [base.MAP]")
+    for name, params in base_tables.items():
         bases[name] = _learner(source, f"base.{name}", params)
+    entries = data.get("experiment", [])
+    if not isinstance(entries, list):
+        raise RegistryError(f"{source}: 'experiment' must be an array of tables [[experiment]]")
     experiments: dict[str, Experiment] = {}
-    for index, entry in enumerate(data.get("experiment", []), start=1):
+    for index, entry in enumerate(entries, start=1):
         where = f"experiment {index}"
         if not isinstance(entry, Mapping):
             raise RegistryError(f"{source}: {where} is not a table")
         _only_keys(source, where, entry, EXPERIMENT_KEYS)
         name = entry.get("name")
-        if not isinstance(name, str) or not name or "/" in name or name == "all":
+        if not isinstance(name, str) or not EXPERIMENT_NAME.fullmatch(name) or name == "all":
             raise RegistryError(
-                f"{source}: {where} needs a name: a non-empty string without '/', not 'all'"
+                f"{source}: {where} needs a name: letters, digits, '_', '-' or '.', starting "
+                "with a letter or digit, at most 64 characters, not 'all'"
             )
         if name in experiments:
             raise RegistryError(f"{source}: experiment {name!r} is defined twice")
@@ -131,6 +144,7 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
             configurations.extend(
                 _panel(source, f"experiment {name!r} panel {number}", name, panel, bases, base_dir)
             )
+        _check_map_names(source, configurations)
         ids = [c.config_id for c in configurations]
         duplicate = next((i for i in ids if ids.count(i) > 1), None)
         if duplicate is not None:
@@ -168,8 +182,10 @@ def _panel(
         grid = load_map(map_spec)
     except MapError as error:
         raise RegistryError(f"{source}: {where}: {error}") from None
-    fixed = dict(panel.get("set", {}))
-    vary = dict(panel.get("vary", {}))
+    fixed, vary = panel.get("set", {}), panel.get("vary", {})
+    for key, table in (("set", fixed), ("vary", vary)):
+        if not isinstance(table, Mapping):
+            raise RegistryError(f"{source}: {where}: '{key}' must be a table of parameters")
     for key in (*fixed, *vary):
         if key not in PARAMETERS:
             raise RegistryError(
@@ -203,6 +219,20 @@ def _panel(
             )
         )
     return configurations
+
+
+def _check_map_names(source: str, configurations: Iterable[Configuration]) -> None:
+    """Refuse two different maps under one name: tables and analysis key maps by name.
+
+    `source` is the file just read, in which the second of the two must be.
+    """
+    seen: dict[str, Grid] = {}
+    for c in configurations:
+        other = seen.setdefault(c.grid.name, c.grid)
+        if other.text != c.grid.text or (other.start, other.goal) != (c.grid.start, c.grid.goal):
+            raise RegistryError(
+                f"{source}: two different maps are named {c.grid.name!r}; rename one file"
+            )
 
 
 def _learner(source: str, where: str, params: Any) -> LearnerConfig:
