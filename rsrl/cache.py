@@ -39,6 +39,24 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 
 
+CACHE_FORMAT = 2
+"""Version of the unit file layout; a file of another version is recomputed."""
+DTYPES = {"steps": "<i8", "returns": "<f8", "reached_goal": "|b1", "truncated": "|b1"}
+"""The stored dtype of each outcome array."""
+MAX_LABEL_BYTES = 1 << 16
+"""Largest label (identity and digest) member read from a unit file."""
+
+
+HEADER_READERS = {
+    (1, 0): np.lib.format.read_array_header_1_0,
+    (2, 0): np.lib.format.read_array_header_2_0,
+}
+
+
+class CacheError(ValueError):
+    """A unit file that is damaged or not the unit asked for."""
+
+
 def _digest(arrays: dict[str, np.ndarray]) -> str:
     digest = hashlib.sha256()
     for name in ARRAYS:
@@ -46,8 +64,26 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
+def unit_label(key: str, seeds: range, n_episodes: int, learner: LearnerConfig) -> str:
+    """What a unit file must say it is: its key, seeds, episodes and parameters, as JSON."""
+    label = {
+        "format": CACHE_FORMAT,
+        "key": key,
+        "seeds": [seeds.start, seeds.stop],
+        "episodes": n_episodes,
+        "learner": learner.to_dict(),
+    }
+    return json.dumps(label, sort_keys=True)
+
+
 class Cache:
-    """Chunks on disk under `root/KEY/FIRST-END.npz`."""
+    """Chunks on disk under `root/KEY/FIRST-END.npz`, each proving what it holds.
+
+    A unit file carries its label (`unit_label`) and a digest of its arrays. Loading checks the
+    file's size and every array header before reading an array, so a damaged header cannot
+    make it allocate more than the unit needs, then the digest and the label: a file copied or
+    renamed into another unit's place is rejected like a damaged one.
+    """
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
@@ -55,29 +91,76 @@ class Cache:
     def path(self, key: str, seeds: range) -> Path:
         return self.root / key / f"{seeds.start}-{seeds.stop}.npz"
 
-    def save(self, key: str, chunk: Chunk) -> Path:
+    def save(self, key: str, chunk: Chunk, learner: LearnerConfig) -> Path:
         arrays = {name: getattr(chunk, name) for name in ARRAYS}
+        n_episodes = chunk.steps.shape[1]
+        label = unit_label(key, chunk.seeds, n_episodes, learner)
 
         def write(temporary: Path) -> None:
             with temporary.open("wb") as handle:
-                np.savez(handle, digest=np.array(_digest(arrays)), **arrays)
+                np.savez(handle, digest=np.array(_digest(arrays)), label=np.array(label), **arrays)
 
         return atomic_write(self.path(key, chunk.seeds), write)
 
-    def load(self, key: str, seeds: range, episodes: int) -> Chunk | None:
-        """The stored chunk, or None if absent; a damaged file is reported and removed."""
+    def load(self, key: str, seeds: range, n_episodes: int, learner: LearnerConfig) -> Chunk | None:
+        """The stored chunk, or None if absent; a damaged or misplaced file is reported, removed."""
         path = self.path(key, seeds)
         if not path.exists():
             return None
         try:
-            with np.load(path) as stored:
-                arrays = {name: stored[name] for name in ARRAYS}
-                digest = str(stored["digest"])
-            shape_ok = all(a.shape == (len(seeds), episodes) for a in arrays.values())
-            if not shape_ok or digest != _digest(arrays):
-                raise ValueError("digest or shape mismatch")
+            arrays, label, digest = _read_unit(path, (len(seeds), n_episodes))
+            if digest != _digest(arrays):
+                raise CacheError("its arrays do not match their digest")
+            if label != unit_label(key, seeds, n_episodes, learner):
+                raise CacheError(f"it holds another unit ({_describe(label)})")
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             print(f"rsrl: cache file {path} is damaged ({error}); recomputing", file=sys.stderr)
             path.unlink(missing_ok=True)
             return None
         return Chunk(seeds=seeds, **arrays)
+
+
+def _read_unit(path: Path, shape: tuple[int, int]) -> tuple[dict[str, np.ndarray], str, str]:
+    """The arrays, label and digest of a unit file, reading no more than a unit of `shape` holds."""
+    rows = shape[0] * shape[1]
+    expected = {name: np.dtype(dtype) for name, dtype in DTYPES.items()}
+    limit = sum(rows * d.itemsize for d in expected.values()) + 4 * MAX_LABEL_BYTES
+    if path.stat().st_size > limit:
+        raise CacheError(f"{path.stat().st_size:,} bytes where a unit takes at most {limit:,}")
+    with zipfile.ZipFile(path) as archive:
+        arrays = {}
+        for name, dtype in expected.items():
+            arrays[name] = _read_member(archive, name, shape, dtype)
+        label = str(_read_member(archive, "label", (), None))
+        digest = str(_read_member(archive, "digest", (), None))
+    return arrays, label, digest
+
+
+def _read_member(
+    archive: zipfile.ZipFile, name: str, shape: tuple[int, ...], dtype: np.dtype | None
+) -> np.ndarray:
+    """Member `name`.npy, refused unless its header says `shape` and `dtype` (text if None)."""
+    info = archive.getinfo(f"{name}.npy")
+    with archive.open(info) as handle:
+        version = np.lib.format.read_magic(handle)
+        if version not in HEADER_READERS:
+            raise CacheError(f"{name} has an unknown array format {version}")
+        stored_shape, fortran, stored_dtype = HEADER_READERS[version](handle)
+        if tuple(stored_shape) != shape or fortran:
+            raise CacheError(f"{name} has shape {tuple(stored_shape)}; expected {shape}")
+        text = dtype is None and stored_dtype.kind == "U"
+        if not text and stored_dtype != dtype:
+            raise CacheError(f"{name} has dtype {stored_dtype}; expected {dtype}")
+        if text and stored_dtype.itemsize > MAX_LABEL_BYTES:
+            raise CacheError(f"{name} is {stored_dtype.itemsize:,} bytes long")
+    with archive.open(info) as handle:
+        return np.lib.format.read_array(handle, allow_pickle=False)
+
+
+def _describe(label: str) -> str:
+    try:
+        stored = json.loads(label)
+        low, high = stored["seeds"]
+        return f"key {stored['key']}, seeds {low}-{high}"
+    except (ValueError, KeyError, TypeError):
+        return "an unreadable label"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,9 +19,20 @@ import pyarrow as pa
 
 from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
+from rsrl.limits import MAX_WALKS, InputError, check_arguments
+from rsrl.processes import Terminated, terminate_as_interrupt, worker_death
 from rsrl.reference import RuleError
+from rsrl.verify import VerifyError
 
 EXIT_BAD_INPUT = 2
+EXIT_FAULT = 1
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+NEGATIVE_NUMBER = re.compile(
+    r"^-((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
+)
+"""What argparse must take for a negative number, not an option: -1, -.5, -1e-3, -inf."""
+STOPPED = "finished units are cached and no file is half-written: rerun to resume"
 PARAMETER_FLAGS = {
     "alpha": float,
     "epsilon": float,
@@ -38,7 +50,14 @@ class UsageError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and exit with status 2."""
+    """An argument parser whose errors are one line and exit with status 2.
+
+    Negative numbers in any notation (``--r-learn-step -1e-3``) are values, not options.
+    """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"rsrl: error: {message}\n")
@@ -113,7 +132,13 @@ def build_parser() -> Parser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rsrl` console script."""
-    args = build_parser().parse_args(argv)
+    arguments = sys.argv[1:] if argv is None else list(argv)
+    try:
+        check_arguments(arguments)
+    except InputError as error:
+        print(f"rsrl: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    args = build_parser().parse_args(arguments)
     from rsrl.experiments.registry import RegistryError
 
     handlers = {
@@ -121,22 +146,42 @@ def main(argv: Sequence[str] | None = None) -> int:
         "export": _export, "info": _info,
     }  # fmt: skip
     try:
-        return handlers[args.command](args)
+        with terminate_as_interrupt():
+            return handlers[args.command](args)
     except ConfigError as error:
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
-    except (UsageError, MapError, RuleError, RegistryError) as error:
+    except (UsageError, MapError, RuleError, RegistryError, InputError, VerifyError) as error:
         print(f"rsrl: error: {error}", file=sys.stderr)
+    except Terminated:
+        print(f"rsrl: stopped by SIGTERM; {STOPPED}", file=sys.stderr)
+        return EXIT_TERMINATED
+    except KeyboardInterrupt:
+        print(f"rsrl: interrupted; {STOPPED}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         sys.stderr.close()
         return 0
+    except MemoryError:
+        print(f"rsrl: error: out of memory; {STOPPED}", file=sys.stderr)
+        return EXIT_FAULT
     except OSError as error:  # a file or folder the system refused, or an unreachable cluster
         where = f"{error.filename}: " if error.filename else ""
         print(f"rsrl: error: {where}{error.strerror or error}", file=sys.stderr)
+    except Exception as error:
+        death = worker_death(error)
+        if death is None:
+            raise
+        print(f"rsrl: error: {death}; {STOPPED}", file=sys.stderr)
+        return EXIT_FAULT
     return EXIT_BAD_INPUT
 
 
 def _check_output_folder(flag: str, folder: Path) -> None:
     """Refuse an output folder that is a file or cannot be created or written, before any work."""
+    if folder.is_symlink() and not folder.exists():
+        raise UsageError(
+            f"{flag} = {folder}: a symbolic link to {os.readlink(folder)}, which is gone"
+        )
     existing = folder
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
@@ -158,13 +203,16 @@ def _check_whole(flag: str, value: int, minimum: int) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from rsrl.experiments.registry import Configuration, Experiment, load_registry, select
-    from rsrl.runner import BACKENDS, Settings, run_experiments, total_steps
+    from rsrl.runner import BACKENDS, Settings, backend_problem, run_experiments, total_steps
 
     check_run_size(args.seeds, args.episodes)
     if args.backend not in BACKENDS:
         raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
     if args.scheduler is not None and args.backend != "dask":
         raise UsageError("--scheduler needs --backend dask")
+    problem = backend_problem(args.backend, args.scheduler)
+    if problem is not None:
+        raise UsageError(problem)
     _check_output_folder("--out", args.out)
     root_seed = 0 if args.root_seed is None else args.root_seed
     _check_whole("--root-seed", root_seed, 0)
@@ -237,6 +285,10 @@ def _maps(args: argparse.Namespace) -> int:
     from rsrl.mapstats import draw_map, walk_statistics
 
     _check_whole("--walks", args.walks, 1)
+    if args.walks > MAX_WALKS:
+        raise UsageError(
+            f"--walks = {args.walks} is out of range; allowed: 1 <= walks <= {MAX_WALKS:,}"
+        )
     _check_whole("--root-seed", args.root_seed, 0)
     _check_output_folder("--out", args.out)
     grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rsrl.limits import InputError, read_text
+
 ACTIONS = ("up", "down", "left", "right")
 ACTION_DELTAS = ((0, 1), (0, -1), (-1, 0), (1, 0))
 BUNDLED_MAPS = ("map_a", "map_b")
@@ -241,7 +243,7 @@ def load_map(spec: str | Path, start: Cell | None = None, goal: Cell | None = No
         text = resources.files("rsrl").joinpath("maps", f"{name}.txt").read_text()
         return parse_map(text, source=f"{name}.txt", start=start, goal=goal, name=name)
     path = Path(spec)
-    if not path.is_file():
+    if not path.exists():
         raise MapError(f"{path}: no such map file; give a path or one of {', '.join(BUNDLED_MAPS)}")
     if path.stem in BUNDLED_MAPS:
         raise MapError(
@@ -249,16 +251,7 @@ def load_map(spec: str | Path, start: Cell | None = None, goal: Cell | None = No
             "rename it"
         )
     try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise MapError(f"{path}: cannot read the map file ({error.strerror})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        before = raw[: error.start]
-        line, column = before.count(b"\n") + 1, len(before) - (before.rfind(b"\n") + 1) + 1
-        raise MapError(
-            f"{path}:{line}:{column}: not text (byte {raw[error.start]:#04x}); "
-            f"allowed: {' '.join(ALLOWED_CELLS)}"
-        ) from None
+        text = read_text(path, "map file")
+    except InputError as error:
+        raise MapError(str(error)) from None
     return parse_map(text, source=str(path), start=start, goal=goal)

@@ -17,13 +17,15 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
+import re
 import sys
+from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
-import pyarrow as pa
 from joblib import Parallel, delayed, parallel_config
 from tqdm import tqdm
 
@@ -31,9 +33,11 @@ from rsrl.cache import Cache, unit_key
 from rsrl.config import LearnerConfig
 from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
+from rsrl.processes import bind_to_parent
 from rsrl.provenance import provenance
 from rsrl.runs import Chunk, Labels, episode_arrow, run_chunk
-from rsrl.store import read_metadata, remove_stale_temporaries, write_table
+from rsrl.store import read_metadata, remove_stale_temporaries, write_tables
+from rsrl.verify import check_replaceable, unverified
 
 SEEDS_PER_UNIT = 25
 BACKENDS = ("loky", "dask")
@@ -65,6 +69,33 @@ class Settings:
     progress: bool | None = None
 
 
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+SCHEDULER_ADDRESS = re.compile(
+    r"(?:(?P<scheme>[a-z]+)://)?(?P<host>[^\s:/]+|\[[0-9a-fA-F:]+\]):(?P<port>\d{1,5})"
+)
+
+
+def backend_problem(backend: str, scheduler: str | None) -> str | None:
+    """Why `backend` with `scheduler` cannot run here (one line), or None when it can."""
+    if backend != "dask":
+        return None
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        return "--backend dask needs dask and distributed: pip install 'rsrl[dask]'"
+    if scheduler is None:
+        return None
+    match = SCHEDULER_ADDRESS.fullmatch(scheduler)
+    port = int(match["port"]) if match else 0
+    if not match or not 0 < port < 65536 or (match["scheme"] or "tcp") not in SCHEDULER_SCHEMES:
+        return (
+            f"--scheduler = {scheduler!r} is not a scheduler address; allowed: "
+            f"[SCHEME://]HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)}, "
+            "e.g. tcp://10.0.0.5:8786"
+        )
+    return None
+
+
 def seed_chunks(n_seeds: int, size: int = SEEDS_PER_UNIT) -> list[range]:
     """`range(n_seeds)` in consecutive chunks of `size` (the last may be shorter)."""
     return [range(lo, min(lo + size, n_seeds)) for lo in range(0, n_seeds, size)]
@@ -89,12 +120,17 @@ def _key(configuration: Configuration, settings: Settings) -> str:
 
 
 def _compute(
-    unit: Unit, episodes: int, root_seed: int, cache_root: Path | None
+    unit: Unit, episodes: int, root_seed: int, cache_root: Path | None, parent: int | None
 ) -> tuple[Unit, Chunk]:
-    """Compute a unit; a worker that shares the disk stores it too (`cache_root`)."""
+    """Compute a unit; a worker that shares the disk stores it too (`cache_root`).
+
+    A local worker first binds itself to the main process `parent`, so that it dies with it.
+    """
+    if parent is not None:
+        bind_to_parent(parent)
     chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
     if cache_root is not None:
-        Cache(cache_root).save(unit.key, chunk)
+        Cache(cache_root).save(unit.key, chunk, unit.learner)
     return unit, chunk
 
 
@@ -107,8 +143,12 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
     """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
 
     A table is written as soon as all its units exist, so the main process writes earlier
-    experiments' tables while the workers compute later ones.
+    experiments' tables while the workers compute later ones. Before any work, a table of
+    another experiment definition in a target's place is refused unless `settings.force`.
     """
+    if not settings.force:
+        for experiment in experiments:
+            check_replaceable(_table_path(experiment, settings), experiment.name, experiment.source)
     cache = Cache(settings.out / CACHE_FOLDER)
     for folder in (settings.out, *cache.root.glob("*/")):
         remove_stale_temporaries(folder)
@@ -121,16 +161,23 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
     show = sys.stderr.isatty() if settings.progress is None else settings.progress
     total_runs = sum(len(u.seeds) for u in units)
     waiting = {(u.key, u.seeds.start) for u in pending}
-    missing = {e.name: {(u.key, u.seeds.start) for u in plan(e.configurations, settings)} & waiting
-               for e in experiments}  # fmt: skip
+    units_of = {e.name: {(u.key, u.seeds.start) for u in plan(e.configurations, settings)}
+                for e in experiments}  # fmt: skip
+    missing = {name: needs & waiting for name, needs in units_of.items()}
+    readers = Counter(unit for needs in units_of.values() for unit in needs)
     computed: dict[tuple[str, int], Chunk] = {}
     paths: dict[str, Path] = {}
 
     def write_complete_tables() -> None:
-        # Written as soon as their units are in, while the workers go on with the rest.
+        # Written as soon as their units are in, while the workers go on with the rest; then
+        # the chunks that no table still to be written needs are let go.
         for experiment in experiments:
             if experiment.name not in paths and not missing[experiment.name]:
                 paths[experiment.name] = _write_experiment(experiment, settings, cache, computed)
+                for unit in units_of[experiment.name]:
+                    readers[unit] -= 1
+                    if readers[unit] == 0:
+                        computed.pop(unit, None)
 
     with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
@@ -138,7 +185,7 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
         shared = _workers_share_disk(settings)
         for unit, chunk in _execute(pending, settings, cache.root if shared else None):
             if not shared:
-                cache.save(unit.key, chunk)
+                cache.save(unit.key, chunk, unit.learner)
             computed[unit.key, unit.seeds.start] = chunk
             bar.update(len(unit.seeds))
             for names in missing.values():
@@ -150,19 +197,22 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
 def _execute(
     units: Sequence[Unit], settings: Settings, cache_root: Path | None
 ) -> Iterator[tuple[Unit, Chunk]]:
-    arguments = (settings.episodes, settings.root_seed, cache_root)
+    local = settings.backend == "loky" or settings.scheduler is None
+    arguments = (settings.episodes, settings.root_seed, cache_root, os.getpid() if local else None)
     tasks = (delayed(_compute)(u, *arguments) for u in units)
-    if settings.backend == "loky" and (settings.jobs == 1 or len(units) <= 1):
+    workers = min(settings.jobs, len(units))
+    if settings.backend == "loky" and workers <= 1:
         yield from (_compute(u, *arguments) for u in units)
         return
-    with _backend(settings):
-        yield from Parallel(n_jobs=settings.jobs, return_as="generator_unordered")(tasks)
+    with _backend(settings, workers):
+        yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
 
 
 @contextlib.contextmanager
-def _backend(settings: Settings) -> Iterator[None]:
+def _backend(settings: Settings, workers: int) -> Iterator[None]:
+    """The joblib backend of `settings` with `workers` processes (at most one per unit)."""
     if settings.backend == "loky":
-        with parallel_config(backend="loky", n_jobs=settings.jobs):
+        with parallel_config(backend="loky", n_jobs=workers):
             yield
         return
     from dask.distributed import Client, LocalCluster
@@ -171,7 +221,7 @@ def _backend(settings: Settings) -> Iterator[None]:
         if settings.scheduler is None:
             cluster = stack.enter_context(
                 LocalCluster(
-                    n_workers=settings.jobs,
+                    n_workers=max(workers, 1),
                     threads_per_worker=1,
                     processes=True,
                     host="127.0.0.1",
@@ -197,15 +247,21 @@ def _load_chunks(
     n_episodes = configuration.learner.ep_rule + settings.episodes
     chunks = []
     for seeds in seed_chunks(settings.seeds):
-        chunk = computed.get((key, seeds.start)) or cache.load(key, seeds, n_episodes)
+        chunk = computed.get((key, seeds.start)) or cache.load(
+            key, seeds, n_episodes, configuration.learner
+        )
         if chunk is None:  # damaged since it was written: recompute it now
             chunk = run_chunk(
                 configuration.grid, configuration.learner, seeds, settings.episodes,
                 settings.root_seed,
             )  # fmt: skip
-            cache.save(key, chunk)
+            cache.save(key, chunk, configuration.learner)
         chunks.append(chunk)
     return Chunk.join(chunks)
+
+
+def _table_path(experiment: Experiment, settings: Settings) -> Path:
+    return settings.out / f"{experiment.name}.parquet"
 
 
 def _write_experiment(
@@ -214,11 +270,12 @@ def _write_experiment(
     cache: Cache,
     computed: dict[tuple[str, int], Chunk],
 ) -> Path:
-    path = settings.out / f"{experiment.name}.parquet"
+    """Write the experiment's table, one configuration in memory at a time, unless it is fresh."""
+    path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
-    if not settings.force and path.exists() and _is_fresh(path, metadata["table_key"]):
+    if not settings.force and _is_fresh(path, metadata["table_key"]):
         return path
-    tables = [
+    tables = (
         episode_arrow(
             c.grid,
             c.learner,
@@ -226,15 +283,23 @@ def _write_experiment(
             Labels(c.experiment, c.config_id),
         )
         for c in experiment.configurations
-    ]
-    return write_table(pa.concat_tables(tables), path, metadata | provenance())
+    )
+    return write_tables(tables, path, metadata | provenance())
 
 
 def _is_fresh(path: Path, table_key: str) -> bool:
-    try:
-        return read_metadata(path).get("table_key") == table_key
-    except Exception:  # an unreadable table is not fresh: it is rewritten
+    """True when `path` is the table of `table_key` and its bytes are verified as written."""
+    if not path.exists():
         return False
+    try:
+        same = read_metadata(path).get("table_key") == table_key
+    except Exception as error:  # an unreadable table is not fresh: it is rewritten
+        print(f"rsrl: {path} is unreadable ({error}); rewriting it", file=sys.stderr)
+        return False
+    reason = unverified(path) if same else None
+    if reason is not None:
+        print(f"rsrl: {path} is not the table rsrl wrote ({reason}); rewriting it", file=sys.stderr)
+    return same and reason is None
 
 
 def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:

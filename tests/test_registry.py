@@ -139,7 +139,7 @@ def test_bad_registry_entries_are_refused_with_a_clear_message(tmp_path, text, m
 def test_non_utf8_files_and_two_maps_with_one_name_are_refused(tmp_path: Path):
     binary = tmp_path / "b.toml"
     binary.write_bytes(b"\xff\xfe[[experiment]]")
-    with pytest.raises(RegistryError, match=r"b\.toml: not a UTF-8 text file"):
+    with pytest.raises(RegistryError, match=r"b\.toml:1:1: not text \(byte 0xff\); the exp"):
         load_registry([binary])
     for folder, text in (("u1", USER_MAP), ("u2", "S.\n.G\n")):
         (tmp_path / folder).mkdir()

@@ -25,6 +25,7 @@ from typing import Any
 
 from rsrl.config import FIELD_NAMES, ConfigError, LearnerConfig
 from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
+from rsrl.limits import InputError, read_text
 
 PAPER_REGISTRY = "paper.toml"
 FALLBACK_BASE_MAP = "map_a"
@@ -88,13 +89,9 @@ def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
     for path in extra:
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise RegistryError(
-                f"{path}: cannot read the experiments file ({error.strerror})"
-            ) from None
-        except UnicodeDecodeError:
-            raise RegistryError(f"{path}: not a UTF-8 text file (TOML)") from None
+            text = read_text(path, "experiments file")
+        except InputError as error:
+            raise RegistryError(str(error)) from None
         for name, experiment in read_registry(text, str(path), base_dir=path.parent).items():
             if name in experiments:
                 raise RegistryError(

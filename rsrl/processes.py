@@ -1,0 +1,105 @@
+"""Worker processes that die with the run that started them, and a run that stops cleanly.
+
+A worker (loky or a local Dask cluster's) binds itself to the main process on its first unit:
+on Linux the kernel sends it SIGKILL when its parent dies (``PR_SET_PDEATHSIG``); elsewhere,
+or when the main process is not its direct parent, a daemon thread polls the main process and
+ends the worker once it is gone. So a killed run (SIGKILL, SIGTERM, Ctrl-C, the OOM killer)
+leaves no computation behind; the units already finished are in the cache.
+
+In the main process, SIGTERM is turned into an exception like Ctrl-C, so that the backends'
+own clean-up (terminating their workers, closing a local cluster) runs before exit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from types import FrameType
+
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal this process gets when its parent thread exits."""
+WATCH_INTERVAL = 0.2
+"""Seconds between two looks at the main process when the kernel cannot watch it."""
+ORPHAN_EXIT = 70
+"""Exit status of a worker that ends because its main process is gone."""
+_bound: set[int] = set()
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received by the main process; handled like Ctrl-C, with its own exit status."""
+
+
+def bind_to_parent(parent: int) -> None:
+    """Make this process end when process `parent` (the main process of a run) does.
+
+    Does nothing in `parent` itself (a serial run) and after the first call.
+    """
+    if os.getpid() == parent or parent in _bound:
+        return
+    _bound.add(parent)
+    if os.getppid() == parent and _kill_me_with_parent():
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(ORPHAN_EXIT)
+        return
+    threading.Thread(target=_watch, args=(parent,), name="rsrl-parent-watch", daemon=True).start()
+
+
+def _kill_me_with_parent() -> bool:
+    """Ask Linux to SIGKILL this process when its parent dies; False where that is not offered."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch(parent: int) -> None:
+    while _alive(parent):
+        time.sleep(WATCH_INTERVAL)
+    os._exit(ORPHAN_EXIT)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises `Terminated` in the main thread (then restored)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def worker_death(error: BaseException) -> str | None:
+    """A one-line account of `error` if it says a worker process died, else None."""
+    name = type(error).__name__
+    if name == "TerminatedWorkerError":  # loky: a worker killed (signal, OOM killer) or crashed
+        codes = str(error).rsplit("{", 1)[-1].rstrip("}. \n") if "{" in str(error) else "?"
+        return f"a worker process died (exit {codes}; killed, out of memory or crashed)"
+    if name == "KilledWorker":  # dask: the scheduler lost workers while running a unit
+        return "a Dask worker died while running a unit (killed, out of memory or crashed)"
+    return None
