@@ -21,7 +21,7 @@ from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
 from rsrl.processes import Terminated, terminate_as_interrupt, worker_death
-from rsrl.reference import RuleError
+from rsrl.reference import NumericError, RuleError
 from rsrl.verify import VerifyError
 
 EXIT_BAD_INPUT = 2
@@ -150,7 +150,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return handlers[args.command](args)
     except ConfigError as error:
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
-    except (UsageError, MapError, RuleError, RegistryError, InputError, VerifyError) as error:
+    except (
+        UsageError,
+        MapError,
+        RuleError,
+        RegistryError,
+        InputError,
+        VerifyError,
+        NumericError,
+    ) as error:
         print(f"rsrl: error: {error}", file=sys.stderr)
     except Terminated:
         print(f"rsrl: stopped by SIGTERM; {STOPPED}", file=sys.stderr)

@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
+from rsrl.limits import max_table_rows
+
 Method = Literal["rsrl", "qlearning"]
 METHODS: tuple[str, ...] = ("rsrl", "qlearning")
 
@@ -13,8 +15,12 @@ METHODS: tuple[str, ...] = ("rsrl", "qlearning")
 MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
 MAX_STEPS = 1_000_000_000
-MAX_ROWS = 200_000_000
-"""Upper bounds that keep a run's arrays within a machine's memory (18 bytes per episode row)."""
+MAX_ROWS = max_table_rows()
+"""Most episode rows of one configuration: half this machine's memory at the peak bytes per row
+measured by benchmarks/bench_memory.py (`rsrl.limits.PEAK_BYTES_PER_ROW`)."""
+MAX_MAGNITUDE = 1e300
+"""Largest |Q-value| or |return| a configuration may reach: finite in double precision, with a
+margin for the sum r + γ·max Q inside an update."""
 
 
 class ConfigError(ValueError):
@@ -75,6 +81,7 @@ class LearnerConfig:
                 "ep_rule",
                 f"ep_rule = {self.ep_rule} with method qlearning; allowed: 0 (no rule phase)",
             )
+        _check_magnitudes(self)
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a plain dict (for metadata and tables)."""
@@ -83,6 +90,31 @@ class LearnerConfig:
     def with_changes(self, **changes: Any) -> LearnerConfig:
         """A validated copy with some fields changed."""
         return replace(self, **changes)
+
+
+def _check_magnitudes(config: LearnerConfig) -> None:
+    """Refuse parameters whose Q-values or returns could leave double precision (inf, NaN).
+
+    With α ≤ 1 an update mixes the old value with r + γ·max Q, so |Q| grows by at most R (the
+    largest |reward|) per update and never beyond R/(1 − γ) when γ < 1: |Q| ≤ R·min(1/(1 − γ),
+    U) for U updates in a run (at most max_steps·(ep_rule + MAX_EPISODES)), and a return is at
+    most R·max_steps. Both must stay within `MAX_MAGNITUDE`.
+    """
+    rewards = {
+        name: abs(getattr(config, name)) for name in ("r_goal", "r_rule_step", "r_learn_step")
+    }
+    largest = max(rewards, key=rewards.__getitem__)
+    reward = rewards[largest]
+    updates = config.max_steps * (config.ep_rule + MAX_EPISODES)
+    horizon = min(1.0 / (1.0 - config.gamma), updates) if config.gamma < 1.0 else updates
+    bound = max(reward * horizon, reward * config.max_steps)
+    if bound > MAX_MAGNITUDE:
+        raise ConfigError(
+            largest,
+            f"{largest} = {getattr(config, largest):g} with gamma = {config.gamma:g} and "
+            f"max_steps = {config.max_steps} lets Q-values or returns reach {bound:.3g}; "
+            f"allowed: at most {MAX_MAGNITUDE:g} (smaller rewards, a smaller gamma or max_steps)",
+        )
 
 
 def _check_range(name: str, value: float, low: float, high: float, *, low_open: bool) -> None:

@@ -15,7 +15,14 @@ import numpy as np
 
 from rsrl.config import LearnerConfig
 from rsrl.grid import Grid
-from rsrl.reference import RuleError, RunResult, new_result, rule_action, run_episode
+from rsrl.reference import (
+    RuleError,
+    RunResult,
+    check_finite,
+    new_result,
+    rule_action,
+    run_episode,
+)
 from rsrl.rules import PAPER_RULES, NoBacktrack, Rule, TowardsGoal, as_chain
 
 ENGINE_VERSION = "1"
@@ -77,7 +84,7 @@ def _run_episodes(
     """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
     goal_x = goal % width
     goal_y = goal // width
-    ties = np.empty(4, dtype=np.int64)
+    ties = np.zeros(4, dtype=np.int64)  # zeros: a NaN row (no ties) still picks a valid action
     for index in range(first, last):
         shallow = index < ep_rule
         step_reward = r_rule_step if shallow else r_learn_step
@@ -174,6 +181,7 @@ def run_fast(
     )  # fmt: skip
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
+    check_finite(result)
     return result
 
 

@@ -34,6 +34,20 @@ class RuleError(RuntimeError):
     """A rule offered no valid action in a state it was asked about."""
 
 
+class NumericError(ArithmeticError):
+    """A Q-value or return that is not a finite number (an overflow the parameters allowed)."""
+
+
+def check_finite(result: RunResult) -> None:
+    """Refuse a run whose Q-table or returns hold inf or NaN."""
+    for name, values in (("Q-value", result.q), ("return", result.returns)):
+        if not np.isfinite(values).all():
+            raise NumericError(
+                f"a {name} became {values[~np.isfinite(values)].flat[0]}: the rewards overflow "
+                "double precision; use smaller rewards, gamma or max_steps"
+            )
+
+
 @dataclass(frozen=True)
 class RunResult:
     """Per-episode outcomes of one run (all `ep_rule + episodes` episodes) and its final Q."""
@@ -70,7 +84,10 @@ def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) 
     if rng.random() < epsilon:
         return choose(ALL_ACTIONS, rng)
     best = max(q_row)
-    return choose([a for a in ALL_ACTIONS if q_row[a] == best], rng)
+    greedy = [a for a in ALL_ACTIONS if q_row[a] == best]
+    if not greedy:  # NaN compares unequal to everything
+        raise NumericError(f"a Q-value became {best}: the rewards overflow double precision")
+    return choose(greedy, rng)
 
 
 def rule_action(rules: Rule, grid: Grid, state: int, prev: int, rng: np.random.Generator) -> int:
@@ -133,4 +150,5 @@ def run_reference(
     for index in range(n_episodes):
         phase_rules = rules if index < config.ep_rule else None
         result.record(index, run_episode(grid, config, result.q, rng, phase_rules))
+    check_finite(result)
     return result

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from rsrl.cli import main
+from rsrl.config import MAX_ROWS
 from rsrl.runs import EPISODE_COLUMNS, run_generator
 from rsrl.store import read_metadata
 
@@ -103,7 +104,7 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         (["--root-seed", "-1"], "--root-seed = -1 is out of range"),
         (["--max-steps", "100000000000000000000"], "allowed: 1 <= max_steps <= 1,000,000,000"),
         (["--seeds", "100000000000000"], "allowed: 1 <= seeds <= 1,000,000"),
-        (["--seeds", "1000000", "--episodes", "1000"], "allowed: at most 200,000,000"),
+        (["--seeds", "1000000", "--episodes", "1000"], f"allowed: at most {MAX_ROWS:,}"),
         (["--out", "/etc/passwd/x"], "--out = /etc/passwd/x: /etc/passwd is not a folder"),
     ],
 )
