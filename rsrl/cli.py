@@ -22,7 +22,7 @@ from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
 from rsrl.processes import Terminated, terminate_as_interrupt, worker_death
 from rsrl.reference import NumericError, RuleError
-from rsrl.verify import VerifyError
+from rsrl.verify import VerifyError, check_report_inputs
 
 EXIT_BAD_INPUT = 2
 EXIT_FAULT = 1
@@ -309,6 +309,7 @@ def _maps(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from rsrl import paths, report
+    from rsrl.experiments.registry import PAPER_REGISTRY
 
     data = paths.folder(args.data, paths.DATA)
     reports = paths.folder(args.reports, paths.REPORTS)
@@ -323,6 +324,8 @@ def _report(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{data}: no {missing[0]}.parquet; run `rsrl run {' '.join(missing)}` first"
         )
+    if args.name or args.tables or everything:
+        check_report_inputs(data, dict.fromkeys(sorted(needed), PAPER_REGISTRY))
     _check_output_folder("--reports", reports)
     tables = reports / "tables"
     if args.index and not (everything or args.tables):

@@ -15,6 +15,7 @@ import numpy as np
 
 from rsrl.config import LearnerConfig
 from rsrl.grid import Grid
+from rsrl.jitcache import can_cache
 from rsrl.reference import (
     RuleError,
     RunResult,
@@ -32,14 +33,21 @@ TOWARDS_GOAL = TowardsGoal.code
 NO_BACKTRACK = NoBacktrack.code
 
 
-@numba.njit(cache=True)
+def _cache_probe() -> None:
+    """Stands for this module's compiled functions when asking whether numba can cache them."""
+
+
+CACHE = can_cache(_cache_probe)
+
+
+@numba.njit(cache=CACHE)
 def _choose(k: int, rng: np.random.Generator) -> int:
     if k == 1:
         return 0
     return min(int(rng.random() * k), k - 1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng):
     for code in codes:
         if code == TOWARDS_GOAL:
@@ -75,7 +83,7 @@ def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state,
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _run_episodes(
     next_state, blocked_count, width, start, goal, codes,
     first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
@@ -133,7 +141,7 @@ def _run_episodes(
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE)
 def _rule_walks(next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng):
     """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing state."""
     goal_x = goal % width

@@ -43,16 +43,17 @@ def read_text(path: Path, what: str, limit: int = MAX_INPUT_BYTES) -> str:
         raise InputError(f"{path}: no such {what}") from None
     except OSError as error:
         raise InputError(f"{path}: cannot read the {what} ({error.strerror})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise InputError(f"{path}: the {what} is {_kind(mode)}; allowed: a regular file")
     with os.fdopen(fd, "rb") as handle:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            raise InputError(f"{path}: the {what} is {_kind(mode)}; allowed: a regular file")
         try:
             raw = handle.read(limit + 1)
         except OSError as error:
             raise InputError(f"{path}: cannot read the {what} ({error.strerror})") from None
     if len(raw) > limit:
-        raise InputError(f"{path}: the {what} is larger than {limit:,} bytes; allowed: smaller")
+        raise InputError(f"{path}: the {what} is larger than allowed ({limit:,} bytes)")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as error:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import re
 import signal
 import sys
 import threading
@@ -96,10 +97,13 @@ def terminate_as_interrupt() -> Iterator[None]:
 
 def worker_death(error: BaseException) -> str | None:
     """A one-line account of `error` if it says a worker process died, else None."""
-    name = type(error).__name__
+    name, text = type(error).__name__, str(error)
     if name == "TerminatedWorkerError":  # loky: a worker killed (signal, OOM killer) or crashed
-        codes = str(error).rsplit("{", 1)[-1].rstrip("}. \n") if "{" in str(error) else "?"
-        return f"a worker process died (exit {codes}; killed, out of memory or crashed)"
+        codes = re.search(r"exit codes of the workers are \{([^}]*)\}", text)
+        how = f" with exit {codes[1]}" if codes else ""
+        return f"a worker process died{how} (killed, out of memory or crashed)"
     if name == "KilledWorker":  # dask: the scheduler lost workers while running a unit
         return "a Dask worker died while running a unit (killed, out of memory or crashed)"
+    if name == "RuntimeError" and "Nanny failed to start" in text:
+        return "a Dask worker died while the local cluster was starting"
     return None

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import re
 import sys
@@ -225,7 +226,8 @@ def _backend(settings: Settings, workers: int) -> Iterator[None]:
                     threads_per_worker=1,
                     processes=True,
                     host="127.0.0.1",
-                    dashboard_address=None,
+                    dashboard_address=":0",  # any free port: never "8787 in use"
+                    silence_logs=logging.CRITICAL,  # failures are reported by rsrl in one line
                 )
             )
             address = cluster.scheduler_address

@@ -104,7 +104,7 @@ def check_report_inputs(data: Path, experiments: Mapping[str, str]) -> None:
         meta = check_verified(path, f"rerun `rsrl run {name}`")
         if meta.get("experiment") != name or meta.get("source") != source:
             raise VerifyError(
-                f"{path}: holds experiment {meta.get('experiment')!r} of "
+                f"{path} holds experiment {meta.get('experiment')!r} of "
                 f"{meta.get('source')!r}, not {name!r} of {source}: rerun `rsrl run {name}` "
                 f"(add --force to replace it)"
             )
