@@ -45,6 +45,7 @@ test: lint ## lint, then the test suite
 bench: $(INSTALLED) ## benchmarks: engine speed and memory (prints figures)
 	$(BIN)/python benchmarks/bench_engine.py
 	$(BIN)/python benchmarks/bench_runner.py
+	$(BIN)/python benchmarks/bench_limits.py
 
 # rsrl run computes only what its cache lacks and leaves fresh tables alone; touching them
 # tells Make they are fresh for these sources.

@@ -17,7 +17,7 @@ MAX_EPISODES = 10_000_000
 MAX_STEPS = 1_000_000_000
 MAX_ROWS = max_table_rows()
 """Most episode rows of one configuration: half this machine's memory at the peak bytes per row
-measured by benchmarks/bench_memory.py (`rsrl.limits.PEAK_BYTES_PER_ROW`)."""
+measured by benchmarks/bench_limits.py (`rsrl.limits.PEAK_BYTES_PER_ROW`)."""
 MAX_MAGNITUDE = 1e300
 """Largest |Q-value| or |return| a configuration may reach: finite in double precision, with a
 margin for the sum r + γ·max Q inside an update."""

@@ -3,7 +3,7 @@
 Every file the command line reads (a map, an experiments file) is opened without blocking, must
 be a regular file (not a FIFO, device or folder) of at most `MAX_INPUT_BYTES`, and must be UTF-8
 text; anything else is refused by name before a byte more than the limit is read. Memory limits
-come from a measured figure, `PEAK_BYTES_PER_ROW` (benchmarks/bench_memory.py), not a guess.
+come from a measured figure, `PEAK_BYTES_PER_ROW` (benchmarks/bench_limits.py), not a guess.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ MAX_INPUT_BYTES = 1 << 20
 configurations)."""
 MAX_WALKS = 100_000
 """Most rule-only walks `rsrl maps` draws per map (the statistics need 1000)."""
-PEAK_BYTES_PER_ROW = 160
-"""Peak resident memory per episode row while a table is built and written: about 125 bytes
-measured by benchmarks/bench_memory.py (Arrow columns, parquet encoding and the cached
-outcome arrays), rounded up for allocator slack."""
+PEAK_BYTES_PER_ROW = 128
+"""Peak resident memory per episode row of one configuration while its table is written: 105
+bytes per row measured by benchmarks/bench_limits.py (slope from 4 to 16 million rows; 110 at
+16 million: cached outcome arrays, Arrow columns, parquet encoding), rounded up for slack.
+Tables are written one configuration at a time, so this bounds a whole experiment's table."""
 MEMORY_SHARE = 0.5
 """Share of the machine's physical memory one table may take at its peak."""
 

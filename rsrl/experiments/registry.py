@@ -142,8 +142,7 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
                 _panel(source, f"experiment {name!r} panel {number}", name, panel, bases, base_dir)
             )
         _check_map_names(source, configurations)
-        ids = [c.config_id for c in configurations]
-        duplicate = next((i for i in ids if ids.count(i) > 1), None)
+        duplicate = _first_repeat(c.config_id for c in configurations)
         if duplicate is not None:
             raise RegistryError(
                 f"{source}: experiment {name!r} has configuration {duplicate!r} twice"
@@ -216,6 +215,16 @@ def _panel(
             )
         )
     return configurations
+
+
+def _first_repeat(items: Iterable[str]) -> str | None:
+    """The first item seen twice, or None (linear: a sweep may have many configurations)."""
+    seen: set[str] = set()
+    for item in items:
+        if item in seen:
+            return item
+        seen.add(item)
+    return None
 
 
 def _check_map_names(source: str, configurations: Iterable[Configuration]) -> None:
