@@ -88,7 +88,9 @@ def main() -> None:
     print("peak memory while writing one table from cached units:")
     measured = [peak_bytes(rows) for rows in sizes]
     for rows, extra in measured:
-        print(f"  {rows:>12,} rows: {extra / 1e6:8.1f} MB above baseline, {extra / rows:6.1f} B/row")
+        print(
+            f"  {rows:>12,} rows: {extra / 1e6:8.1f} MB above baseline, {extra / rows:6.1f} B/row"
+        )
     (r1, b1), (r2, b2) = measured[-2:]
     print(f"  slope {(b2 - b1) / (r2 - r1):.1f} bytes per row (limit uses {PEAK_BYTES_PER_ROW})")
     print("building a sweep from an experiments file:")
