@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from faults import flip_bit
 
 import rsrl.runner as runner
-from faults import flip_bit
 from rsrl.cache import Cache
 from rsrl.cli import main
 from rsrl.config import MAX_MAGNITUDE, ConfigError, LearnerConfig
@@ -107,10 +107,9 @@ def test_a_damaged_header_asking_for_a_huge_array_is_refused_without_allocating(
     path = cache.path("k", range(0, 2))
     path.parent.mkdir()
     huge = {"descr": "<i8", "fortran_order": False, "shape": (2**40, 2**12)}  # 32 PiB
-    with zipfile.ZipFile(path, "w") as archive:
-        with archive.open("steps.npy", "w") as member:
-            np.lib.format.write_array_header_1_0(member, huge)
-            member.write(b"\0" * 64)
+    with zipfile.ZipFile(path, "w") as archive, archive.open("steps.npy", "w") as member:
+        np.lib.format.write_array_header_1_0(member, huge)
+        member.write(b"\0" * 64)
     assert cache.load("k", range(0, 2), 3, learner) is None
     assert "steps has shape (1099511627776, 4096); expected (2, 3)" in capsys.readouterr().err
     assert not path.exists()
@@ -238,12 +237,12 @@ def test_tables_combine_only_under_one_protocol():
 
 
 def test_parameters_whose_values_overflow_are_refused():
-    with pytest.raises(ConfigError, match="r_rule_step = 1e.308 with gamma = 1") as caught:
+    with pytest.raises(ConfigError, match=r"r_rule_step = 1e\+308 with gamma = 1") as caught:
         LearnerConfig(alpha=1.0, gamma=1.0, r_rule_step=1e308)
     assert caught.value.field == "r_rule_step"
     # γ < 1: |Q| <= R/(1-γ) = 20 R at γ 0.95; a return <= R·max_steps = 10 000 R: the larger.
     LearnerConfig(r_goal=MAX_MAGNITUDE / 10_000)
-    with pytest.raises(ConfigError, match="r_goal = 1.01e.296 with gamma = 0.95"):
+    with pytest.raises(ConfigError, match=r"r_goal = 1\.01e\+296 with gamma = 0\.95"):
         LearnerConfig(r_goal=1.01 * MAX_MAGNITUDE / 10_000)
     # At γ 0.999999 the horizon 1/(1-γ) ≈ 10⁶ outgrows max_steps 10: R·10⁶ must stay in bounds.
     LearnerConfig(gamma=0.999999, max_steps=10, r_goal=MAX_MAGNITUDE / 1.1e6)
