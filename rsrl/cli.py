@@ -20,7 +20,7 @@ import pyarrow as pa
 from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
-from rsrl.processes import Terminated, terminate_as_interrupt, worker_death
+from rsrl.processes import Terminated, stop_workers, terminate_as_interrupt, worker_death
 from rsrl.reference import NumericError, RuleError
 from rsrl.verify import VerifyError, check_report_inputs
 
@@ -161,9 +161,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ) as error:
         print(f"rsrl: error: {error}", file=sys.stderr)
     except Terminated:
+        stop_workers()
         print(f"rsrl: stopped by SIGTERM; {STOPPED}", file=sys.stderr)
         return EXIT_TERMINATED
     except KeyboardInterrupt:
+        stop_workers()
         print(f"rsrl: interrupted; {STOPPED}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
@@ -179,6 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         death = worker_death(error)
         if death is None:
             raise
+        stop_workers()
         print(f"rsrl: error: {death}; {STOPPED}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_BAD_INPUT

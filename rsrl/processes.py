@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import multiprocessing
 import os
 import re
 import signal
@@ -93,6 +94,19 @@ def terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def stop_workers() -> None:
+    """SIGKILL this process's worker processes that are still running.
+
+    After a worker died, the survivors of a broken pool can wait forever on a queue lock the
+    dead one held, and the pool's clean-up at exit would wait for them in turn; a stopped run
+    ends them itself. Finished units are already in the cache.
+    """
+    for child in multiprocessing.active_children():
+        with contextlib.suppress(OSError):
+            child.kill()
+            child.join(timeout=WATCH_INTERVAL)
 
 
 def worker_death(error: BaseException) -> str | None:

@@ -1,0 +1,185 @@
+"""Soak: many random kills and corruptions over `rsrl run all`, then every table against a clean
+run. Prints figures, asserts nothing (run on demand; minutes to hours).
+
+1. A clean `rsrl run all --seeds S` into its own folder: the reference tables.
+2. `--faults N` rounds in one folder: start `rsrl run all --seeds S --jobs J`, wait a random
+   time, then kill the main process (SIGKILL, SIGTERM or SIGINT) or one worker (SIGKILL, as the
+   OOM killer would); check that every process of the run is gone within 5 s; then damage the
+   folder (flip a bit of a cache unit or a table, truncate a unit, copy one unit over another,
+   move a unit away, delete a table's content record).
+3. A last, undisturbed run; every table compared with the clean one, and the folder searched
+   for temporaries.
+
+    .venv/bin/python benchmarks/soak.py                       # 300 faults, 200 seeds
+    .venv/bin/python benchmarks/soak.py --faults 20 --seeds 50  # a short look
+
+All random choices come from `--seed` (default 0); the timings of a shared machine do not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from faults import descendants, flip_bit, running  # noqa: E402
+
+GONE_WITHIN = 5.0
+MAIN_SIGNALS = {"SIGKILL main": signal.SIGKILL, "SIGTERM main": signal.SIGTERM,
+                "SIGINT main": signal.SIGINT}  # fmt: skip
+
+
+def command(out: Path, seeds: int, episodes: int, jobs: int) -> list[str]:
+    return [sys.executable, "-m", "rsrl.cli", "run", "all", "--seeds", str(seeds),
+            "--episodes", str(episodes), "--jobs", str(jobs), "--out", str(out)]  # fmt: skip
+
+
+def start(argv: list[str], log: Path) -> subprocess.Popen:
+    with log.open("a") as handle:
+        return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=handle)
+
+
+def kill(rng: np.random.Generator, process: subprocess.Popen, max_wait: float) -> tuple[str, list]:
+    """Wait a random time, then kill the main process or a worker; (what, processes seen)."""
+    deadline = time.monotonic() + rng.random() * max_wait
+    seen: set[int] = set()
+    while time.monotonic() < deadline and process.poll() is None:
+        seen.update(descendants(process.pid))
+        time.sleep(0.05)
+    if process.poll() is not None:
+        return "finished first", sorted(seen)
+    seen.update(descendants(process.pid))
+    workers = [p for p in running(sorted(seen)) if _is_worker(p)]
+    kinds = [*MAIN_SIGNALS, *(["SIGKILL worker"] if workers else [])]
+    kind = kinds[rng.integers(len(kinds))]
+    if kind == "SIGKILL worker":
+        os.kill(workers[rng.integers(len(workers))], signal.SIGKILL)
+    else:
+        process.send_signal(MAIN_SIGNALS[kind])
+    return kind, sorted(seen)
+
+
+def _is_worker(pid: int) -> bool:
+    try:
+        return "LokyProcess" in Path(f"/proc/{pid}/cmdline").read_text()
+    except OSError:
+        return False
+
+
+def corrupt(rng: np.random.Generator, out: Path) -> str:
+    """Damage the folder in one way chosen by `rng`; the kind of damage (or why none)."""
+    units = sorted((out / ".cache").rglob("*.npz"))
+    tables = sorted(out.glob("*.parquet"))
+    records = sorted(out.glob(".*.sha256"))
+    kinds = []
+    if units:
+        kinds += ["flip unit bit", "truncate unit", "move unit away"]
+    if len(units) > 1:
+        kinds.append("copy unit over another")
+    if tables:
+        kinds.append("flip table bit")
+    if records:
+        kinds.append("delete table record")
+    if not kinds:
+        return "nothing to damage"
+    kind = kinds[rng.integers(len(kinds))]
+    if kind == "flip unit bit":
+        victim = units[rng.integers(len(units))]
+        flip_bit(victim, int(rng.integers(8 * victim.stat().st_size)))
+    elif kind == "truncate unit":
+        victim = units[rng.integers(len(units))]
+        victim.write_bytes(victim.read_bytes()[: int(rng.integers(victim.stat().st_size))])
+    elif kind == "move unit away":
+        victim = units[rng.integers(len(units))]
+        victim.rename(victim.with_name(f"moved-{rng.integers(1 << 30)}.npz"))
+    elif kind == "copy unit over another":
+        source, target = (units[i] for i in rng.choice(len(units), 2, replace=False))
+        shutil.copyfile(source, target)
+    elif kind == "flip table bit":
+        victim = tables[rng.integers(len(tables))]
+        flip_bit(victim, int(rng.integers(8 * victim.stat().st_size)))
+    else:
+        records[rng.integers(len(records))].unlink()
+    return kind
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--faults", type=int, default=300, help="kill rounds (300)")
+    parser.add_argument("--seeds", type=int, default=200, help="runs per configuration (200)")
+    parser.add_argument("--episodes", type=int, default=600, help="learning episodes (600)")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
+    parser.add_argument("--seed", type=int, default=0, help="root of the random choices (0)")
+    parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
+    args = parser.parse_args()
+    rng = np.random.default_rng(np.random.SeedSequence(args.seed))
+    folder = args.keep or Path(tempfile.mkdtemp(prefix="rsrl-soak-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    log = folder / "stderr.log"
+    clean, soak = folder / "clean", folder / "soak"
+
+    started = time.perf_counter()
+    subprocess.run(command(clean, args.seeds, args.episodes, args.jobs), check=True,
+                   stdout=subprocess.DEVNULL)  # fmt: skip
+    clean_seconds = time.perf_counter() - started
+    print(f"clean run: {clean_seconds:.1f} s, {len(list(clean.glob('*.parquet')))} tables")
+
+    kills, damage, statuses = Counter(), Counter(), Counter()
+    orphans = 0
+    argv = command(soak, args.seeds, args.episodes, args.jobs)
+    for _ in range(args.faults):
+        process = start(argv, log)
+        kind, seen = kill(rng, process, max_wait=min(clean_seconds, 20.0))
+        kills[kind] += 1
+        statuses[process.wait()] += 1
+        deadline = time.monotonic() + GONE_WITHIN
+        while running(seen) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = running(seen)
+        orphans += len(left)
+        for pid in left:  # do not let one failure spoil the rest of the soak
+            os.kill(pid, signal.SIGKILL)
+        damage[corrupt(rng, soak)] += 1
+
+    final = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    tables = sorted(p.name for p in clean.glob("*.parquet"))
+    held = 0
+    for name in tables:
+        try:
+            pd.testing.assert_frame_equal(pd.read_parquet(soak / name), pd.read_parquet(clean / name))
+            held += 1
+        except (AssertionError, OSError, ValueError) as error:
+            print(f"  {name} differs from the clean run: {str(error).splitlines()[0]}")
+    temporaries = [p for p in soak.rglob("*") if p.name.endswith(".tmp")]
+    lines = [line for line in log.read_text().splitlines() if line.startswith("rsrl:")]
+
+    print(f"faults: {args.faults} rounds over `rsrl run all --seeds {args.seeds}`")
+    for name, count in sorted(kills.items()):
+        print(f"  {name:<24} {count}")
+    print("exit statuses of the disturbed runs: "
+          + ", ".join(f"{code}: {n}" for code, n in sorted(statuses.items())))  # fmt: skip
+    print("corruptions:")
+    for name, count in sorted(damage.items()):
+        print(f"  {name:<24} {count}")
+    print(f"final run: exit {final.returncode}")
+    print(f"tables equal to the clean run: {held}/{len(tables)}")
+    print(f"orphaned processes (alive {GONE_WITHIN:g} s after a kill): {orphans}")
+    print(f"temporaries left: {len(temporaries)}")
+    print(f"rsrl messages on stderr: {len(lines)} (e.g. {sorted(set(lines))[:1]})")
+    if args.keep is None:
+        shutil.rmtree(folder)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,250 @@
+"""Fault injection against `rsrl run` as a process: kills of the main process and of single
+workers at seeded random points, damaged and misplaced cache units and tables, a full disk.
+
+What must hold after every fault: no worker outlives its run, no temporary file is left, the
+error is one line, and a rerun ends with tables equal to those of a clean run.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from faults import descendants, flip_bit, running
+from rsrl.experiments.registry import load_registry, select
+from rsrl.runner import Settings, run_experiments
+
+ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
+SWEEP = (
+    "[base.room]\nep_rule = 3\n"
+    '[[experiment]]\nname = "faulty"\n'
+    'panels = [{ map = "room.txt", vary = { alpha = [0.3, 0.6], epsilon = [0.01, 0.1] } }]\n'
+    '[[experiment]]\nname = "second"\n'
+    'panels = [{ map = "room.txt", set = { alpha = 0.6, epsilon = 0.1 } }]\n'
+)
+SEEDS, EPISODES = 150, 400
+"""4 distinct configurations x 6 units of 25 runs: a few seconds on two cores."""
+NAMES = ("faulty", "second")
+GONE_WITHIN = 5.0
+"""Seconds within which every process of a killed run must have ended."""
+
+
+@pytest.fixture(scope="module")
+def workload(tmp_path_factory) -> tuple[Path, dict[str, pd.DataFrame]]:
+    """The sweep file and its tables from a clean run (in-process, one job)."""
+    folder = tmp_path_factory.mktemp("workload")
+    (folder / "room.txt").write_text(ROOM)
+    sweep = folder / "sweep.toml"
+    sweep.write_text(SWEEP)
+    settings = Settings(
+        seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=folder / "clean"
+    )
+    paths = run_experiments(select(load_registry([sweep]), NAMES), settings)
+    return sweep, {path.stem: pd.read_parquet(path) for path in paths}
+
+
+def start(sweep: Path, out: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
+    """`rsrl run` of the workload in its own process; stderr goes to a file (not a pipe, which
+    an orphaned worker would keep open)."""
+    err = out.parent / f"{out.name}.err"
+    with err.open("w") as handle:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "rsrl.cli", "run", *NAMES, "--experiments", str(sweep),
+             "--seeds", str(SEEDS), "--episodes", str(EPISODES), "--out", str(out), *extra],
+            stdout=subprocess.DEVNULL, stderr=handle,
+        )  # fmt: skip
+    return process, err
+
+
+def wait_for_work(process: subprocess.Popen, out: Path, workers: int) -> list[int]:
+    """Wait until the run has `workers` busy workers and one unit cached; its processes."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        found = descendants(process.pid)
+        if len(found) >= workers and any((out / ".cache").rglob("*.npz")):
+            return found
+        time.sleep(0.05)
+    pytest.fail("the run ended or stalled before it could be interrupted")
+
+
+def assert_all_gone(pids: list[int]) -> None:
+    deadline = time.monotonic() + GONE_WITHIN
+    while running(pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert running(pids) == [], f"orphaned processes {running(pids)}"
+
+
+def assert_no_temporaries(out: Path) -> None:
+    assert [p for p in out.rglob("*") if p.name.endswith(".tmp")] == []
+
+
+def assert_clean_tables(out: Path, clean: dict[str, pd.DataFrame]) -> None:
+    for name, table in clean.items():
+        pd.testing.assert_frame_equal(pd.read_parquet(out / f"{name}.parquet"), table)
+
+
+def finish(sweep: Path, out: Path) -> str:
+    """Run the workload to completion after a fault; its stderr."""
+    process, err = start(sweep, out, "--jobs", "2")
+    assert process.wait(timeout=300) == 0, err.read_text()
+    return err.read_text()
+
+
+@pytest.mark.parametrize(
+    ("signum", "backend", "status"),
+    [
+        (signal.SIGKILL, "loky", -signal.SIGKILL),
+        (signal.SIGTERM, "loky", 143),
+        (signal.SIGINT, "loky", 130),
+        (signal.SIGKILL, "dask", -signal.SIGKILL),
+        (signal.SIGTERM, "dask", 143),
+    ],
+    ids=["kill-loky", "term-loky", "int-loky", "kill-dask", "term-dask"],
+)
+def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
+    workload, tmp_path, signum, backend, status
+):
+    if backend == "dask":
+        pytest.importorskip("distributed")
+    sweep, clean = workload
+    out = tmp_path / "data"
+    delay = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(signum,))).random()
+    process, err = start(sweep, out, "--jobs", "2", "--backend", backend)
+    processes = wait_for_work(process, out, workers=2)
+    time.sleep(0.5 * delay)
+    process.send_signal(signum)
+    assert process.wait(timeout=60) == status
+    assert_all_gone(processes)
+    if signum != signal.SIGKILL:
+        lines = [line for line in err.read_text().splitlines() if line.startswith("rsrl:")]
+        assert len(lines) == 1 and "rerun to resume" in lines[0], err.read_text()
+        assert_no_temporaries(out)
+    finish(sweep, out)
+    assert_clean_tables(out, clean)
+    assert_no_temporaries(out)
+
+
+def test_a_killed_worker_is_one_line_and_the_rerun_equals_a_clean_run(workload, tmp_path):
+    sweep, clean = workload
+    out = tmp_path / "data"
+    process, err = start(sweep, out, "--jobs", "2")
+    processes = wait_for_work(process, out, workers=3)
+    workers = [p for p in processes if "LokyProcess" in Path(f"/proc/{p}/cmdline").read_text()]
+    os.kill(workers[0], signal.SIGKILL)  # as the OOM killer would
+    assert process.wait(timeout=60) == 1
+    assert err.read_text().startswith("rsrl: error: a worker process died with exit SIGKILL")
+    assert err.read_text().count("\n") == 1, err.read_text()
+    assert_all_gone(processes)
+    finish(sweep, out)
+    assert_clean_tables(out, clean)
+
+
+def corrupt(rng: np.random.Generator, out: Path) -> str:
+    """Damage the run's files in one of several ways, chosen by `rng`; what was done."""
+    units = sorted((out / ".cache").rglob("*.npz"))
+    tables = sorted(out.glob("*.parquet"))
+    choice = rng.integers(5)
+    if choice == 0 and units:
+        victim = units[rng.integers(len(units))]
+        flip_bit(victim, int(rng.integers(8 * victim.stat().st_size)))
+        return f"flipped a bit of {victim.name}"
+    if choice == 1 and units:
+        victim = units[rng.integers(len(units))]
+        victim.write_bytes(victim.read_bytes()[: int(rng.integers(victim.stat().st_size))])
+        return f"truncated {victim.name}"
+    if choice == 2 and len(units) > 1:
+        source, target = (units[i] for i in rng.choice(len(units), 2, replace=False))
+        shutil.copyfile(source, target)
+        return f"copied {source.parent.name}/{source.name} over {target.parent.name}/{target.name}"
+    if choice == 3 and tables:
+        victim = tables[rng.integers(len(tables))]
+        flip_bit(victim, int(rng.integers(8 * victim.stat().st_size)))
+        return f"flipped a bit of {victim.name}"
+    if choice == 4 and units:
+        victim = units[rng.integers(len(units))]
+        victim.rename(victim.with_name(f"{victim.stem}-moved.npz"))
+        return f"moved {victim.name} away"
+    return "nothing to damage yet"
+
+
+def test_random_kills_and_corruptions_end_in_clean_tables(workload, tmp_path):
+    sweep, clean = workload
+    out = tmp_path / "data"
+    rng = np.random.default_rng(np.random.SeedSequence(2024))
+    done = []
+    for _ in range(3):
+        process, _err = start(sweep, out, "--jobs", "2")
+        processes = wait_for_work(process, out, workers=2)
+        time.sleep(rng.random())
+        process.send_signal([signal.SIGKILL, signal.SIGTERM, signal.SIGINT][rng.integers(3)])
+        process.wait(timeout=60)
+        assert_all_gone(processes)
+        done.append(corrupt(rng, out))
+        done.append(corrupt(rng, out))
+    finish(sweep, out)
+    assert_clean_tables(out, clean)
+    assert_no_temporaries(out)
+    assert "nothing to damage yet" not in done[-2:], done
+
+
+def test_ctrl_c_is_one_line_exit_130_and_leaves_the_cache_intact(workload, tmp_path):
+    sweep, clean = workload
+    out = tmp_path / "data"
+    process, err = start(sweep, out, "--jobs", "1")
+    wait_for_work(process, out, workers=0)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == 130
+    assert err.read_text() == (
+        "rsrl: interrupted; finished units are cached and no file is half-written: "
+        "rerun to resume\n"
+    )
+    assert_no_temporaries(out)
+    units = len(list((out / ".cache").rglob("*.npz")))
+    stderr = finish(sweep, out)
+    assert "damaged" not in stderr and units >= 1
+    assert_clean_tables(out, clean)
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path):
+    """A folder on a tmpfs of its own, resized by the test; skipped where mounting is refused."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    tried = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True
+    )
+    if tried.returncode != 0:
+        pytest.skip("mounting a small tmpfs needs root (CAP_SYS_ADMIN); not permitted here")
+
+    def resize(size: str) -> Path:
+        shutil.rmtree(mount / "data", ignore_errors=True)
+        subprocess.run(["mount", "-o", f"remount,size={size}", str(mount)], check=True)
+        return mount / "data"
+
+    yield resize
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+@pytest.mark.parametrize("size", ["12k", "40k", "120k"])
+def test_a_full_disk_is_one_line_naming_the_file_and_leaves_nothing_half_written(
+    small_disk, size, capfd
+):
+    out = small_disk(size)
+    from rsrl.cli import main
+
+    code = main(["run", "--map", "map_a", "--seeds", "60", "--episodes", "30", "--jobs", "1",
+                 "--out", str(out)])  # fmt: skip
+    err = capfd.readouterr().err
+    assert code == 2
+    assert err.startswith(f"rsrl: error: {out}/") and err.endswith(": No space left on device\n")
+    assert err.count("\n") == 1
+    assert_no_temporaries(out)
