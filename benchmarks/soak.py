@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from faults import descendants, flip_bit, running  # noqa: E402
+from faults import descendants, flip_bit, running
 
 GONE_WITHIN = 5.0
 MAIN_SIGNALS = {"SIGKILL main": signal.SIGKILL, "SIGTERM main": signal.SIGTERM,
@@ -157,7 +157,8 @@ def main() -> None:
     held = 0
     for name in tables:
         try:
-            pd.testing.assert_frame_equal(pd.read_parquet(soak / name), pd.read_parquet(clean / name))
+            expected = pd.read_parquet(clean / name)
+            pd.testing.assert_frame_equal(pd.read_parquet(soak / name), expected)
             held += 1
         except (AssertionError, OSError, ValueError) as error:
             print(f"  {name} differs from the clean run: {str(error).splitlines()[0]}")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -56,9 +57,9 @@ def _naming(error: OSError, path: Path) -> OSError:
     if error.filename is not None:
         return error
     reason = error.strerror or str(error)
-    if error.errno is None and "No space left on device" in reason:
-        return OSError(28, os.strerror(28), str(path))
-    return OSError(error.errno or 0, reason, str(path))
+    inner = re.search(r"\[errno (\d+)\]", reason)  # pyarrow: "... Detail: [errno 28] ..."
+    code = int(inner[1]) if inner else error.errno
+    return OSError(code or 0, os.strerror(code) if code else reason, str(path))
 
 
 def remove_stale_temporaries(folder: Path) -> None:

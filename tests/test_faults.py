@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from faults import descendants, flip_bit, running
+
 from rsrl.experiments.registry import load_registry, select
 from rsrl.runner import Settings, run_experiments
 
@@ -31,8 +31,8 @@ SWEEP = (
     '[[experiment]]\nname = "second"\n'
     'panels = [{ map = "room.txt", set = { alpha = 0.6, epsilon = 0.1 } }]\n'
 )
-SEEDS, EPISODES = 150, 400
-"""4 distinct configurations x 6 units of 25 runs: a few seconds on two cores."""
+SEEDS, EPISODES = 300, 800
+"""4 distinct configurations x 12 units of 25 runs: some seconds on two cores."""
 NAMES = ("faulty", "second")
 GONE_WITHIN = 5.0
 """Seconds within which every process of a killed run must have ended."""
@@ -45,9 +45,7 @@ def workload(tmp_path_factory) -> tuple[Path, dict[str, pd.DataFrame]]:
     (folder / "room.txt").write_text(ROOM)
     sweep = folder / "sweep.toml"
     sweep.write_text(SWEEP)
-    settings = Settings(
-        seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=folder / "clean"
-    )
+    settings = Settings(seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=folder / "clean")
     paths = run_experiments(select(load_registry([sweep]), NAMES), settings)
     return sweep, {path.stem: pd.read_parquet(path) for path in paths}
 
@@ -65,15 +63,24 @@ def start(sweep: Path, out: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
     return process, err
 
 
-def wait_for_work(process: subprocess.Popen, out: Path, workers: int) -> list[int]:
-    """Wait until the run has `workers` busy workers and one unit cached; its processes."""
+def wait_for_work(process: subprocess.Popen, out: Path, workers: int) -> list[int] | None:
+    """Wait until the run has `workers` busy workers and one unit cached: its processes then,
+    or None if it finished first."""
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and process.poll() is None:
         found = descendants(process.pid)
         if len(found) >= workers and any((out / ".cache").rglob("*.npz")):
             return found
         time.sleep(0.05)
-    pytest.fail("the run ended or stalled before it could be interrupted")
+    if process.poll() == 0:
+        return None
+    pytest.fail("the run failed or stalled before it could be interrupted")
+
+
+def busy(process: subprocess.Popen, out: Path, workers: int) -> list[int]:
+    found = wait_for_work(process, out, workers)
+    assert found is not None, "the run finished before it could be interrupted"
+    return found
 
 
 def assert_all_gone(pids: list[int]) -> None:
@@ -119,7 +126,7 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
     out = tmp_path / "data"
     delay = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(signum,))).random()
     process, err = start(sweep, out, "--jobs", "2", "--backend", backend)
-    processes = wait_for_work(process, out, workers=2)
+    processes = busy(process, out, workers=2)
     time.sleep(0.5 * delay)
     process.send_signal(signum)
     assert process.wait(timeout=60) == status
@@ -137,7 +144,7 @@ def test_a_killed_worker_is_one_line_and_the_rerun_equals_a_clean_run(workload, 
     sweep, clean = workload
     out = tmp_path / "data"
     process, err = start(sweep, out, "--jobs", "2")
-    processes = wait_for_work(process, out, workers=3)
+    processes = busy(process, out, workers=3)
     workers = [p for p in processes if "LokyProcess" in Path(f"/proc/{p}/cmdline").read_text()]
     os.kill(workers[0], signal.SIGKILL)  # as the OOM killer would
     assert process.wait(timeout=60) == 1
@@ -184,10 +191,11 @@ def test_random_kills_and_corruptions_end_in_clean_tables(workload, tmp_path):
     for _ in range(3):
         process, _err = start(sweep, out, "--jobs", "2")
         processes = wait_for_work(process, out, workers=2)
-        time.sleep(rng.random())
-        process.send_signal([signal.SIGKILL, signal.SIGTERM, signal.SIGINT][rng.integers(3)])
-        process.wait(timeout=60)
-        assert_all_gone(processes)
+        if processes is not None:  # else it finished first: the damage below still counts
+            time.sleep(rng.random())
+            process.send_signal([signal.SIGKILL, signal.SIGTERM, signal.SIGINT][rng.integers(3)])
+            process.wait(timeout=60)
+            assert_all_gone(processes)
         done.append(corrupt(rng, out))
         done.append(corrupt(rng, out))
     finish(sweep, out)
@@ -200,7 +208,7 @@ def test_ctrl_c_is_one_line_exit_130_and_leaves_the_cache_intact(workload, tmp_p
     sweep, clean = workload
     out = tmp_path / "data"
     process, err = start(sweep, out, "--jobs", "1")
-    wait_for_work(process, out, workers=0)
+    busy(process, out, workers=0)
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130
     assert err.read_text() == (
@@ -234,7 +242,7 @@ def small_disk(tmp_path: Path):
     subprocess.run(["umount", str(mount)], check=True)
 
 
-@pytest.mark.parametrize("size", ["12k", "40k", "120k"])
+@pytest.mark.parametrize("size", ["12k", "40k", "100k"])  # a unit, a later unit, the table
 def test_a_full_disk_is_one_line_naming_the_file_and_leaves_nothing_half_written(
     small_disk, size, capfd
 ):
