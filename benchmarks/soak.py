@@ -2,8 +2,8 @@
 run. Prints figures, asserts nothing (run on demand; minutes to hours).
 
 1. A clean `rsrl run all --seeds S` into its own folder: the reference tables.
-2. `--faults N` rounds in one folder: start `rsrl run all --seeds S --jobs J`, wait a random
-   time, then kill the main process (SIGKILL, SIGTERM or SIGINT) or one worker (SIGKILL, as the
+2. `--faults N` rounds in one folder: start `rsrl run all --seeds S --jobs J`, wait until it
+   has workers and then a random time, then kill the main process (SIGKILL, SIGTERM or SIGINT) or one worker (SIGKILL, as the
    OOM killer would); check that every process of the run is gone within 5 s; then damage the
    folder (flip a bit of a cache unit or a table, truncate a unit, copy one unit over another,
    move a unit away, delete a table's content record).
@@ -51,12 +51,19 @@ def start(argv: list[str], log: Path) -> subprocess.Popen:
 
 
 def kill(rng: np.random.Generator, process: subprocess.Popen, max_wait: float) -> tuple[str, list]:
-    """Wait a random time, then kill the main process or a worker; (what, processes seen)."""
-    deadline = time.monotonic() + rng.random() * max_wait
+    """Once the run has workers, wait a random time, then kill the main process or a worker;
+    (what was done, every process of the run seen)."""
     seen: set[int] = set()
+    started = time.monotonic()
+    while process.poll() is None and time.monotonic() - started < 60:
+        seen.update(descendants(process.pid))
+        if any(_is_worker(p) for p in seen):
+            break
+        time.sleep(0.02)
+    deadline = time.monotonic() + rng.random() * max_wait
     while time.monotonic() < deadline and process.poll() is None:
         seen.update(descendants(process.pid))
-        time.sleep(0.05)
+        time.sleep(0.02)
     if process.poll() is not None:
         return "finished first", sorted(seen)
     seen.update(descendants(process.pid))
@@ -135,14 +142,13 @@ def main() -> None:
     clean_seconds = time.perf_counter() - started
     print(f"clean run: {clean_seconds:.1f} s, {len(list(clean.glob('*.parquet')))} tables")
 
-    kills, damage, statuses = Counter(), Counter(), Counter()
+    kills, damage = Counter(), Counter()
     orphans = 0
     argv = command(soak, args.seeds, args.episodes, args.jobs)
     for _ in range(args.faults):
         process = start(argv, log)
-        kind, seen = kill(rng, process, max_wait=min(clean_seconds, 20.0))
-        kills[kind] += 1
-        statuses[process.wait()] += 1
+        kind, seen = kill(rng, process, max_wait=min(clean_seconds / 2, 5.0))
+        kills[kind, process.wait()] += 1
         deadline = time.monotonic() + GONE_WITHIN
         while running(seen) and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -166,10 +172,8 @@ def main() -> None:
     lines = [line for line in log.read_text().splitlines() if line.startswith("rsrl:")]
 
     print(f"faults: {args.faults} rounds over `rsrl run all --seeds {args.seeds}`")
-    for name, count in sorted(kills.items()):
-        print(f"  {name:<24} {count}")
-    print("exit statuses of the disturbed runs: "
-          + ", ".join(f"{code}: {n}" for code, n in sorted(statuses.items())))  # fmt: skip
+    for (name, status), count in sorted(kills.items()):
+        print(f"  {name:<24} exit {status:>4}: {count}")
     print("corruptions:")
     for name, count in sorted(damage.items()):
         print(f"  {name:<24} {count}")

@@ -26,6 +26,8 @@ from types import FrameType
 
 PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal this process gets when its parent thread exits."""
+SIG_IGN = 1
+"""The C library's "ignore this signal" disposition."""
 WATCH_INTERVAL = 0.2
 """Seconds between two looks at the main process when the kernel cannot watch it."""
 ORPHAN_EXIT = 70
@@ -45,11 +47,24 @@ def bind_to_parent(parent: int) -> None:
     if os.getpid() == parent or parent in _bound:
         return
     _bound.add(parent)
+    _leave_interrupts_to_the_main_process()
     if os.getppid() == parent and _kill_me_with_parent():
         if os.getppid() != parent:  # the parent died before the signal was armed
             os._exit(ORPHAN_EXIT)
         return
     threading.Thread(target=_watch, args=(parent,), name="rsrl-parent-watch", daemon=True).start()
+
+
+def _leave_interrupts_to_the_main_process() -> None:
+    """Ignore SIGINT here: Ctrl-C in a terminal reaches every process of the run, and the main
+    process alone reports it and stops the workers (else each worker prints a traceback)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    elif sys.platform.startswith("linux"):  # Python sets handlers from the main thread only
+        libc = ctypes.CDLL(None)
+        libc.signal.argtypes = [ctypes.c_int, ctypes.c_void_p]
+        libc.signal.restype = ctypes.c_void_p
+        libc.signal(int(signal.SIGINT), SIG_IGN)
 
 
 def _kill_me_with_parent() -> bool:

@@ -233,7 +233,9 @@ def _backend(settings: Settings, workers: int) -> Iterator[None]:
             address = cluster.scheduler_address
         else:
             address = settings.scheduler
-        stack.enter_context(Client(address))
+        client = stack.enter_context(Client(address))
+        if settings.scheduler is None:  # bind the local workers now, before their first unit
+            client.run(bind_to_parent, os.getpid())
         with parallel_config(backend="dask"):
             yield
 

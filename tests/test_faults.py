@@ -50,15 +50,17 @@ def workload(tmp_path_factory) -> tuple[Path, dict[str, pd.DataFrame]]:
     return sweep, {path.stem: pd.read_parquet(path) for path in paths}
 
 
-def start(sweep: Path, out: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
-    """`rsrl run` of the workload in its own process; stderr goes to a file (not a pipe, which
-    an orphaned worker would keep open)."""
+def start(
+    sweep: Path, out: Path, *extra: str, group: bool = False
+) -> tuple[subprocess.Popen, Path]:
+    """`rsrl run` of the workload in its own process (and process group, if `group`, as a shell
+    starts a command); stderr goes to a file (not a pipe, which an orphan would keep open)."""
     err = out.parent / f"{out.name}.err"
     with err.open("w") as handle:
         process = subprocess.Popen(
             [sys.executable, "-m", "rsrl.cli", "run", *NAMES, "--experiments", str(sweep),
              "--seeds", str(SEEDS), "--episodes", str(EPISODES), "--out", str(out), *extra],
-            stdout=subprocess.DEVNULL, stderr=handle,
+            stdout=subprocess.DEVNULL, stderr=handle, start_new_session=group,
         )  # fmt: skip
     return process, err
 
@@ -90,8 +92,11 @@ def assert_all_gone(pids: list[int]) -> None:
     assert running(pids) == [], f"orphaned processes {running(pids)}"
 
 
-def assert_no_temporaries(out: Path) -> None:
-    assert [p for p in out.rglob("*") if p.name.endswith(".tmp")] == []
+def assert_no_temporaries(out: Path, of: int | None = None) -> None:
+    """No temporary file under `out` (of process `of` only: a worker killed mid-write leaves
+    its own, which the next run removes)."""
+    mine = f".rsrl-{of}-" if of is not None else ".rsrl-"
+    assert [p for p in out.rglob("*") if p.name.endswith(".tmp") and mine in p.name] == []
 
 
 def assert_clean_tables(out: Path, clean: dict[str, pd.DataFrame]) -> None:
@@ -107,34 +112,40 @@ def finish(sweep: Path, out: Path) -> str:
 
 
 @pytest.mark.parametrize(
-    ("signum", "backend", "status"),
+    ("signum", "backend", "status", "group"),
     [
-        (signal.SIGKILL, "loky", -signal.SIGKILL),
-        (signal.SIGTERM, "loky", 143),
-        (signal.SIGINT, "loky", 130),
-        (signal.SIGKILL, "dask", -signal.SIGKILL),
-        (signal.SIGTERM, "dask", 143),
+        (signal.SIGKILL, "loky", -signal.SIGKILL, False),
+        (signal.SIGTERM, "loky", 143, False),
+        (signal.SIGINT, "loky", 130, True),
+        (signal.SIGKILL, "dask", -signal.SIGKILL, False),
+        (signal.SIGTERM, "dask", 143, False),
+        (signal.SIGINT, "dask", 130, True),
     ],
-    ids=["kill-loky", "term-loky", "int-loky", "kill-dask", "term-dask"],
+    ids=["kill-loky", "term-loky", "ctrl-c-loky", "kill-dask", "term-dask", "ctrl-c-dask"],
 )
 def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
-    workload, tmp_path, signum, backend, status
+    workload, tmp_path, signum, backend, status, group
 ):
+    """Ctrl-C in a terminal signals the whole process group, workers included."""
     if backend == "dask":
         pytest.importorskip("distributed")
     sweep, clean = workload
     out = tmp_path / "data"
     delay = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(signum,))).random()
-    process, err = start(sweep, out, "--jobs", "2", "--backend", backend)
+    process, err = start(sweep, out, "--jobs", "2", "--backend", backend, group=group)
     processes = busy(process, out, workers=2)
     time.sleep(0.5 * delay)
-    process.send_signal(signum)
+    if group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
     assert process.wait(timeout=60) == status
     assert_all_gone(processes)
     if signum != signal.SIGKILL:
-        lines = [line for line in err.read_text().splitlines() if line.startswith("rsrl:")]
-        assert len(lines) == 1 and "rerun to resume" in lines[0], err.read_text()
-        assert_no_temporaries(out)
+        assert err.read_text().count("\n") == 1 and "rerun to resume" in err.read_text(), (
+            err.read_text()
+        )
+        assert_no_temporaries(out, of=process.pid)
     finish(sweep, out)
     assert_clean_tables(out, clean)
     assert_no_temporaries(out)
@@ -215,7 +226,7 @@ def test_ctrl_c_is_one_line_exit_130_and_leaves_the_cache_intact(workload, tmp_p
         "rsrl: interrupted; finished units are cached and no file is half-written: "
         "rerun to resume\n"
     )
-    assert_no_temporaries(out)
+    assert_no_temporaries(out, of=process.pid)
     units = len(list((out / ".cache").rglob("*.npz")))
     stderr = finish(sweep, out)
     assert "damaged" not in stderr and units >= 1
