@@ -4,9 +4,9 @@ run. Prints figures, asserts nothing (run on demand; minutes to hours).
 1. A clean `rsrl run all --seeds S` into its own folder: the reference tables.
 2. `--faults N` rounds in one folder: start `rsrl run all --seeds S --jobs J`, wait until it
    has workers and then a random time, then kill the main process (SIGKILL, SIGTERM or SIGINT)
-   or one worker (SIGKILL, as the OOM killer would); check that every process of the run is gone within 5 s; then damage the
-   folder (flip a bit of a cache unit or a table, truncate a unit, copy one unit over another,
-   move a unit away, delete a table's content record).
+   or one worker (SIGKILL, as the OOM killer would); check that every process of the run is
+   gone within 5 s; then damage the folder (flip a bit of a cache unit or a table, truncate a
+   unit, copy one unit over another, move a unit away, delete a table's content record).
 3. A last, undisturbed run; every table compared with the clean one, and the folder searched
    for temporaries.
 
