@@ -86,6 +86,26 @@ def build_parser() -> Parser:
     maps.add_argument("--walks", type=int, default=1000, help="rule-only walks per map (1000)")
     maps.add_argument("--root-seed", type=int, default=0, help="root of the walks' seed (0)")
     maps.add_argument("--out", type=Path, default=Path("reports/figures"), help="PNG folder")
+    generate = maps.add_subparsers(title="actions", parser_class=Parser).add_parser(
+        "generate", help="write a seeded family of random solvable maps and its manifest"
+    )
+    generate.description = (
+        "rsrl maps generate FAMILY --count N --seed S --out DIR: maps FAMILY-sS-000... as map "
+        "files in DIR with DIR/MANIFEST.json, one line per map."
+    )
+    generate.set_defaults(command="maps generate")
+    generate.add_argument("family", metavar="FAMILY", help="blocks or pockets")
+    generate.add_argument("--count", type=int, required=True, help="number of maps")
+    generate.add_argument("--seed", type=int, default=0, help="seed of the family (0)")
+    generate.add_argument("--out", type=Path, required=True, help="folder of the map files")
+    generate.add_argument("--shortest-path", type=int, nargs=2, metavar=("LO", "HI"),
+                          help="allowed range of L* (default: any)")  # fmt: skip
+    generate.add_argument("--density", type=float, help="obstacle share (family default)")
+    generate.add_argument("--walks", type=int, default=1000, help="rule-only walks per map (1000)")
+    generate.add_argument("--walk-success", type=float, default=0.95,
+                          help="share of walks reaching the goal in 100·L* (0.95)")  # fmt: skip
+    generate.add_argument("--max-attempts", type=int, default=1000,
+                          help="layouts tried per map before giving up (1000)")  # fmt: skip
 
     report = commands.add_parser("report", help="execute notebooks into reports/*.html")
     report.description = (
@@ -118,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     handlers = {
         "run": _run, "experiments": _experiments, "maps": _maps, "report": _report,
-        "export": _export, "info": _info,
+        "export": _export, "info": _info, "maps generate": _generate_maps,
     }  # fmt: skip
     try:
         return handlers[args.command](args)
@@ -244,6 +264,33 @@ def _maps(args: argparse.Namespace) -> int:
         stats = walk_statistics(grid, n_walks=args.walks, root_seed=args.root_seed)
         path = draw_map(grid, args.out)
         print(f"{grid.name}: {stats.describe()}; drawn to {path}")
+    return 0
+
+
+def _generate_maps(args: argparse.Namespace) -> int:
+    from rsrl.mapgen import MapFamily, MapGenerationError, generate_maps, write_family
+
+    if args.map is not None:
+        raise UsageError("--map belongs to `rsrl maps`, not to `rsrl maps generate`")
+    optional = {"shortest_path": args.shortest_path, "density": args.density}
+    try:
+        spec = MapFamily(
+            family=args.family, count=args.count, seed=args.seed, walks=args.walks,
+            walk_success=args.walk_success, max_attempts=args.max_attempts,
+            **{field: value for field, value in optional.items() if value is not None},
+        )  # fmt: skip
+    except MapGenerationError as error:
+        flag = "FAMILY" if error.field == "family" else f"--{error.field.replace('_', '-')}"
+        raise UsageError(f"{flag}: {error}") from None
+    _check_output_folder("--out", args.out)
+    try:
+        maps = generate_maps(spec)
+    except MapGenerationError as error:
+        raise UsageError(str(error)) from None
+    for generated in maps:
+        print(generated.describe())
+    paths = write_family(spec, maps, args.out)
+    print(f"wrote {len(maps)} maps and {paths[-1]}")
     return 0
 
 
