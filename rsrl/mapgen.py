@@ -170,7 +170,7 @@ class MapFamily:
         if self.shortest_path is None:
             return manhattan, longest
         lo, hi = _pair("shortest_path", self.shortest_path)
-        problem = None
+        problem, allowed = None, f"{manhattan} <= lo <= hi <= {longest}"
         if lo > hi:
             problem = "lo > hi"
         elif lo < manhattan:
@@ -185,13 +185,27 @@ class MapFamily:
                 f"every path from start to goal has the parity of their Manhattan distance "
                 f"{manhattan} ({'odd' if manhattan % 2 else 'even'})"
             )
+        elif self.family == "blocks" and lo > manhattan and self._border_route() == manhattan:
+            problem = (
+                f"blocks leave the border free, and along it start and goal are {manhattan} "
+                f"steps apart, so L* is always {manhattan}"
+            )
+            allowed = f"lo = {manhattan}"
         if problem is not None:
             raise MapGenerationError(
                 "shortest_path",
-                f"shortest_path = [{lo}, {hi}] is impossible: {problem}; allowed: "
-                f"{manhattan} <= lo <= hi <= {longest}",
+                f"shortest_path = [{lo}, {hi}] is impossible: {problem}; allowed: {allowed}",
             )
         return lo, hi
+
+    def _border_route(self) -> int | None:
+        """Steps from start to goal along the border, where no block goes; None if off it."""
+        width, height = self.size
+        interior = np.zeros((height, width), dtype=bool)
+        interior[1:-1, 1:-1] = True
+        if interior[self.start[1], self.start[0]] or interior[self.goal[1], self.goal[0]]:
+            return None
+        return Grid("border", interior, self.start, self.goal, text="").shortest_path
 
     @property
     def obstacle_target(self) -> int:

@@ -238,6 +238,12 @@ BAD = [
     ({"shortest_path": (30, 40)}, "shortest_path", "lo is below the Manhattan distance 38"),
     ({"shortest_path": (40, 426)}, "shortest_path", "hi is above 424, one less than the most"),
     ({"shortest_path": (39, 39)}, "shortest_path", "the parity of their Manhattan distance 38"),
+    (
+        {"shortest_path": (40, 50)},
+        "shortest_path",
+        "blocks leave the border free, and along it "
+        "start and goal are 38 steps apart, so L* is always 38; allowed: lo = 38",
+    ),
     ({"shortest_path": (40, 50.5)}, "shortest_path", "shortest_path = 50.5 is not a whole"),
     ({"walk_success": 0}, "walk_success", "walk_success = 0 is out of range; allowed: 0 <"),
     ({"walk_success": 1.5}, "walk_success", "walk_success = 1.5 is out of range"),
@@ -273,8 +279,9 @@ def test_unmet_constraints_end_with_the_counted_reasons():
     assert "map 0 met the constraints in none of 3 attempts (3 density not reached)" in str(
         caught.value
     )
+    inland = {"start": (5, 16), "goal": (16, 5)}  # off the border: a detour is possible
     with pytest.raises(MapGenerationError, match="4 L\\* out of range"):
-        generate(MapFamily("blocks", count=1, seed=0, shortest_path=(60, 70), max_attempts=4))
+        generate(MapFamily("blocks", 1, 0, shortest_path=(60, 70), max_attempts=4, **inland))
 
 
 def test_a_registry_table_becomes_a_family():
@@ -331,8 +338,8 @@ def test_maps_generate_writes_the_family_and_prints_a_line_per_map(tmp_path: Pat
          "rsrl: error: --shortest-path: shortest_path = [50, 40] is impossible: lo > hi"),
         (["blocks", "--count", "3", "--walks", "0"], "rsrl: error: --walks: walks = 0"),
         (["blocks", "--count", "3", "--walk-success", "0"], "rsrl: error: --walk-success:"),
-        (["blocks", "--count", "1", "--shortest-path", "60", "70", "--max-attempts", "2"],
-         "rsrl: error: map_family 'blocks-s0': map 0 met the constraints in none of 2 attempts"),
+        (["pockets", "--count", "1", "--shortest-path", "60", "70", "--max-attempts", "2"],
+         "rsrl: error: map_family 'pockets-s0': map 0 met the constraints in none of 2 attempts"),
     ],
 )  # fmt: skip
 def test_maps_generate_refuses_bad_input_and_writes_nothing(tmp_path: Path, capsys, arguments,
