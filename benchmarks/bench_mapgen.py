@@ -1,4 +1,4 @@
-"""Map-family generation time: prints figures, asserts nothing (run with `make bench`).
+"""Map-family generation time: prints figures, asserts nothing.
 
 For each family, 40 maps of 22×22 with 1000 rule-only walks each (the defaults), after one
 warm-up map so that compiled code is loaded: wall time, rejected attempts, and the spread of

@@ -15,9 +15,10 @@ Families (definitions in ``docs/map-families.md``):
   anywhere but on the start or the goal, free to touch and overlap; a map needs at least one
   concave obstacle (a connected obstacle that is not a filled rectangle).
 
-Every map of every family has all its free cells connected, L* within `shortest_path`, and rules
+Every map of every family has all its free cells connected, L* within `shortest_path`, rules
 alone (`rsrl.rules.PAPER_RULES`) that reach the goal within ``walk_cap_factor·L*`` steps in at
-least a share `walk_success` of `walks` walks.
+least a share `walk_success` of `walks` walks, and, when `walk_median` is given, a median walk
+within that range of multiples of L*. The same spec gives the same maps with the same numpy.
 """
 
 from __future__ import annotations
