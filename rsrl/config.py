@@ -1,20 +1,32 @@
-"""Typed, frozen, validated learner parameters (Table I's values live in the registry)."""
+"""Typed, frozen, validated learner parameters, each declared once (Table I's values live in the
+paper's registry).
+
+Every field of `LearnerConfig` carries a `Parameter`: its symbol in the paper's notation, its
+type, its allowed range and a help text. The command-line flags and their help, the registry's
+validation, the columns of the episode tables and the figure labels are all derived from these
+declarations (`PARAMETERS`), so a parameter is added or changed in one place.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+import re
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Literal
 
 Method = Literal["rsrl", "qlearning"]
 METHODS: tuple[str, ...] = ("rsrl", "qlearning")
-
+METHOD_NAMES = {"rsrl": "RSRL", "qlearning": "Q-learning"}
+"""How each method is named in figures and tables."""
 
 MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
 MAX_STEPS = 1_000_000_000
 MAX_ROWS = 200_000_000
 """Upper bounds that keep a run's arrays within a machine's memory (18 bytes per episode row)."""
+
+RULES_SPEC = re.compile(r"[a-z][a-z0-9-]*|[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")
+"""A rules specification: a built-in name (``paper``) or an import path ``module:attribute``."""
 
 
 class ConfigError(ValueError):
@@ -26,6 +38,96 @@ class ConfigError(ValueError):
 
 
 @dataclass(frozen=True)
+class Parameter:
+    """What is known about one learner parameter, declared once on its field.
+
+    `kind` is ``float``, ``int`` or ``str``. A number lies in ``low .. high``, each end open or
+    closed as `low_open`/`high_open` say (None: unbounded); a text is one of `choices`, or
+    matches `pattern` when there are no choices.
+    """
+
+    name: str
+    symbol: str
+    kind: type
+    help: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    pattern: re.Pattern[str] | None = None
+
+    @property
+    def flag(self) -> str:
+        """The command-line flag: ``--r-learn-step`` for `r_learn_step`."""
+        return "--" + self.name.replace("_", "-")
+
+    def allowed(self) -> str:
+        """The allowed values in words, as error messages and the CLI help show them."""
+        if self.choices:
+            return ", ".join(self.choices)
+        if self.pattern is not None:
+            return "a built-in name or an import path module:attribute"
+        if self.low is None and self.high is None:
+            return "a finite number" if self.kind is float else "a whole number"
+        parts = []
+        if self.low is not None:
+            parts.append(f"{_number(self.low)} {'<' if self.low_open else '<='}")
+        parts.append(self.name)
+        if self.high is not None:
+            parts.append(f"{'<' if self.high_open else '<='} {_number(self.high)}")
+        return " ".join(parts)
+
+    def check(self, value: Any) -> Any:
+        """`value` converted to this parameter's type, or a `ConfigError` naming the range."""
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ConfigError(self.name, f"{self.name} = {value!r} is not a text")
+            valid = value in self.choices if self.choices else bool(self.pattern.fullmatch(value))
+            if not valid:
+                raise ConfigError(
+                    self.name, f"{self.name} = {value!r} is unknown; allowed: {self.allowed()}"
+                )
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(self.name, f"{self.name} = {value!r} is not a number")
+        if self.kind is int and not isinstance(value, int):
+            raise ConfigError(self.name, f"{self.name} = {value!r} is not a whole number")
+        if not math.isfinite(value):
+            raise ConfigError(
+                self.name, f"{self.name} = {value} is not finite; allowed: a finite number"
+            )
+        if not self._in_range(value):
+            raise ConfigError(
+                self.name,
+                f"{self.name} = {_number(value)} is out of range; allowed: {self.allowed()}",
+            )
+        return float(value) if self.kind is float else int(value)
+
+    def _in_range(self, value: float) -> bool:
+        above = self.low is None or (value > self.low if self.low_open else value >= self.low)
+        below = self.high is None or (value < self.high if self.high_open else value <= self.high)
+        return above and below
+
+    def label(self, value: Any) -> str:
+        """Legend text for one value: ``α = 0.4``, ``RSRL``."""
+        if self.name == "method":
+            return METHOD_NAMES.get(value, str(value))
+        if self.kind is str:
+            return f"{self.symbol}: {value}"
+        return f"{self.symbol} = {_number(value)}"
+
+
+def _number(value: float) -> str:
+    return f"{value:,}" if isinstance(value, int) and abs(value) >= 10_000 else f"{value:g}"
+
+
+def _declare(default: Any, **declaration: Any) -> Any:
+    """A dataclass field whose metadata holds its `Parameter` (completed in `_parameters`)."""
+    return field(default=default, metadata={"parameter": declaration})
+
+
+@dataclass(frozen=True)
 class LearnerConfig:
     """Parameters of one learner (paper Table I); validated at construction.
 
@@ -34,42 +136,47 @@ class LearnerConfig:
     `r_learn_step`. Q-learning is the same learner with ``ep_rule = 0``.
     """
 
-    method: Method = "rsrl"
-    """`rsrl` (shallow trials, then Q-learning) or `qlearning` (no rule phase)."""
-    alpha: float = 0.6
-    """Learning rate α of eq. (2), in (0, 1]."""
-    epsilon: float = 0.01
-    """Exploration rate ε of the ε-greedy learning phase, in [0, 1]."""
-    gamma: float = 0.95
-    """Discount factor γ, in (0, 1]."""
-    ep_rule: int = 40
-    """Number of shallow-trial episodes (0 for Q-learning)."""
-    r_goal: float = 1000.0
-    """Reward of the step that enters the goal (no step reward is added to it)."""
-    r_rule_step: float = 1.0
-    """Reward of every other step during the shallow trials."""
-    r_learn_step: float = -1.0
-    """Reward of every other step during learning."""
-    max_steps: int = 10_000
-    """Step cap per episode; a capped episode is truncated, not terminal."""
+    method: Method = _declare(
+        "rsrl", symbol="method", kind=str, choices=METHODS,
+        help="rsrl (shallow trials, then Q-learning) or qlearning (no rule phase)",
+    )  # fmt: skip
+    alpha: float = _declare(
+        0.6, symbol="α", kind=float, low=0.0, high=1.0, low_open=True,
+        help="learning rate α of the Q update",
+    )  # fmt: skip
+    epsilon: float = _declare(
+        0.01, symbol="ε", kind=float, low=0.0, high=1.0,
+        help="exploration rate ε of the ε-greedy learning phase",
+    )  # fmt: skip
+    gamma: float = _declare(
+        0.95, symbol="γ", kind=float, low=0.0, high=1.0, low_open=True, help="discount factor γ"
+    )
+    ep_rule: int = _declare(
+        40, symbol="Ep_rule", kind=int, low=0, high=MAX_EPISODES,
+        help="shallow-trial episodes before learning (0 for Q-learning)",
+    )  # fmt: skip
+    r_goal: float = _declare(
+        1000.0, symbol="R_goal", kind=float,
+        help="reward of the step that enters the goal (no step reward is added to it)",
+    )  # fmt: skip
+    r_rule_step: float = _declare(
+        1.0, symbol="R_rule-step", kind=float, help="reward of every other shallow-trial step"
+    )
+    r_learn_step: float = _declare(
+        -1.0, symbol="R_learning-step", kind=float, help="reward of every other learning step"
+    )
+    max_steps: int = _declare(
+        10_000, symbol="max_steps", kind=int, low=1, high=MAX_STEPS,
+        help="step cap per episode; a capped episode is truncated, not terminal",
+    )  # fmt: skip
+    rules: str = _declare(
+        "paper", symbol="rules", kind=str, pattern=RULES_SPEC,
+        help="behaviour rules of the shallow trials: paper, or an import path module:attribute",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigError(
-                "method", f"method = {self.method!r} is unknown; allowed: {', '.join(METHODS)}"
-            )
-        for name in ("alpha", "epsilon", "gamma", "r_goal", "r_rule_step", "r_learn_step"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ConfigError(name, f"{name} = {value!r} is not a number")
-            if not math.isfinite(value):
-                raise ConfigError(name, f"{name} = {value} is not finite; allowed: a finite number")
-            object.__setattr__(self, name, float(value))
-        _check_range("alpha", self.alpha, 0.0, 1.0, low_open=True)
-        _check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
-        _check_range("epsilon", self.epsilon, 0.0, 1.0, low_open=False)
-        _check_count("ep_rule", self.ep_rule, minimum=0, maximum=MAX_EPISODES)
-        _check_count("max_steps", self.max_steps, minimum=1, maximum=MAX_STEPS)
+        for name, parameter in PARAMETERS.items():
+            object.__setattr__(self, name, parameter.check(getattr(self, name)))
         if self.method == "qlearning" and self.ep_rule != 0:
             raise ConfigError(
                 "ep_rule",
@@ -85,17 +192,20 @@ class LearnerConfig:
         return replace(self, **changes)
 
 
-def _check_range(name: str, value: float, low: float, high: float, *, low_open: bool) -> None:
-    above_low = value > low if low_open else value >= low
-    if not (above_low and value <= high):
-        bracket = "<" if low_open else "<="
-        raise ConfigError(
-            name,
-            f"{name} = {value:g} is out of range; allowed: {low:g} {bracket} {name} <= {high:g}",
-        )
+def _parameters() -> dict[str, Parameter]:
+    declared = {}
+    for f in fields(LearnerConfig):
+        declared[f.name] = Parameter(name=f.name, **f.metadata["parameter"])
+    return declared
 
 
-def _check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:
+PARAMETERS: dict[str, Parameter] = _parameters()
+"""Every learner parameter by name, in field order: the one declaration the rest derives from."""
+FIELD_NAMES: tuple[str, ...] = tuple(PARAMETERS)
+
+
+def check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:
+    """Refuse `value` unless it is a whole number in ``minimum .. maximum``."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(name, f"{name} = {value!r} is not a whole number")
     if not minimum <= value <= maximum:
@@ -106,8 +216,8 @@ def _check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:
 
 def check_run_size(seeds: int, episodes: int, ep_rule: int = 0) -> None:
     """Refuse a run with no seeds, negative episodes, or more rows than fit in memory."""
-    _check_count("seeds", seeds, minimum=1, maximum=MAX_SEEDS)
-    _check_count("episodes", episodes, minimum=0, maximum=MAX_EPISODES)
+    check_count("seeds", seeds, minimum=1, maximum=MAX_SEEDS)
+    check_count("episodes", episodes, minimum=0, maximum=MAX_EPISODES)
     rows = seeds * (ep_rule + episodes)
     if rows > MAX_ROWS:
         raise ConfigError(
@@ -115,6 +225,3 @@ def check_run_size(seeds: int, episodes: int, ep_rule: int = 0) -> None:
             f"seeds × (ep_rule + episodes) = {rows:,} rows for one configuration; "
             f"allowed: at most {MAX_ROWS:,}",
         )
-
-
-FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(LearnerConfig))

@@ -104,3 +104,7 @@ PAPER_RULES = RuleChain((TowardsGoal(), NoBacktrack()))
 def as_chain(rule: Rule) -> RuleChain:
     """Any rule as a chain (a chain is returned as it is)."""
     return rule if isinstance(rule, RuleChain) else RuleChain((rule,))
+
+
+BUILTIN_RULES: dict[str, Rule] = {"paper": PAPER_RULES}
+"""The rules a configuration can name (``rules = "paper"``); any other is an import path."""
