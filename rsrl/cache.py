@@ -1,8 +1,8 @@
 """The result cache: a unit of work (a chunk of seeds of one configuration) stored by key.
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
-goal, the learner parameters, the root seed, the number of learning episodes and the engine
-version. The seeds of a chunk are part of its file name. Files are written atomically and carry
+goal, the learner parameters (with the source hash of user rules), the root seed, the number of
+learning episodes and the engine version. The seeds of a chunk are part of its file name. Files are written atomically and carry
 a digest of their arrays, so a damaged file is detected, reported and recomputed.
 """
 
@@ -19,6 +19,7 @@ import numpy as np
 from rsrl.config import LearnerConfig
 from rsrl.engine import ENGINE_VERSION
 from rsrl.grid import Grid
+from rsrl.rulespec import rules_identity
 from rsrl.runs import OUTCOMES as ARRAYS
 from rsrl.runs import Chunk
 from rsrl.store import atomic_write
@@ -32,6 +33,7 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "start": list(grid.start),
         "goal": list(grid.goal),
         "learner": learner.to_dict(),
+        "rules": rules_identity(learner.rules),
         "root_seed": root_seed,
         "episodes": episodes,
         "engine": ENGINE_VERSION,

@@ -13,22 +13,24 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from rsrl.config import FIELD_NAMES, LearnerConfig
+from rsrl.config import FIELD_NAMES, PARAMETERS, LearnerConfig
 from rsrl.engine import run_fast
 from rsrl.grid import Cell, Grid, parse_map
 from rsrl.reference import RunResult
-from rsrl.rules import PAPER_RULES, Rule
+from rsrl.rules import Rule
+from rsrl.rulespec import resolve_rules
 
 DEFAULT_ROOT_SEED = 0
 Engine = Callable[[Grid, LearnerConfig, int, np.random.Generator, Rule], RunResult]
 
-EPISODE_COLUMNS: tuple[str, ...] = (
-    "experiment", "config_id", "map", "method", "alpha", "epsilon", "gamma", "ep_rule", "r_goal",
-    "r_rule_step", "r_learn_step", "max_steps", "seed", "episode", "phase", "steps", "return",
-    "reached_goal", "truncated", "shortest_path",
+OUTCOME_COLUMNS: tuple[str, ...] = (
+    "seed", "episode", "phase", "steps", "return", "reached_goal", "truncated", "shortest_path",
 )  # fmt: skip
-"""Columns of an episode table, in order: SPEC §3's plus `config_id`, `max_steps` and
-`shortest_path` (L* of the map, so that each table carries what its analysis needs)."""
+EPISODE_COLUMNS: tuple[str, ...] = ("experiment", "config_id", "map", *PARAMETERS, *OUTCOME_COLUMNS)
+"""Columns of an episode table, in order: the labels, every learner parameter (`PARAMETERS`),
+then the outcomes of each episode and `shortest_path` (L* of the map, so that each table
+carries what its analysis needs)."""
+_ARROW_TYPES = {float: pa.float64(), int: pa.int64()}
 
 
 def run_generator(root_seed: int, run: int) -> np.random.Generator:
@@ -72,10 +74,14 @@ def run_chunk(
     seeds: range,
     episodes: int,
     root_seed: int = DEFAULT_ROOT_SEED,
-    rules: Rule = PAPER_RULES,
+    rules: Rule | None = None,
     engine: Engine = run_fast,
 ) -> Chunk:
-    """Runs `seeds` of `config` on `grid` (run i from `run_generator(root_seed, i)`)."""
+    """Runs `seeds` of `config` on `grid` (run i from `run_generator(root_seed, i)`).
+
+    The rules are those `config.rules` names unless `rules` gives them.
+    """
+    rules = resolve_rules(config.rules) if rules is None else rules
     results = [engine(grid, config, episodes, run_generator(root_seed, i), rules) for i in seeds]
     shape = (len(seeds), config.ep_rule + episodes)
     return Chunk(
@@ -100,22 +106,17 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
         indices = np.zeros(n_rows, dtype=np.int8) if codes is None else codes.astype(np.int8)
         return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string()))
 
-    def constant(value: float | int, dtype: type) -> np.ndarray:
-        return np.full(n_rows, value, dtype=dtype)
+    def constant(name: str) -> pa.Array:
+        value = getattr(config, name)
+        if PARAMETERS[name].kind is str:
+            return text(value)
+        return pa.repeat(pa.scalar(value, _ARROW_TYPES[PARAMETERS[name].kind]), n_rows)
 
     columns = {
         "experiment": text(labels.experiment),
         "config_id": text(labels.config_id),
         "map": text(grid.name),
-        "method": text(config.method),
-        "alpha": constant(config.alpha, np.float64),
-        "epsilon": constant(config.epsilon, np.float64),
-        "gamma": constant(config.gamma, np.float64),
-        "ep_rule": constant(config.ep_rule, np.int64),
-        "r_goal": constant(config.r_goal, np.float64),
-        "r_rule_step": constant(config.r_rule_step, np.float64),
-        "r_learn_step": constant(config.r_learn_step, np.float64),
-        "max_steps": constant(config.max_steps, np.int64),
+        **{name: constant(name) for name in PARAMETERS},
         "seed": np.repeat(seeds, n_episodes),
         "episode": episode,
         "phase": text("learn", "rule", codes=episode <= config.ep_rule),
@@ -123,7 +124,7 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
         "return": chunk.returns.reshape(-1).astype(np.float64, copy=False),
         "reached_goal": chunk.reached_goal.reshape(-1).astype(bool, copy=False),
         "truncated": chunk.truncated.reshape(-1).astype(bool, copy=False),
-        "shortest_path": constant(grid.shortest_path, np.int64),
+        "shortest_path": np.full(n_rows, grid.shortest_path, dtype=np.int64),
     }
     return pa.table({name: columns[name] for name in EPISODE_COLUMNS})
 
@@ -175,7 +176,9 @@ def replay_run(table: pd.DataFrame, metadata: dict, config_id: str, run: int) ->
     map_name = stored_config["map"]
     grid = parse_map(metadata["maps"][map_name], source=f"{map_name} (metadata)", name=map_name)
     config = LearnerConfig(**{k: v for k, v in stored_config.items() if k in FIELD_NAMES})
-    result = run_fast(grid, config, metadata["episodes"], run_generator(metadata["root_seed"], run))
+    rules = resolve_rules(config.rules)
+    generator = run_generator(metadata["root_seed"], run)
+    result = run_fast(grid, config, metadata["episodes"], generator, rules)
     rows = table[(table["config_id"] == config_id) & (table["seed"] == run)].sort_values("episode")
     matches = np.array_equal(rows["steps"].to_numpy(), result.steps) and np.array_equal(
         rows["return"].to_numpy(), result.returns
