@@ -1,9 +1,10 @@
-"""Convergence, intervals and the paper's claims: pure functions on tidy tables (SPEC §6).
+"""Convergence, intervals and paired comparisons: pure functions on tidy episode tables.
 
-The input is an episode table (SPEC §3): one row per configuration, run and episode, with
-`config_id` and `shortest_path` (L*). `run_convergence` reduces it to a run table, one row per
-(configuration, seed); summaries, paired comparisons and the claims C2–C5 work on that. Learning
-episodes are numbered ``e = episode - ep_rule`` (1-based within the learning phase).
+The input is an episode table (docs/semantics.md, "Results"): one row per configuration, run and
+episode, with `config_id` and `shortest_path` (L*). `run_convergence` reduces it to a run table,
+one row per (configuration, seed); summaries, paired comparisons and claims (`rsrl.claims`) work
+on that. Learning episodes are numbered ``e = episode - ep_rule`` (1-based within the learning
+phase).
 
 Intervals are percentile bootstraps over runs with a generator built from an explicit `seed`; each
 call starts a fresh generator, so a configuration's interval does not depend on which other
@@ -12,8 +13,7 @@ configurations share its table. Nothing here reads files or runs experiments.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from itertools import pairwise
 from typing import Literal
 
@@ -21,10 +21,13 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
+from rsrl.config import PARAMETERS as LEARNER_PARAMETERS
+
 PARAMETERS: tuple[str, ...] = (
     "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
 )  # fmt: skip
-"""The learner parameters of an episode table (SPEC §3)."""
+"""The learner parameters every episode table has (the data contract); the others
+(`max_steps`, `rules`, ...) are carried along when present."""
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
     "experiment", "config_id", "map", "method", *PARAMETERS, "seed", "episode", "phase", "steps",
@@ -42,18 +45,12 @@ N_BOOTSTRAP = 2000
 """Bootstrap replicates per interval."""
 CONFIDENCE = 0.95
 """Level of every confidence interval."""
-ALL_CONVERGED_FRACTION = 0.95
-"""C2's "all converge": every swept configuration converges in at least this fraction of runs."""
-
-REPRODUCED, NOT_REPRODUCED = "reproduced", "not reproduced"
-CLAIM_EXPERIMENTS: Mapping[str, str] = {"C2": "fig2", "C3": "fig3", "C4": "fig4", "C5": "fig5"}
-"""The experiment whose runs decide each claim."""
 
 _CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
-_OPTIONAL_COLUMNS = ("max_steps",)
+_OPTIONAL_COLUMNS = tuple(
+    name for name in LEARNER_PARAMETERS if name not in PARAMETERS and name != "method"
+)
 Statistic = Literal["mean", "median"]
-Sweep = list[tuple[float, str, pd.DataFrame]]
-"""(value, config_id, runs) per configuration of one map's sweep, by increasing value."""
 
 
 def optimal_return(
@@ -200,8 +197,8 @@ def run_convergence(
     """The run table: one row per (config_id, seed) of an episode table, censored runs kept.
 
     A run converges at the first learning episode e such that episodes e … e+window−1 each reach
-    the goal in at most ``convergence_threshold(L*, tolerance)`` steps (SPEC §6); what happens
-    after that window does not matter. Columns, besides the configuration and `seed`:
+    the goal in at most ``convergence_threshold(L*, tolerance)`` steps (docs/statistics.md);
+    what happens after that window does not matter. Columns, besides the configuration and `seed`:
 
     - `converged` (bool); `convergence_episode` e (float, NaN when censored);
     - `steps_to_convergence`: environment steps paid before the run is converged, i.e. the whole
@@ -264,7 +261,7 @@ def learning_curves(
     `mean_return`, `ci_low`, `ci_high`, and `mean_cumulative_steps`: the mean over runs of the
     environment steps taken by the end of that learning episode, rule phase included. Plotting
     `mean_return` against `mean_cumulative_steps` shows sample efficiency in environment steps,
-    so the shallow trials' cost is visible (SPEC §6). Every run of a configuration must have the
+    so the shallow trials' cost is visible. Every run of a configuration must have the
     same number of learning episodes.
     """
     data = _learning(episodes)
@@ -365,11 +362,12 @@ def swept_parameters(configs: pd.DataFrame) -> list[str]:
     """The columns that vary across `configs` (rows of one experiment and map).
 
     ``["method"]`` when the method varies (a Q-learning baseline differs in `ep_rule` by
-    definition), otherwise the varying ones of `PARAMETERS`, in that order.
+    definition), otherwise the varying learner parameters, in declaration order.
     """
     if configs["method"].nunique() > 1:
         return ["method"]
-    return [name for name in PARAMETERS if configs[name].nunique() > 1]
+    present = [name for name in LEARNER_PARAMETERS if name in configs and name != "method"]
+    return [name for name in present if configs[name].nunique() > 1]
 
 
 def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
@@ -513,249 +511,3 @@ def method_comparison(
                     )
                     rows.append({"experiment": experiment, "map": map_name, **asdict(difference)})
     return pd.DataFrame(rows)
-
-
-@dataclass(frozen=True)
-class Claim:
-    """A paper claim checked on one map: its verdict, the test that decided it, the numbers."""
-
-    claim: str
-    map: str
-    verdict: str
-    criterion: str
-    evidence: str
-
-
-def _sweep(runs: pd.DataFrame, parameter: str) -> Sweep:
-    """(value, config_id, runs) of each configuration of one map's sweep, by `parameter` value."""
-    groups = runs.groupby("config_id", sort=False)
-    sweep = sorted(
-        ((group[parameter].iloc[0], config_id, group) for config_id, group in groups),
-        key=lambda item: item[0],
-    )
-    values = [value for value, _, _ in sweep]
-    if len(set(values)) != len(values) or len(values) < 2:
-        raise ValueError(
-            f"a sweep needs at least two configurations with distinct {parameter}; got {values}"
-        )
-    return sweep
-
-
-def _listing(sweep: Sweep, numbers: list[float], fmt: str) -> str:
-    pairs = zip(sweep, numbers, strict=True)
-    return ", ".join(f"{value:g}: {number:{fmt}}" for (value, _, _), number in pairs)
-
-
-def _median_episode(runs: pd.DataFrame) -> float:
-    """Median convergence episode of `runs`, censored runs counted as +inf."""
-    return float(np.median(_with_infinity(runs, "convergence_episode")))
-
-
-def _faster_with_more(
-    runs: pd.DataFrame, sweep: Sweep, parameter: str, boot: dict[str, float]
-) -> tuple[bool, str]:
-    """Whether convergence gets faster along the sweep, and the evidence.
-
-    True when the median convergence episode does not increase with the value and the CI of the
-    median paired difference (largest − smallest value) lies below 0.
-    """
-    medians = [_median_episode(g) for _, _, g in sweep]
-    difference = paired_difference(runs, sweep[-1][1], sweep[0][1], **boot)
-    monotone = all(later <= earlier for earlier, later in pairwise(medians))
-    evidence = (
-        f"median convergence episode by {parameter}: {_listing(sweep, medians, 'g')}; "
-        f"{parameter} {sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
-    )
-    return monotone and difference.ci_high < 0, evidence
-
-
-def _verdict(passed: bool) -> str:
-    return REPRODUCED if passed else NOT_REPRODUCED
-
-
-def claim_c2(
-    runs: pd.DataFrame,
-    *,
-    parameter: str = "alpha",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """C2, per map: a larger α (within the swept range) converges faster, and all converge."""
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    criterion = (
-        f"Every {parameter} converges in at least {ALL_CONVERGED_FRACTION:.0%} of runs, the "
-        f"median convergence episode does not increase with {parameter}, and the {confidence:.0%}"
-        f" CI of the median paired difference (largest − smallest {parameter}) lies below 0."
-    )
-    claims = []
-    for map_name, group in runs.groupby("map", sort=True):
-        sweep = _sweep(group, parameter)
-        fractions = [float(g["converged"].mean()) for _, _, g in sweep]
-        faster, evidence = _faster_with_more(group, sweep, parameter, boot)
-        passed = min(fractions) >= ALL_CONVERGED_FRACTION and faster
-        evidence = (
-            f"converged fraction by {parameter}: {_listing(sweep, fractions, '.2f')}; {evidence}"
-        )
-        claims.append(Claim("C2", str(map_name), _verdict(passed), criterion, evidence))
-    return claims
-
-
-def claim_c3(
-    runs: pd.DataFrame,
-    *,
-    parameter: str = "epsilon",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """C3, per map: a larger ε lowers the averaged reward (the mean learning-phase return)."""
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    criterion = (
-        f"The mean return over all learning episodes (averaged over runs) decreases strictly "
-        f"with each larger {parameter}, and the {confidence:.0%} CI of the mean paired difference "
-        f"(largest − smallest {parameter}) lies below 0."
-    )
-    claims = []
-    for map_name, group in runs.groupby("map", sort=True):
-        sweep = _sweep(group, parameter)
-        means = [float(g["mean_return"].mean()) for _, _, g in sweep]
-        difference = paired_difference(
-            group, sweep[-1][1], sweep[0][1], metric="mean_return", statistic="mean", **boot
-        )
-        decreasing = all(later < earlier for earlier, later in pairwise(means))
-        evidence = (
-            f"mean learning-phase return by {parameter}: {_listing(sweep, means, '.1f')}; "
-            f"{parameter} {sweep[-1][0]:g} − {sweep[0][0]:g}: {difference}"
-        )
-        passed = decreasing and difference.ci_high < 0
-        claims.append(Claim("C3", str(map_name), _verdict(passed), criterion, evidence))
-    return claims
-
-
-def _saturation(runs: pd.DataFrame, sweep: Sweep, boot: dict[str, float]) -> tuple[float, float]:
-    """Bounds (low, high] on the Ep_rule from which more shallow trials stop helping.
-
-    The saturation point is the fewest swept value than which no larger swept value converges
-    faster (CI of the median paired difference below 0). The map still gains from more shallow
-    trials at the swept value just below it (`low`, 0 if none); `high` is the point itself, or
-    inf when it is the largest swept value (nothing larger was tried).
-    """
-    values = [value for value, _, _ in sweep]
-    for k, (_, base, _) in enumerate(sweep):
-        if all(
-            paired_difference(runs, other, base, **boot).ci_high >= 0
-            for _, other, _ in sweep[k + 1 :]
-        ):
-            break
-    low = float(values[k - 1]) if k > 0 else 0.0
-    return low, float(values[k]) if k < len(values) - 1 else np.inf
-
-
-def claim_c4(
-    runs: pd.DataFrame,
-    *,
-    parameter: str = "ep_rule",
-    easier: str = "map_a",
-    harder: str = "map_b",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """C4: more shallow-trial episodes converge faster (per map); `harder` needs more of them.
-
-    The second part is one extra row with map ``"<easier> vs <harder>"``, present when both maps
-    are in `runs`; see `_saturation` for how "needs more" is measured.
-    """
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    criterion = (
-        f"The median convergence episode does not increase with {parameter}, and the "
-        f"{confidence:.0%} CI of the median paired difference (largest − smallest {parameter}) "
-        f"lies below 0."
-    )
-    claims, saturation = [], {}
-    for map_name, group in runs.groupby("map", sort=True):
-        sweep = _sweep(group, parameter)
-        faster, evidence = _faster_with_more(group, sweep, parameter, boot)
-        claims.append(Claim("C4", str(map_name), _verdict(faster), criterion, evidence))
-        saturation[map_name] = _saturation(group, sweep, boot)
-    if easier in saturation and harder in saturation:
-        (_, easy_high), (hard_low, hard_high) = saturation[easier], saturation[harder]
-        claims.append(
-            Claim(
-                "C4",
-                f"{easier} vs {harder}",
-                _verdict(hard_low >= easy_high),
-                f"{harder} needs more shallow trials when it still converges faster with more "
-                f"{parameter} at a value at least as large as the fewest {parameter} from which "
-                f"{easier} no longer does (a larger swept {parameter} counts as faster when the "
-                f"{confidence:.0%} CI of the median paired difference lies below 0).",
-                f"{easier} stops gaining from more {parameter} at a value in "
-                f"({saturation[easier][0]:g}, {easy_high:g}], {harder} in ({hard_low:g}, "
-                f"{hard_high:g}]; reproduced when {hard_low:g} ≥ {easy_high:g}.",
-            )
-        )
-    return claims
-
-
-def claim_c5(
-    runs: pd.DataFrame,
-    *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """C5, per map: RSRL converges faster than Q-learning (paired by seed)."""
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    criterion = (
-        f"The {confidence:.0%} CI of the median paired difference in convergence episode "
-        "(RSRL − Q-learning, run i vs run i, a censored run counted as learning episodes + 1) "
-        "lies below 0."
-    )
-    claims = []
-    for map_name, group in runs.groupby("map", sort=True):
-        ids = {}
-        for method in ("rsrl", "qlearning"):
-            found = group.loc[group["method"] == method, "config_id"].unique()
-            if len(found) != 1:
-                raise ValueError(f"C5 needs one {method} configuration on {map_name}: {found}")
-            ids[method] = found[0]
-        by_episode, by_steps = (
-            paired_difference(group, ids["rsrl"], ids["qlearning"], metric=metric, **boot)
-            for metric in ("convergence_episode", "steps_to_convergence")
-        )
-        medians = {m: _median_episode(group[group["config_id"] == i]) for m, i in ids.items()}
-        evidence = (
-            f"median convergence episode: RSRL {medians['rsrl']:g}, Q-learning "
-            f"{medians['qlearning']:g}; episodes: {by_episode} ({by_episode.treatment_censored} "
-            f"RSRL and {by_episode.control_censored} Q-learning runs censored); environment steps "
-            f"incl. shallow trials: {by_steps}"
-        )
-        passed = by_episode.ci_high < 0
-        claims.append(Claim("C5", str(map_name), _verdict(passed), criterion, evidence))
-    return claims
-
-
-_CLAIMS = {"C2": claim_c2, "C3": claim_c3, "C4": claim_c4, "C5": claim_c5}
-
-
-def claims_table(
-    runs: pd.DataFrame,
-    *,
-    experiments: Mapping[str, str] = CLAIM_EXPERIMENTS,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> pd.DataFrame:
-    """Claims C2–C5 decided on a run table: columns claim, map, verdict, criterion, evidence.
-
-    Each claim uses the runs of its experiment in `experiments`; a claim whose experiment is not
-    in `runs` gets no row (no data, no verdict).
-    """
-    rows = []
-    for claim, experiment in experiments.items():
-        subset = runs[runs["experiment"] == experiment]
-        if not subset.empty:
-            found = _CLAIMS[claim](subset, n_boot=n_boot, confidence=confidence, seed=seed)
-            rows += [asdict(row) for row in found]
-    return pd.DataFrame(rows, columns=[field.name for field in fields(Claim)])

@@ -2,8 +2,9 @@
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
 goal, the learner parameters (with the source hash of user rules), the root seed, the number of
-learning episodes and the engine version. The seeds of a chunk are part of its file name. Files are written atomically and carry
-a digest of their arrays, so a damaged file is detected, reported and recomputed.
+learning episodes and the engine version. The seeds of a chunk are part of its file name. Files
+are written atomically and carry a digest of their arrays, so a damaged file is detected,
+reported and recomputed.
 """
 
 from __future__ import annotations

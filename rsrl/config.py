@@ -18,6 +18,8 @@ Method = Literal["rsrl", "qlearning"]
 METHODS: tuple[str, ...] = ("rsrl", "qlearning")
 METHOD_NAMES = {"rsrl": "RSRL", "qlearning": "Q-learning"}
 """How each method is named in figures and tables."""
+RULE_PHASE_METHODS: tuple[str, ...] = ("rsrl",)
+"""Methods whose first `ep_rule` episodes are shallow trials; the others have ep_rule 0."""
 
 MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
@@ -177,10 +179,10 @@ class LearnerConfig:
     def __post_init__(self) -> None:
         for name, parameter in PARAMETERS.items():
             object.__setattr__(self, name, parameter.check(getattr(self, name)))
-        if self.method == "qlearning" and self.ep_rule != 0:
+        if self.method not in RULE_PHASE_METHODS and self.ep_rule != 0:
             raise ConfigError(
                 "ep_rule",
-                f"ep_rule = {self.ep_rule} with method qlearning; allowed: 0 (no rule phase)",
+                f"ep_rule = {self.ep_rule} with method {self.method}; allowed: 0 (no rule phase)",
             )
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,6 +1,8 @@
-"""The paper's figures assembled from analysis frames: panels, captions and claim text.
+"""Figures of any sweep assembled from analysis frames: a panel per map, legends from the swept
+parameters' symbols, captions.
 
 The notebooks call these; each returns a figure or text and never reads or runs anything.
+Panels and legends come from the data: any number of maps, any swept parameter or two.
 """
 
 from __future__ import annotations
@@ -13,38 +15,56 @@ from matplotlib.figure import Figure
 from pandas.io.formats.style import Styler
 
 from rsrl import analysis, plots
-
-SYMBOLS = {"alpha": "α", "epsilon": "ε", "ep_rule": "Ep_rule", "method": "method"}
-METHOD_NAMES = {"rsrl": "RSRL", "qlearning": "Q-learning"}
+from rsrl.config import PARAMETERS
 
 
-def labels(frame: pd.DataFrame, parameter: str) -> dict[str, str]:
-    """Legend text per config_id: ``α = 0.4``, or the method's name."""
+def swept(frame: pd.DataFrame) -> list[str]:
+    """The parameters that vary between the configurations of `frame`, within any map."""
+    names: dict[str, None] = {}
+    for _, group in frame.drop_duplicates("config_id").groupby("map", sort=False):
+        names.update(dict.fromkeys(analysis.swept_parameters(group)))
+    return list(names)
+
+
+def labels(frame: pd.DataFrame, parameters: Sequence[str] | None = None) -> dict[str, str]:
+    """Legend text per config_id from its swept values: ``α = 0.4``, ``RSRL``, ``α = 0.4, ε = 0.1``.
+
+    `parameters` defaults to those that vary in `frame` (`swept`); with none, the config_id.
+    """
+    parameters = swept(frame) if parameters is None else list(parameters)
     configs = frame.drop_duplicates("config_id")
-    if parameter == "method":
-        return {
-            c: METHOD_NAMES.get(m, m)
-            for c, m in zip(configs["config_id"], configs["method"], strict=True)
-        }
-    symbol = SYMBOLS.get(parameter, parameter)
+    if not parameters:
+        return {c: c for c in configs["config_id"]}
     return {
-        c: f"{symbol} = {v:g}"
-        for c, v in zip(configs["config_id"], configs[parameter], strict=True)
+        row["config_id"]: ", ".join(PARAMETERS[p].label(row[p]) for p in parameters)
+        for _, row in configs.iterrows()
     }
 
 
-def learning_figure(curves: pd.DataFrame, parameter: str, x: str = "learn_episode") -> Figure:
-    """Panels (a) map_a and (b) map_b: mean return with 95 % CI bands and the optimal return."""
-    return plots.paper_figure(
-        curves, plots.plot_learning_curves, label=labels(curves, parameter), x=x
+def learning_figure(
+    curves: pd.DataFrame, parameters: Sequence[str] | None = None, x: str = "learn_episode"
+) -> Figure:
+    """A panel per map: mean return with 95 % CI bands and the optimal return, a line per curve."""
+    return plots.panel_figure(
+        curves, plots.plot_learning_curves, label=labels(curves, parameters), x=x
     )
 
 
-def convergence_figure(summary: pd.DataFrame, parameter: str) -> Figure:
-    """Panels (a)/(b): the median convergence episode of each curve with its 95 % CI."""
-    return plots.paper_figure(
-        summary, plots.plot_convergence, label=labels(summary, parameter), figsize=(12.0, 4.0)
+def convergence_figure(summary: pd.DataFrame, parameters: Sequence[str] | None = None) -> Figure:
+    """A panel per map: the median convergence episode of each curve with its 95 % CI."""
+    return plots.panel_figure(
+        summary, plots.plot_convergence, label=labels(summary, parameters), panel_size=(6.0, 4.0)
     )
+
+
+def heatmap_figure(
+    summary: pd.DataFrame, x: str, y: str, value: str = "median_convergence_episode"
+) -> Figure:
+    """A panel per map: `value` over the grid of two swept parameters `x` and `y`."""
+    return plots.panel_figure(
+        summary, plots.plot_heatmap, x=x, y=y, value=value, panel_size=(6.0, 4.5),
+        x_label=PARAMETERS[x].symbol, y_label=PARAMETERS[y].symbol,
+    )  # fmt: skip
 
 
 def map_figure(grids: Sequence, paths: Sequence[dict]) -> Figure:
@@ -66,16 +86,16 @@ def curve_caption(summary: pd.DataFrame, title: str) -> str:
         f"**{title}.** Mean return per learning episode over {runs} runs per curve "
         f"({episodes} learning episodes after the shallow trials), with the 95 % percentile-"
         "bootstrap confidence band over runs; the dashed line is the optimal return "
-        "R_goal + (L* − 1)·R_learning-step. Panel (a) map_a, (b) map_b."
+        f"R_goal + (L* − 1)·R_learning-step. {panel_names(summary)}."
     )
 
 
-def claims_markdown(claims: Sequence[analysis.Claim]) -> str:
-    """Claims as Markdown: verdict in bold, then the criterion and the evidence."""
-    return "\n\n".join(
-        f"**{c.claim} on {c.map}: {c.verdict}.** Criterion: {c.criterion} Evidence: {c.evidence}"
-        for c in claims
-    )
+def panel_names(frame: pd.DataFrame) -> str:
+    """``Panel (a) map_a, (b) map_b``: the panels of a figure of `frame`, in drawing order."""
+    names = list(dict.fromkeys(frame["map"]))
+    letters = plots.panel_letters()
+    listed = ", ".join(f"({next(letters)}) {name}" for name in names)
+    return f"Panel{'s' if len(names) > 1 else ''} {listed}"
 
 
 def show(fig: Figure) -> None:

@@ -1,4 +1,4 @@
-"""What SPEC §1 asks of a map: L* and the statistics of walks driven by the rules alone.
+"""A map's L* and the statistics of walks driven by the rules alone.
 
 Walk `w` draws from run `w`'s stream (`rsrl.runs.run_generator(root_seed, w)`), so it is
 exactly the first shallow-trial episode of run `w` (when that reaches the goal within the cap).
@@ -19,7 +19,7 @@ from rsrl.rules import PAPER_RULES, Rule
 from rsrl.runs import run_generator
 
 CAP_FACTOR = 100
-"""Walks stop after CAP_FACTOR·L* steps (SPEC §1's longest horizon)."""
+"""Walks stop after CAP_FACTOR·L* steps (the longest horizon the map requirements use)."""
 
 
 @dataclass(frozen=True)
@@ -109,25 +109,3 @@ def statistics_table(stats: Iterable[WalkStatistics]) -> pd.DataFrame:
             for s in stats
         ]
     )  # fmt: skip
-
-
-def map_properties(a: WalkStatistics, b: WalkStatistics) -> list[tuple[str, bool, str]]:
-    """SPEC §1's requirements of map_a (`a`) and map_b (`b`): (requirement, met, measured)."""
-    return [
-        ("map_a: rules reach the goal within 10·L* in ≥ 99 % of walks", a.within_10 >= 0.99,
-         f"{a.within_10:.1%}"),
-        ("map_a: median walk ≤ 2.5·L*", a.median <= 2.5 * a.shortest_path,
-         f"{a.median:g} steps = {a.median / a.shortest_path:.2f}·L*"),
-        ("map_b: rules reach the goal within 100·L* in ≥ 95 % of walks", b.within_100 >= 0.95,
-         f"{b.within_100:.1%}"),
-        ("map_b: median walk ≥ 2 × map_a's", b.median >= 2 * a.median,
-         f"{b.median:g} vs {a.median:g} steps ({b.median / a.median:.2f}×)"),
-    ]  # fmt: skip
-
-
-def property_report(a: WalkStatistics, b: WalkStatistics) -> str:
-    """`map_properties` as Markdown lines, each with its verdict."""
-    return "  \n".join(
-        f"{'**met**' if met else '**not met**'}: {text} (measured {measured})"
-        for text, met, measured in map_properties(a, b)
-    )

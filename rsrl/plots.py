@@ -7,7 +7,7 @@ colour-blind palette. `save_figure` writes PNG, SVG and PDF that are byte-identi
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from string import ascii_lowercase
@@ -182,24 +182,77 @@ def plot_map(
     return ax
 
 
-def paper_figure(
+def panel_figure(
     frame: pd.DataFrame,
     plot: Callable[..., Axes] = plot_learning_curves,
     *,
-    maps: Sequence[str] = ("map_a", "map_b"),
-    figsize: tuple[float, float] = (12.0, 4.5),
+    panels: Sequence[str] | None = None,
+    panel_size: tuple[float, float] = (6.0, 4.5),
     **kwargs: object,
 ) -> Figure:
-    """The paper's layout: one panel per map, titled "(a) map_a", "(b) map_b".
+    """One panel per map, titled "(a) NAME", "(b) NAME", ..., side by side.
 
-    Each panel is ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. with
-    `plot_learning_curves` on curves or `plot_convergence` on a summary.
+    The panels are the maps present in `frame`, in order of appearance (or `panels`); each is
+    ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. `plot_learning_curves` on
+    curves or `plot_convergence` on a summary. No panel is drawn for a map without rows.
     """
-    fig, axes = plt.subplots(1, len(maps), figsize=figsize, layout="constrained", squeeze=False)
-    for letter, panel, name in zip(ascii_lowercase, axes[0], maps, strict=False):
+    names = list(dict.fromkeys(frame["map"])) if panels is None else list(panels)
+    names = [name for name in names if (frame["map"] == name).any()]
+    if not names:
+        raise ValueError("nothing to draw: the frame has no rows")
+    width, height = panel_size
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(width * len(names), height), layout="constrained", squeeze=False
+    )
+    for letter, panel, name in zip(panel_letters(), axes[0], names, strict=False):
         plot(frame[frame["map"] == name], ax=panel, **kwargs)
         panel.set_title(f"({letter}) {name}")
     return fig
+
+
+def panel_letters() -> Iterator[str]:
+    """a, b, ..., z, aa, ab, ...: a letter for any number of panels."""
+    yield from ascii_lowercase
+    for first in ascii_lowercase:
+        for second in ascii_lowercase:
+            yield first + second
+
+
+def plot_heatmap(
+    summary: pd.DataFrame,
+    *,
+    x: str,
+    y: str,
+    value: str = "median_convergence_episode",
+    x_label: str | None = None,
+    y_label: str | None = None,
+    ax: Axes | None = None,
+) -> Axes:
+    """`value` of each configuration on a grid of two swept parameters, annotated.
+
+    `summary` has one row per configuration (e.g. `rsrl.analysis.config_summary`) with columns
+    `x`, `y` and `value`. An infinite value (half or more of the runs censored) is shown as
+    "not conv." on a hatched cell; the colour scale covers the finite values.
+    """
+    ax = _axes(ax)
+    grid = summary.pivot_table(index=y, columns=x, values=value, aggfunc="first")
+    grid = grid.sort_index().sort_index(axis=1)
+    values = grid.to_numpy(dtype=float)
+    finite = np.where(np.isfinite(values), values, np.nan)
+    image = ax.imshow(finite, origin="lower", cmap="viridis_r", aspect="auto")
+    ax.figure.colorbar(image, ax=ax, label=value.replace("_", " "))
+    for (row, column), number in np.ndenumerate(values):
+        text = "not conv." if np.isinf(number) else "–" if np.isnan(number) else f"{number:g}"
+        if np.isinf(number):
+            ax.add_patch(
+                plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="//", lw=0)
+            )
+        ax.text(column, row, text, ha="center", va="center", fontsize="small", color="0.1")
+    ax.set_xticks(range(grid.shape[1]), [_text(v) for v in grid.columns])
+    ax.set_yticks(range(grid.shape[0]), [_text(v) for v in grid.index])
+    ax.set_xlabel(x_label or x)
+    ax.set_ylabel(y_label or y)
+    return ax
 
 
 def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:

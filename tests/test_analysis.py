@@ -326,82 +326,6 @@ def episodes_by(medians: list[float]) -> list[list[float]]:
     return [[m + n for n in NOISE] for m in medians]
 
 
-def test_claim_c2_both_verdicts():
-    alphas = [0.4, 0.5, 0.6]
-    good = sweep("alpha", alphas, episodes_by([20, 15, 10]), experiment="fig2")
-    (claim,) = analysis.claim_c2(good)
-    assert (claim.claim, claim.map, claim.verdict) == ("C2", "map_a", "reproduced")
-    assert "alpha 0.6 − 0.4" in claim.evidence
-    slower = sweep("alpha", alphas, episodes_by([10, 15, 20]), experiment="fig2")
-    assert analysis.claim_c2(slower)[0].verdict == "not reproduced"
-    censored = episodes_by([20, 15, 10])
-    censored[0][:3] = [np.nan] * 3
-    not_all = sweep("alpha", alphas, censored, experiment="fig2")
-    assert analysis.claim_c2(not_all)[0].verdict == "not reproduced"
-
-
-def test_claim_c3_both_verdicts():
-    epsilons = [0.01, 0.1, 0.2]
-    episodes = episodes_by([10, 10, 10])
-
-    def returns(levels: list[float]) -> pd.DataFrame:
-        return pd.concat(
-            runs_table(
-                f"e={e}",
-                runs,
-                experiment="fig3",
-                epsilon=e,
-                mean_return=[level - n for n in NOISE],
-            )
-            for e, runs, level in zip(epsilons, episodes, levels, strict=True)
-        )
-
-    (lower,) = analysis.claim_c3(returns([950.0, 900.0, 850.0]))
-    assert lower.verdict == "reproduced"
-    assert "0.2 − 0.01" in lower.evidence
-    assert analysis.claim_c3(returns([950.0, 960.0, 850.0]))[0].verdict == "not reproduced"
-
-
-def fig4(map_b_medians: list[float]) -> pd.DataFrame:
-    return pd.concat(
-        [
-            sweep("ep_rule", [20, 30, 40, 50], episodes_by([8, 5, 5, 5]), experiment="fig4"),
-            sweep(
-                "ep_rule",
-                [50, 100, 150, 200],
-                episodes_by(map_b_medians),
-                experiment="fig4",
-                map_name="map_b",
-            ),
-        ]
-    )
-
-
-def test_claim_c4_both_verdicts():
-    claims = analysis.claim_c4(fig4([40, 20, 10, 10]))
-    assert [(c.map, c.verdict) for c in claims] == [
-        ("map_a", "reproduced"),
-        ("map_b", "reproduced"),
-        ("map_a vs map_b", "reproduced"),
-    ]
-    # map_a saturates at 30 (more does not help), map_b still gains beyond 100
-    assert "(20, 30]" in claims[2].evidence and "(100, 150]" in claims[2].evidence
-    flat = analysis.claim_c4(fig4([10, 10, 10, 10]))
-    assert [c.verdict for c in flat] == ["reproduced", "not reproduced", "not reproduced"]
-    # map_b gains only at its first step: it stops in (50, 100], above map_a's (20, 30]
-    early = analysis.claim_c4(fig4([20, 10, 10, 10]))
-    assert early[2].verdict == "reproduced"
-
-
-def test_claim_c4_saturating_at_the_largest_value_is_open_ended():
-    runs = sweep("ep_rule", [20, 30], episodes_by([8, 5]), experiment="fig4")
-    harder = sweep("ep_rule", [50, 100], episodes_by([9, 5]), experiment="fig4", map_name="map_b")
-    runs = pd.concat([runs, harder])
-    claims = analysis.claim_c4(runs)
-    assert "(20, inf]" in claims[2].evidence
-    assert claims[2].verdict == "not reproduced"
-
-
 def fig5(rsrl: list[float], qlearning: list[float]) -> pd.DataFrame:
     return pd.concat(
         [
@@ -409,32 +333,6 @@ def fig5(rsrl: list[float], qlearning: list[float]) -> pd.DataFrame:
             runs_table("fig5/map_a/q", qlearning, experiment="fig5", method="qlearning"),
         ]
     )
-
-
-def test_claim_c5_both_verdicts():
-    faster = fig5([5, 6, 7, 5, 6, 7], [50, 60, np.nan, 55, 65, 70])
-    (claim,) = analysis.claim_c5(faster)
-    assert claim.verdict == "reproduced"
-    assert "1 Q-learning runs censored" in claim.evidence
-    slower = fig5([50, 60, 70, 55, 65, 70], [5, 6, 7, 5, 6, 7])
-    assert analysis.claim_c5(slower)[0].verdict == "not reproduced"
-    neither = fig5([np.nan] * 4, [np.nan] * 4)
-    assert analysis.claim_c5(neither)[0].verdict == "not reproduced"
-
-
-def test_claims_table_decides_each_present_experiment():
-    runs = pd.concat(
-        [
-            sweep("alpha", [0.4, 0.6], episodes_by([20, 10]), experiment="fig2"),
-            fig4([40, 20, 10, 10]),
-            fig5([5, 6, 7], [50, 60, 70]),
-        ]
-    )
-    table = analysis.claims_table(runs, n_boot=200)
-    assert list(table.columns) == ["claim", "map", "verdict", "criterion", "evidence"]
-    assert list(table.claim) == ["C2", "C4", "C4", "C4", "C5"]
-    assert set(table.verdict) == {"reproduced"}
-    assert table.criterion.str.endswith(".").all()
 
 
 def test_convergence_table_columns_and_swept_parameter():

@@ -10,7 +10,8 @@ import pytest
 from rsrl.cli import main
 from rsrl.engine import rule_walk_lengths
 from rsrl.grid import load_map
-from rsrl.mapstats import map_properties, walk_lengths, walk_statistics
+from rsrl.mapstats import walk_lengths, walk_statistics
+from rsrl.paper.requirements import map_properties
 from rsrl.runs import run_generator
 
 

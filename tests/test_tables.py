@@ -8,10 +8,10 @@ import pytest
 
 from rsrl import analysis
 from rsrl.experiments.registry import load_registry, select
+from rsrl.paper.table1 import outcome_table, parameter_table
 from rsrl.runner import Settings, run_experiments
 from rsrl.runs import greedy_path, replay_run
 from rsrl.store import read_metadata, read_table
-from rsrl.tables import outcome_table, parameter_table
 
 
 @pytest.fixture(scope="module")

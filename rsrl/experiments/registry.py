@@ -1,15 +1,20 @@
-"""The experiment registry: Table I and the sweeps of Figs. 2–5, read from a TOML file.
+"""The experiment registry: base parameters, sweeps and claims, read from TOML files.
 
-A registry file has ``[base.MAP]`` tables (a map's base parameters, the paper's Table I for
-map_a and map_b) and ``[[experiment]]`` entries, each with a `name`, a `title` and `panels`.
+A registry file has ``[base.MAP]`` tables (a map's base parameters), ``[[experiment]]``
+entries, each with a `name`, a `title`, an optional `description` (Markdown, shown at the top of
+its report) and `panels`, and ``[[claim]]`` entries (`rsrl.claims.claim_from_mapping`), each
+naming the experiment whose runs decide it. The built-in file is the paper's
+(`rsrl/paper/paper.toml`: Table I, the sweeps of Figs. 2–5 and the claims C2–C5).
 A panel names a `map` (a bundled name, or a file relative to the registry file), may `set`
 parameters on top of the map's base and `vary` parameters over lists of values (their Cartesian
-product). ``method = "qlearning"`` implies ``ep_rule = 0`` unless ep_rule is set or varied.
+product). A method without a rule phase (``method = "qlearning"``) implies ``ep_rule = 0``
+unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
 (``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
-A user's own file (``rsrl run --experiments FILE``) is read the same way; its maps without a
-``[base.MAP]`` of their own start from map_a's Table I, as `rsrl run --map` does.
+A user's own file (``rsrl run --experiments FILE``) is read the same way, on top of the built-in
+one; a map without a ``[base.MAP]`` in any file starts from `LearnerConfig`'s defaults (which
+are the paper's map_a column of Table I), as `rsrl run --map` does.
 """
 
 from __future__ import annotations
@@ -17,19 +22,21 @@ from __future__ import annotations
 import itertools
 import re
 import tomllib
+from collections import Counter
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rsrl.config import FIELD_NAMES, ConfigError, LearnerConfig
+from rsrl.claims import ClaimError, ClaimSpec, claim_from_mapping
+from rsrl.config import FIELD_NAMES, RULE_PHASE_METHODS, ConfigError, LearnerConfig
 from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
 
-PAPER_REGISTRY = "paper.toml"
-FALLBACK_BASE_MAP = "map_a"
-PARAMETERS = tuple(name for name in FIELD_NAMES)
-EXPERIMENT_KEYS = ("name", "title", "panels")
+BUILTIN_REGISTRY = "paper.toml"
+"""The built-in registry file, in the package `rsrl.paper`."""
+PARAMETERS = FIELD_NAMES
+EXPERIMENT_KEYS = ("name", "title", "description", "panels")
 PANEL_KEYS = ("map", "set", "vary")
 EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
@@ -58,6 +65,9 @@ class Experiment:
     title: str
     configurations: tuple[Configuration, ...]
     source: str
+    description: str = ""
+    claims: tuple[ClaimSpec, ...] = ()
+    """The claims that this experiment's runs decide, in declaration order."""
 
 
 def format_value(value: Any) -> str:
@@ -65,26 +75,27 @@ def format_value(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def _paper_text() -> str:
-    return resources.files("rsrl").joinpath("experiments", PAPER_REGISTRY).read_text()
+def _builtin_text() -> str:
+    return resources.files("rsrl.paper").joinpath(BUILTIN_REGISTRY).read_text(encoding="utf-8")
 
 
-def paper_bases() -> dict[str, LearnerConfig]:
-    """The base configuration of each bundled map (the paper's Table I)."""
-    data = tomllib.loads(_paper_text())
-    return {name: _learner(PAPER_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
+def builtin_bases() -> dict[str, LearnerConfig]:
+    """The base configuration of each map the built-in registry names (the paper's Table I)."""
+    data = tomllib.loads(_builtin_text())
+    return {name: _learner(BUILTIN_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
 
 
 def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
-    """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
-    bases = paper_bases()
-    base = bases.get(map_name, bases[FALLBACK_BASE_MAP])
-    return base if method == "rsrl" else base.with_changes(method=method, ep_rule=0)
+    """A map's base parameters (the defaults for a map without any), for `method`."""
+    base = builtin_bases().get(map_name, LearnerConfig())
+    if method in RULE_PHASE_METHODS:
+        return base.with_changes(method=method)
+    return base.with_changes(method=method, ep_rule=0)
 
 
 def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
-    """The paper's experiments plus those of each user registry file in `extra`."""
-    experiments = read_registry(_paper_text(), PAPER_REGISTRY, base_dir=None)
+    """The built-in experiments plus those of each user registry file in `extra`."""
+    experiments = read_registry(_builtin_text(), BUILTIN_REGISTRY, base_dir=None)
     for path in extra:
         path = Path(path)
         try:
@@ -111,9 +122,8 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise RegistryError(f"{source}: not valid TOML ({error})") from None
-    _only_keys(source, "the file", data, ("base", "experiment"))
-    paper = paper_bases() if source != PAPER_REGISTRY else {}
-    bases = {**paper}
+    _only_keys(source, "the file", data, ("base", "experiment", "claim"))
+    bases = builtin_bases() if source != BUILTIN_REGISTRY else {}
     base_tables = data.get("base", {})
     if not isinstance(base_tables, Mapping):
         raise RegistryError(f"{source}: 'base' must be tables [base.MAP]")
@@ -146,7 +156,7 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
             )
         _check_map_names(source, configurations)
         ids = [c.config_id for c in configurations]
-        duplicate = next((i for i in ids if ids.count(i) > 1), None)
+        duplicate = next((i for i, n in Counter(ids).items() if n > 1), None)
         if duplicate is not None:
             raise RegistryError(
                 f"{source}: experiment {name!r} has configuration {duplicate!r} twice"
@@ -156,7 +166,36 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
             title=str(entry.get("title", name)),
             configurations=tuple(configurations),
             source=source,
+            description=str(entry.get("description", "")),
         )
+    return _with_claims(source, data.get("claim", []), experiments)
+
+
+def _with_claims(
+    source: str, entries: Any, experiments: dict[str, Experiment]
+) -> dict[str, Experiment]:
+    """`experiments` with the file's ``[[claim]]`` entries attached to the experiment each names."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise RegistryError(f"{source}: 'claim' must be an array of tables [[claim]]")
+    for entry in entries:
+        try:
+            claim = claim_from_mapping(entry, source)
+        except ClaimError as error:
+            raise RegistryError(str(error)) from None
+        experiment = experiments.get(claim.experiment)
+        if experiment is None:
+            raise RegistryError(
+                f"{source}: claim {claim.id!r} names experiment {claim.experiment!r}, "
+                f"which this file does not define; defined: {', '.join(experiments) or 'none'}"
+            )
+        swept = {name for c in experiment.configurations for name, _ in c.swept}
+        if claim.parameter not in swept:
+            raise RegistryError(
+                f"{source}: claim {claim.id!r} is about {claim.parameter!r}, which experiment "
+                f"{experiment.name!r} does not vary; it varies: "
+                f"{', '.join(sorted(swept)) or 'nothing'}"
+            )
+        experiments[claim.experiment] = replace(experiment, claims=(*experiment.claims, claim))
     return experiments
 
 
@@ -194,15 +233,14 @@ def _panel(
     for key, values in vary.items():
         if not isinstance(values, list) or not values:
             raise RegistryError(f"{source}: {where}: vary.{key} must be a non-empty list")
-    base = bases.get(grid.name, bases.get(FALLBACK_BASE_MAP))
-    if base is None:
-        raise RegistryError(f"{source}: {where}: no base parameters for map {grid.name!r}")
+    base = bases.get(grid.name, LearnerConfig())
     names = list(vary)
     configurations = []
     for values in itertools.product(*(vary[n] for n in names)):
         swept = tuple(zip(names, values, strict=True))
         changes = {**fixed, **dict(swept)}
-        if changes.get("method") == "qlearning" and "ep_rule" not in changes:
+        method = changes.get("method", base.method)
+        if method not in RULE_PHASE_METHODS and "ep_rule" not in changes:
             changes["ep_rule"] = 0
         label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
         try:

@@ -1,4 +1,4 @@
-"""Table I as the runs used it, and the measured outcome per map and method."""
+"""The paper's Table I as the runs used it, and the measured outcome per map and method."""
 
 from __future__ import annotations
 
