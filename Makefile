@@ -8,11 +8,8 @@ INSTALLED := $(VENV)/.installed
 LAB := $(VENV)/.lab
 
 EXPERIMENTS := fig2 fig3 fig4 fig5
-REPORT_NAMES := fig1_maps table1 fig2_learning_rate fig3_exploration fig4_rule_episodes \
-	fig5_rsrl_vs_qlearning
 TABLES := $(EXPERIMENTS:%=data/%.parquet)
-PAGES := $(REPORT_NAMES:%=reports/%.html)
-CSV := reports/tables/convergence.csv reports/tables/claims.csv reports/tables/claims_sensitivity.csv
+NOTEBOOKS := $(wildcard notebooks/*.ipynb)
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
 .PHONY: help install test lint format bench report lab clean
@@ -42,9 +39,10 @@ format: $(INSTALLED) ## ruff format and safe fixes
 test: lint ## lint, then the test suite
 	$(BIN)/pytest -q
 
-bench: $(INSTALLED) ## benchmarks: engine speed and memory (prints figures)
+bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (prints figures)
 	$(BIN)/python benchmarks/bench_engine.py
 	$(BIN)/python benchmarks/bench_runner.py
+	$(BIN)/python benchmarks/bench_report.py
 
 # rsrl run computes only what its cache lacks and leaves fresh tables alone; touching them
 # tells Make they are fresh for these sources.
@@ -52,14 +50,10 @@ $(TABLES) &: $(INSTALLED) $(SOURCES)
 	$(BIN)/rsrl run all
 	touch $(TABLES)
 
-$(CSV) &: $(TABLES)
-	$(BIN)/rsrl report --tables
-
-reports/%.html: notebooks/%.ipynb $(TABLES) $(SOURCES)
-	$(BIN)/rsrl report $*
-
-reports/index.html: $(PAGES) $(CSV)
-	$(BIN)/rsrl report --index
+# rsrl report writes the tables, renders the pages (in parallel, each skipped when its inputs'
+# fingerprint is unchanged) and writes the index.
+reports/index.html: $(TABLES) $(NOTEBOOKS) $(SOURCES)
+	$(BIN)/rsrl report
 
 report: reports/index.html ## run what is not cached, execute the notebooks, write reports/*.html
 	@echo "open reports/index.html"

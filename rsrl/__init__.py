@@ -1,6 +1,52 @@
 """rsrl: rule-based shallow-trial reinforcement learning (RSRL) for grid path planning.
 
+From Python: ``rsrl.run(map, method=..., rules=..., seeds=..., episodes=..., **parameters)``
+runs and caches a configuration and returns its tidy episode table; ``rsrl.load(path)`` reads
+results. The core types are re-exported here and imported on first use, so ``import rsrl``
+stays cheap.
+
 The model (`grid`, `rules`, `config`, `reference`, `engine`) imports nothing from the pipeline
-(`experiments`, `runner`, `cache`, `store`) or the reports (`analysis`, `plots`, `figures`,
-`tables`, `report`); `cli` only parses and delegates.
+(`experiments`, `runner`, `cache`, `store`) or the reports (`analysis`, `claims`, `plots`,
+`figures`, `report`); the paper's own pieces are in `rsrl.paper`; `cli` parses and delegates.
 """
+
+from __future__ import annotations
+
+from importlib import import_module, metadata
+from typing import Any
+
+try:
+    __version__ = metadata.version("rsrl")
+except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+    __version__ = "unknown"
+
+_EXPORTS = {
+    "run": "rsrl.api",
+    "load": "rsrl.api",
+    "LearnerConfig": "rsrl.config",
+    "PARAMETERS": "rsrl.config",
+    "Grid": "rsrl.grid",
+    "load_map": "rsrl.grid",
+    "parse_map": "rsrl.grid",
+    "RuleChain": "rsrl.rules",
+    "PAPER_RULES": "rsrl.rules",
+    "BUILTIN_RULES": "rsrl.rules",
+    "run_reference": "rsrl.reference",
+    "run_fast": "rsrl.engine",
+    "run_convergence": "rsrl.analysis",
+    "learning_curves": "rsrl.analysis",
+    "config_summary": "rsrl.analysis",
+}
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'rsrl' has no attribute {name!r}")
+    value = getattr(import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -139,11 +139,13 @@ def _value_text(parameter: str, value: Any) -> str:
 
 
 def _ordered(estimates: list[float], claim: TrendClaim) -> bool:
-    sign = 1 if claim.direction == "decreasing" else -1
-    steps = [sign * (later - earlier) for earlier, later in pairwise(estimates)]
+    """Whether the per-value estimates follow the claim's direction (inf compares as a number)."""
+    if claim.direction == "increasing":
+        estimates = [-e for e in estimates]
+    pairs = list(pairwise(estimates))
     if claim.order == "strict":
-        return all(step < 0 for step in steps)
-    return all(step <= 0 for step in steps)
+        return all(later < earlier for earlier, later in pairs)
+    return all(later <= earlier for earlier, later in pairs)
 
 
 def _criterion(claim: TrendClaim, confidence: float) -> str:

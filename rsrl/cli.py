@@ -1,7 +1,10 @@
 """The `rsrl` command line: parses, validates and delegates; nothing else.
 
 Every refusal of bad input is one line on stderr, ``rsrl: error: ...`` naming the field and what
-is allowed, with exit status 2, before anything is written.
+is allowed, with exit status 2, before anything is written. Folders are resolved against the
+working directory: `data/` for results (``--data``) and `reports/` for pages (``--reports``).
+The learner flags, their types, ranges and help come from the parameter declarations
+(`rsrl.config.PARAMETERS`).
 """
 
 from __future__ import annotations
@@ -16,21 +19,15 @@ from typing import NoReturn
 
 import pyarrow as pa
 
-from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
+from rsrl import __version__
+from rsrl.config import METHODS, PARAMETERS, ConfigError, LearnerConfig, Parameter, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.reference import RuleError
+from rsrl.rulespec import RuleSpecError
 
 EXIT_BAD_INPUT = 2
-PARAMETER_FLAGS = {
-    "alpha": float,
-    "epsilon": float,
-    "gamma": float,
-    "ep_rule": int,
-    "r_goal": float,
-    "r_rule_step": float,
-    "r_learn_step": float,
-    "max_steps": int,
-}
+DATA, REPORTS = Path("data"), Path("reports")
+"""Default folders, relative to the working directory."""
 
 
 class UsageError(Exception):
@@ -44,25 +41,44 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"rsrl: error: {message}\n")
 
 
+def _add_parameter(parser: argparse.ArgumentParser, parameter: Parameter) -> None:
+    """A learner flag from its declaration: type, choices, allowed range and help."""
+    help_text = f"{parameter.help}; allowed: {parameter.allowed()} (default: the map's base)"
+    kind = {float: float, int: int, str: str}[parameter.kind]
+    parser.add_argument(
+        parameter.flag,
+        dest=parameter.name,
+        type=kind,
+        default=None,
+        choices=parameter.choices or None,
+        metavar=None if parameter.choices else parameter.name.upper(),
+        help=help_text.replace("%", "%%"),
+    )
+
+
+def _add_folders(parser: argparse.ArgumentParser, *, reports: bool) -> None:
+    parser.add_argument("--data", type=Path, default=DATA, help="results folder (./data)")
+    if reports:
+        parser.add_argument("--reports", type=Path, default=REPORTS, help="pages (./reports)")
+
+
 def build_parser() -> Parser:
     parser = Parser(prog="rsrl", description="Rule-based shallow-trial RL: runs and reports.")
+    parser.add_argument("--version", action="version", version=f"rsrl {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     run = commands.add_parser("run", help="run experiments, or one configuration on a map")
     run.description = (
-        "rsrl run fig2 fig3 | all: the paper's experiments into OUT/<name>.parquet; "
-        "rsrl run --map FILE --method M [parameters]: one configuration into OUT/NAME.parquet."
+        "rsrl run fig2 fig3 | all | NAME --experiments FILE: experiments into DATA/<name>.parquet; "
+        "rsrl run --map FILE [learner flags]: one configuration into DATA/NAME.parquet."
     )
     run.add_argument("experiment", nargs="*", help="fig2 fig3 fig4 fig5, all, or your own")
     run.add_argument("--experiments", type=Path, action="append", default=[], metavar="FILE",
                      help="a TOML file of your own experiments (repeatable)")  # fmt: skip
     run.add_argument("--map", help=f"{', '.join(BUNDLED_MAPS)} or a map file (one configuration)")
-    run.add_argument("--method", choices=METHODS, default=None, help="with --map (default rsrl)")
-    for name, kind in PARAMETER_FLAGS.items():
-        run.add_argument(
-            f"--{name.replace('_', '-')}", dest=name, type=kind, default=None,
-            help=f"with --map; default: the map's Table I {name}",
-        )  # fmt: skip
+    learner = run.add_argument_group("learner flags (with --map)")
+    for parameter in PARAMETERS.values():
+        _add_parameter(learner, parameter)
     run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
     run.add_argument("--root-seed", type=int, default=None, help="root of the seeds (default 0)")
     run.add_argument("--seeds", type=int, default=100, help="runs per configuration (100)")
@@ -72,7 +88,8 @@ def build_parser() -> Parser:
     run.add_argument("--backend", default="loky", help="loky (local) or dask")
     run.add_argument("--scheduler", default=None, help="dask scheduler address (with dask)")
     run.add_argument("--force", action="store_true", help="recompute even what is cached")
-    run.add_argument("--out", type=Path, default=Path("data"), help="output folder (data)")
+    run.add_argument("--data", "--out", dest="data", type=Path, default=DATA,
+                     help="results folder (./data); --out is the same")  # fmt: skip
 
     listing = commands.add_parser(
         "experiments", help="list the experiments and their configurations"
@@ -85,25 +102,30 @@ def build_parser() -> Parser:
     )
     maps.add_argument("--walks", type=int, default=1000, help="rule-only walks per map (1000)")
     maps.add_argument("--root-seed", type=int, default=0, help="root of the walks' seed (0)")
-    maps.add_argument("--out", type=Path, default=Path("reports/figures"), help="PNG folder")
+    maps.add_argument("--out", type=Path, default=REPORTS / "figures", help="PNG folder")
 
     report = commands.add_parser("report", help="execute notebooks into reports/*.html")
     report.description = (
-        "With no options: the CSV tables, every report and the index. NAME... renders only "
-        "those notebooks; --tables and --index write only the tables or the index."
+        "With no names or options: the CSV tables, every page and the index. NAME... renders "
+        "those pages only: a paper report (fig1_maps, table1, fig2_learning_rate, ...) or any "
+        "experiment (its sweep report, REPORTS/NAME.html). --tables and --index write only "
+        "the tables or the index."
     )
-    report.add_argument("name", nargs="*", help="report names (default: all)")
-    report.add_argument("--tables", action="store_true", help="write reports/tables/*.csv")
-    report.add_argument("--index", action="store_true", help="write reports/index.html")
-    report.add_argument("--data", type=Path, default=None, help="experiment tables (data/)")
-    report.add_argument("--reports", type=Path, default=None, help="output folder (reports/)")
+    report.add_argument("name", nargs="*", help="pages to render (default: all)")
+    report.add_argument("--experiments", type=Path, action="append", default=[], metavar="FILE",
+                        help="a TOML file of your own experiments (repeatable)")  # fmt: skip
+    report.add_argument("--tables", action="store_true", help="write REPORTS/tables/*.csv")
+    report.add_argument("--index", action="store_true", help="write REPORTS/index.html")
+    report.add_argument("--jobs", type=int, default=None, help="pages rendered at once (cores)")
+    report.add_argument("--force", action="store_true", help="render even pages that are fresh")
+    _add_folders(report, reports=True)
 
     export = commands.add_parser("export", help="write episode tables in another format")
     export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
     export.add_argument("--format", choices=("csv",), default="csv")
-    export.add_argument("--data", type=Path, default=Path("data"), help="parquet folder (data)")
+    _add_folders(export, reports=False)
     export.add_argument(
-        "--out", type=Path, default=Path("reports/episodes"), help="CSV folder (reports/episodes)"
+        "--out", type=Path, default=REPORTS / "episodes", help="CSV folder (./reports/episodes)"
     )
 
     info = commands.add_parser("info", help="print the provenance of a results file")
@@ -114,6 +136,7 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rsrl` console script."""
     args = build_parser().parse_args(argv)
+    from rsrl.claims import ClaimError
     from rsrl.experiments.registry import RegistryError
 
     handlers = {
@@ -124,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return handlers[args.command](args)
     except ConfigError as error:
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
-    except (UsageError, MapError, RuleError, RegistryError) as error:
+    except (UsageError, MapError, RuleError, RuleSpecError, RegistryError, ClaimError) as error:
         print(f"rsrl: error: {error}", file=sys.stderr)
     except BrokenPipeError:
         sys.stderr.close()
@@ -156,8 +179,13 @@ def _check_whole(flag: str, value: int, minimum: int) -> None:
         raise UsageError(f"{flag} = {value} is out of range; allowed: {flag[2:]} >= {minimum}")
 
 
+def _given_parameters(args: argparse.Namespace) -> dict[str, object]:
+    return {name: getattr(args, name) for name in PARAMETERS if getattr(args, name) is not None}
+
+
 def _run(args: argparse.Namespace) -> int:
-    from rsrl.experiments.registry import Configuration, Experiment, load_registry, select
+    from rsrl.api import default_jobs
+    from rsrl.experiments.registry import load_registry, select, single
     from rsrl.runner import BACKENDS, Settings, run_experiments, total_steps
 
     check_run_size(args.seeds, args.episodes)
@@ -165,7 +193,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
     if args.scheduler is not None and args.backend != "dask":
         raise UsageError("--scheduler needs --backend dask")
-    _check_output_folder("--out", args.out)
+    _check_output_folder("--data", args.data)
     root_seed = 0 if args.root_seed is None else args.root_seed
     _check_whole("--root-seed", root_seed, 0)
     if args.map is not None:
@@ -173,18 +201,13 @@ def _run(args: argparse.Namespace) -> int:
             raise UsageError("give either experiment names or --map, not both")
         grid = load_map(args.map)
         config = _config(grid.name, args)
-        name = args.name if args.name is not None else f"{grid.name}_{config.method}"
-        _check_plain_name("--name", name)
-        config_id = f"{name}/{grid.name}/{config.method}"
-        experiments = [
-            Experiment(name, name, (Configuration(name, config_id, grid, config, ()),), "--map")
-        ]
+        if args.name is not None:
+            _check_plain_name("--name", args.name)
+        experiments = [single(grid, config, args.name)]
         jobs = 1 if args.jobs is None else args.jobs
     else:
-        given = [
-            f"--{n.replace('_', '-')}" for n in PARAMETER_FLAGS if getattr(args, n) is not None
-        ]
-        extras = [flag for flag, used in (("--method", args.method), ("--name", args.name)) if used]
+        given = [PARAMETERS[name].flag for name in _given_parameters(args)]
+        extras = ["--name"] if args.name is not None else []
         if given or extras:
             raise UsageError(
                 f"{(given + extras)[0]} applies to --map runs; to sweep parameters of named "
@@ -193,17 +216,21 @@ def _run(args: argparse.Namespace) -> int:
         if not args.experiment:
             raise UsageError("name experiments to run (fig2 fig3 fig4 fig5, all) or give --map")
         experiments = select(load_registry(args.experiments), args.experiment)
-        jobs = (os.cpu_count() or 1) if args.jobs is None else args.jobs
+        jobs = default_jobs() if args.jobs is None else args.jobs
     _check_whole("--jobs", jobs, 1)
     for configuration in (c for e in experiments for c in e.configurations):
         check_run_size(args.seeds, args.episodes, configuration.learner.ep_rule)
     settings = Settings(
-        seeds=args.seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.out,
+        seeds=args.seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.data,
         backend=args.backend, scheduler=args.scheduler, force=args.force,
     )  # fmt: skip
-    paths = run_experiments(experiments, settings)
+    written: list[Path] = []
+    paths = run_experiments(experiments, settings, on_written=written.append)
     for path in paths:
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+        state = "wrote" if path in written else "fresh (cached, not rewritten)"
+        print(f"{state} {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    if not written:
+        print(f"nothing computed: every table is fresh and its runs are cached in {args.data}")
     print(f"{total_steps(paths):,} environment steps in {len(paths)} table(s)")
     return 0
 
@@ -211,10 +238,9 @@ def _run(args: argparse.Namespace) -> int:
 def _config(map_name: str, args: argparse.Namespace) -> LearnerConfig:
     from rsrl.experiments.registry import base_config
 
-    given = {
-        name: getattr(args, name) for name in PARAMETER_FLAGS if getattr(args, name) is not None
-    }
-    return base_config(map_name, args.method or "rsrl").with_changes(**given)
+    given = _given_parameters(args)
+    method = given.pop("method", METHODS[0])
+    return base_config(map_name, method).with_changes(**given)
 
 
 def _experiments(args: argparse.Namespace) -> int:
@@ -223,13 +249,12 @@ def _experiments(args: argparse.Namespace) -> int:
     for experiment in load_registry(args.experiments).values():
         print(f"{experiment.name}: {experiment.title} ({experiment.source})")
         for c in experiment.configurations:
-            learner = c.learner
             params = " ".join(
-                f"{name}={format_value(getattr(learner, name))}"
-                for name in ("method", "alpha", "epsilon", "gamma", "ep_rule", "r_goal",
-                             "r_rule_step", "r_learn_step", "max_steps")
-            )  # fmt: skip
+                f"{name}={format_value(getattr(c.learner, name))}" for name in PARAMETERS
+            )
             print(f"  {c.config_id:<32} {params}")
+        for claim in experiment.claims:
+            print(f"  claim {claim.id}: {claim.text}")
     return 0
 
 
@@ -249,43 +274,69 @@ def _maps(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from rsrl import paths, report
+    from rsrl.api import default_jobs
+    from rsrl.experiments.registry import load_registry
+    from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
 
-    data = paths.folder(args.data, paths.DATA)
-    reports = paths.folder(args.reports, paths.REPORTS)
-    unknown = [n for n in args.name if n not in report.REPORTS]
-    if unknown:
-        raise UsageError(f"unknown report {unknown[0]!r}; allowed: {', '.join(report.REPORTS)}")
+    registry = load_registry(args.experiments)
     everything = not (args.name or args.tables or args.index)
-    needed = {e for n in (args.name or report.REPORTS) for e in report.REPORTS[n][1]}
-    needed |= set(report.EXPERIMENTS) if (everything or args.tables) else set()
-    missing = sorted(e for e in needed if not (data / f"{e}.parquet").exists())
-    if missing and (args.name or args.tables or everything):
-        raise UsageError(
-            f"{data}: no {missing[0]}.parquet; run `rsrl run {' '.join(missing)}` first"
-        )
-    _check_output_folder("--reports", reports)
-    tables = reports / "tables"
+    try:
+        if args.name:
+            chosen = report.resolve(args.name, PAPER_REPORTS, registry, args.data)
+        elif everything:
+            user = [n for n in registry if n not in PAPER_EXPERIMENTS]
+            found = [n for n in user if (args.data / f"{n}.parquet").is_file()]
+            chosen = report.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
+        else:
+            chosen = []
+    except KeyError as error:
+        raise UsageError(error.args[0]) from None
+    tabled = [e for e in registry.values() if (args.data / f"{e.name}.parquet").is_file()]
+    if everything or args.tables:
+        needed = [*PAPER_EXPERIMENTS] if everything else []
+        missing = [n for n in needed if not (args.data / f"{n}.parquet").is_file()]
+        if missing or not tabled:
+            names = " ".join(missing) or "all"
+            raise UsageError(f"{args.data}: no {(missing or ['experiment'])[0]}.parquet; "
+                             f"run `rsrl run {names}` first")  # fmt: skip
+    for page in chosen:
+        try:
+            report.data_files(page, args.data)
+        except FileNotFoundError as error:
+            raise UsageError(str(error)) from None
+    _check_output_folder("--reports", args.reports)
+    tables = args.reports / "tables"
     if args.index and not (everything or args.tables):
         absent = [f for f in report.TABLE_FILES if not (tables / f).exists()]
         if absent:
             raise UsageError(f"{tables}: no {absent[0]}; run `rsrl report --tables` first")
-    parameters = {
-        "data_dir": str(data.resolve()),
-        "figures_dir": str((reports / "figures").resolve()),
-    }
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    _check_whole("--jobs", jobs, 1)
     if everything or args.tables:
         try:
-            written = report.write_tables(data, tables)
+            written = report.write_tables(args.data, tables, tabled)
         except pa.ArrowException as error:
             raise UsageError(
-                f"{data}: an experiment table is not readable parquet ({error})"
+                f"{args.data}: an experiment table is not readable parquet ({error})"
             ) from None
         for path in written:
             print(f"wrote {path}")
-    for name in args.name or (report.REPORTS if everything else ()):
-        print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
+        if not written:
+            print(f"fresh (inputs unchanged) {tables}/{{{','.join(report.TABLE_FILES)}}}")
+
+    def done(page: report.Report, rendered: report.Rendered) -> None:
+        state = "fresh (inputs unchanged)" if rendered.fresh else "wrote"
+        print(f"{state} {rendered.path} ({rendered.seconds:.1f} s)", flush=True)
+
+    if chosen:
+        print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
+    report.render_all(
+        chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
+        registries=args.experiments, force=args.force,
+    )  # fmt: skip
     if everything or args.index:
-        print(f"wrote {report.write_index(reports, tables)}")
+        files = [args.data / f"{e.name}.parquet" for e in tabled]
+        print(f"wrote {report.write_index(args.reports, tables, list(PAPER_REPORTS), files)}")
     return 0
 
 

@@ -8,6 +8,7 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pandas as pd
@@ -115,3 +116,9 @@ def table_view(table: pd.DataFrame, drop: Sequence[str] = ("experiment", "config
 def comparison_view(comparison: pd.DataFrame) -> Styler:
     """`analysis.method_comparison` for reading: map, metric, pairs, censored, estimate, CI."""
     return table_view(comparison, drop=("experiment", "treatment", "control", "statistic"))
+
+
+def save(fig: Figure, folder: str | Path | None, stem: str) -> None:
+    """Save `fig` as PNG, SVG and PDF under `folder` when one is given; else write nothing."""
+    if folder is not None:
+        plots.save_figure(fig, folder, stem)

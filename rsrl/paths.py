@@ -1,4 +1,9 @@
-"""Where things live, from one place: the project folder of a checkout, else the working folder."""
+"""Where the checkout keeps its notebooks, and the folders a notebook opened there defaults to.
+
+The command line resolves `data/` and `reports/` against the working directory (`rsrl.cli`);
+these are only the defaults of a notebook opened interactively in the checkout, whose own
+working directory is `notebooks/`.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +11,8 @@ from pathlib import Path
 
 _CHECKOUT = Path(__file__).resolve().parents[1]
 PROJECT_ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
-DATA = PROJECT_ROOT / "data"
 NOTEBOOKS = PROJECT_ROOT / "notebooks"
-REPORTS = PROJECT_ROOT / "reports"
-FIGURES = REPORTS / "figures"
-TABLES = REPORTS / "tables"
+DATA = PROJECT_ROOT / "data"
 
 
 def folder(given: str | Path | None, default: Path) -> Path:

@@ -258,11 +258,12 @@ def plot_heatmap(
 def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:
     """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
 
-    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt) and each file is written
+    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt), SVG keeps text as text,
+    and each file is written
     atomically with mode 0644, so an interrupted save never leaves a partial figure.
     """
     paths = []
-    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none"}):
         for fmt in FIGURE_FORMATS:
             write = partial(
                 fig.savefig,

@@ -1,14 +1,29 @@
-"""Notebooks to HTML reports, the tables for papers, and the index page.
+"""Notebooks to HTML reports, the CSV tables, and the index page, for any experiment.
 
-Each notebook is executed headlessly with nbclient on the project's own kernel (`KERNEL`, named
-explicitly, installed by `make install`), with a timeout per cell; values for its cell tagged
-``parameters`` are injected in a cell right after it, as papermill does. The HTML hides code.
+A `Report` names a notebook, the experiment tables it reads and the parameters it is executed
+with. Any experiment gets one from the generic sweep notebook (`sweep_report`); a client such
+as the paper (`rsrl.paper.reports`) adds notebooks of its own. Each notebook is executed
+headlessly with nbclient on the project's kernel (`KERNEL`, installed by `make install`), with
+a timeout per cell; values for its cell tagged ``parameters`` are injected in a cell right
+after it, as papermill does. The HTML hides code and ends with the provenance of what it shows.
+
+A page records a fingerprint of everything it was computed from (the notebook, the package's
+source, the data files' contents, the parameters, the dependency versions); rendering a page
+whose fingerprint is unchanged does nothing. Independent pages render in parallel processes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import html
-from collections.abc import Mapping
+import json
+import re
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from functools import cache
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -16,22 +31,70 @@ import nbformat
 import pandas as pd
 from nbclient import NotebookClient
 from nbconvert import HTMLExporter
+from nbconvert.preprocessors import TagRemovePreprocessor
 
-from rsrl import analysis
-from rsrl.store import atomic_write, read_table
+from rsrl import analysis, claims
+from rsrl.experiments.registry import Experiment
+from rsrl.provenance import dependency_versions, git_commit, package_version
+from rsrl.store import atomic_write, read_metadata, read_table
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
-REPORTS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "fig1_maps": ("Fig. 1: the two maps", ("fig5",)),
-    "table1": ("Table I: parameters and outcomes", ("fig5",)),
-    "fig2_learning_rate": ("Fig. 2: learning rate", ("fig2",)),
-    "fig3_exploration": ("Fig. 3: exploration rate", ("fig3",)),
-    "fig4_rule_episodes": ("Fig. 4: shallow-trial episodes", ("fig4",)),
-    "fig5_rsrl_vs_qlearning": ("Fig. 5: RSRL vs Q-learning", ("fig5",)),
-}
-"""Report name -> (title, the experiments whose tables it reads)."""
-EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
+SWEEP_NOTEBOOK = "sweep"
+"""The notebook that renders any experiment."""
+PACKAGE = Path(__file__).resolve().parent
+TABLE_FILES = ("convergence.csv", "claims.csv", "claims_sensitivity.csv")
+"""What `write_tables` writes under the tables folder."""
+STAMP = ".inputs"
+"""The fingerprint of the tables' inputs, beside them."""
+FINGERPRINT = re.compile(r'<meta name="rsrl-inputs" content="([0-9a-f]+)">')
+REMOVE_TAG = "remove"
+TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
+
+
+@dataclass(frozen=True)
+class Report:
+    """A page: `notebook` executed with `parameters`, reading the tables of `experiments`."""
+
+    name: str
+    title: str
+    notebook: str
+    experiments: tuple[str, ...]
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+def sweep_report(experiment: str, title: str, name: str | None = None) -> Report:
+    """The generic sweep notebook on `experiment`, as page `name` (default: the experiment's)."""
+    return Report(
+        name or experiment, title, SWEEP_NOTEBOOK, (experiment,), {"experiment": experiment}
+    )
+
+
+def resolve(
+    names: Iterable[str],
+    named: Mapping[str, Report],
+    experiments: Mapping[str, Experiment],
+    data: Path,
+) -> list[Report]:
+    """The reports called `names`: a named report, else the sweep report of that experiment.
+
+    An experiment is one of the registry's, or any results table ``data/NAME.parquet`` (a run
+    of ``rsrl run --map``, say), titled as its metadata says.
+    """
+    chosen = []
+    for name in names:
+        table = Path(data) / f"{name}.parquet"
+        if name in named:
+            chosen.append(named[name])
+        elif name in experiments:
+            chosen.append(sweep_report(name, experiments[name].title))
+        elif table.is_file():
+            chosen.append(sweep_report(name, str(read_metadata(table).get("title", name))))
+        else:
+            found = sorted(p.stem for p in Path(data).glob("*.parquet"))
+            allowed = ", ".join(dict.fromkeys([*named, *experiments, *found]))
+            raise KeyError(f"unknown report {name!r}; allowed: {allowed}")
+    return chosen
 
 
 def parameters_cell_index(notebook: nbformat.NotebookNode) -> int:
@@ -40,6 +103,13 @@ def parameters_cell_index(notebook: nbformat.NotebookNode) -> int:
         if "parameters" in cell.get("metadata", {}).get("tags", []):
             return index
     raise ValueError("the notebook has no cell tagged 'parameters'")
+
+
+def declared_parameters(path: Path) -> set[str]:
+    """The names the notebook's ``parameters`` cell assigns (the values it can be given)."""
+    notebook = nbformat.read(path, as_version=4)
+    source = notebook.cells[parameters_cell_index(notebook)].source
+    return set(re.findall(r"^([A-Za-z_]\w*)\s*=", source, flags=re.MULTILINE))
 
 
 def inject_parameters(notebook: nbformat.NotebookNode, parameters: Mapping[str, Any]) -> None:
@@ -68,84 +138,245 @@ def execute(
     return notebook
 
 
-def to_html(notebook: nbformat.NotebookNode, title: str) -> str:
-    """HTML of an executed notebook, code cells hidden."""
+def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> str:
+    """HTML of an executed notebook, code cells hidden, `footer` (HTML) at the end.
+
+    Cells tagged ``remove`` (notes for a reader of the notebook itself) are left out.
+    """
     exporter = HTMLExporter(
         exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
     )
+    exporter.register_preprocessor(
+        TagRemovePreprocessor(remove_cell_tags={REMOVE_TAG}, enabled=True), enabled=True
+    )
     notebook.metadata["title"] = title
     body, _ = exporter.from_notebook_node(notebook)
-    return body
+    return body.replace("</body>", f"{footer}\n</body>", 1)
+
+
+@cache
+def source_digest() -> str:
+    """A hash of the package's own files (code, registry, maps): what a page's code is."""
+    digest = hashlib.sha256()
+    for path in sorted(PACKAGE.rglob("*")):
+        if path.suffix in (".py", ".toml", ".txt") and "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(PACKAGE)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    """The sha256 of a file's content."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def data_files(report: Report, data: Path) -> list[Path]:
+    """The experiment tables `report` reads; a missing one is a `FileNotFoundError`."""
+    paths = [data / f"{experiment}.parquet" for experiment in report.experiments]
+    for path in paths:
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{data}: no {path.name}; run `rsrl run {' '.join(report.experiments)}` first"
+            )
+    return paths
+
+
+def provenance_footer(files: Sequence[Path]) -> str:
+    """HTML: package version, git commit (dirty flag), each data file's hash, seeds, episodes."""
+    rows = []
+    for path in files:
+        metadata = read_metadata(path)
+        rows.append(
+            f"<li><code>{html.escape(path.name)}</code> sha256 {file_digest(path)[:16]}…, "
+            f"{metadata.get('seeds', '?')} seeds (root seed {metadata.get('root_seed', '?')}), "
+            f"{metadata.get('episodes', '?')} learning episodes, written by rsrl "
+            f"{html.escape(str(metadata.get('package_version', '?')))} at commit "
+            f"{html.escape(str(metadata.get('git_commit', '?'))[:12])}</li>"
+        )
+    return (
+        "<footer style='margin: 2rem auto; max-width: 75rem; font-size: small; color: #555'>"
+        f"<hr>Rendered by rsrl {html.escape(package_version())} at commit "
+        f"<code>{html.escape(git_commit())}</code>. Data:<ul>{''.join(rows)}</ul></footer>"
+    )
+
+
+def fingerprint(
+    notebook: Path, files: Sequence[Path], parameters: Mapping[str, Any], extra: Sequence[Path]
+) -> str:
+    """A hash of everything a page is computed from; equal fingerprints give equal pages."""
+    identity = {
+        "notebook": file_digest(notebook),
+        "source": source_digest(),
+        "data": [file_digest(path) for path in files],
+        "extra": [file_digest(path) for path in extra],
+        "parameters": {k: str(v) for k, v in parameters.items()},
+        "dependencies": dependency_versions(),
+        "version": package_version(),
+        "commit": git_commit(),
+    }
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+def _recorded(page: Path, pattern: re.Pattern[str]) -> str | None:
+    try:
+        head = page.read_text(encoding="utf-8", errors="replace")[:4096]
+    except OSError:
+        return None
+    found = pattern.search(head)
+    return found.group(1) if found else None
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """What rendering one page did: its path, whether it was already fresh, how long it took."""
+
+    path: Path
+    fresh: bool
+    seconds: float
 
 
 def render(
-    name: str,
+    report: Report,
     notebooks: Path,
     reports: Path,
+    data: Path,
     parameters: Mapping[str, Any] | None = None,
+    registries: Sequence[Path] = (),
     kernel: str = KERNEL,
-) -> Path:
-    """Execute `notebooks/<name>.ipynb` and write `reports/<name>.html`."""
-    title = REPORTS.get(name, (name, ()))[0]
-    notebook = execute(notebooks / f"{name}.ipynb", parameters, kernel)
-    page = to_html(notebook, title)
-    return atomic_write(reports / f"{name}.html", lambda t: t.write_text(page))
+    force: bool = False,
+) -> Rendered:
+    """Execute `report`'s notebook into `reports/<name>.html`, unless its inputs are unchanged.
+
+    The notebook gets `report.parameters`, `parameters`, the data and figure folders and the
+    registry files it declares; the page records their fingerprint and ends with their
+    provenance. `force` renders even when the fingerprint is unchanged.
+    """
+    started = time.perf_counter()
+    files = data_files(report, data)
+    notebook = notebooks / f"{report.notebook}.ipynb"
+    offered = {
+        **report.parameters,
+        **(parameters or {}),
+        "data_dir": str(data.resolve()),
+        "figures_dir": str((reports / "figures").resolve()),
+        "registries": [str(Path(p).resolve()) for p in registries],
+    }
+    declared = declared_parameters(notebook)
+    values = {name: value for name, value in offered.items() if name in declared}
+    stamp = fingerprint(notebook, files, values, registries)
+    page = reports / f"{report.name}.html"
+    if not force and _recorded(page, FINGERPRINT) == stamp:
+        return Rendered(page, True, time.perf_counter() - started)
+    executed = execute(notebook, values, kernel)
+    meta = (
+        f'<meta name="rsrl-inputs" content="{stamp}">'
+        f'<meta name="rsrl-title" content="{html.escape(report.title)}">'
+    )
+    text = to_html(executed, report.title, provenance_footer(files))
+    text = text.replace("<head>", f"<head>\n{meta}", 1)
+    atomic_write(page, lambda t: t.write_text(text, encoding="utf-8"))
+    return Rendered(page, False, time.perf_counter() - started)
 
 
-def experiment_tables(data: Path, experiments: tuple[str, ...] = EXPERIMENTS) -> pd.DataFrame:
-    """The episode tables of `experiments` that exist under `data`, as one table."""
-    frames = [
-        read_table(data / f"{e}.parquet") for e in experiments if (data / f"{e}.parquet").exists()
-    ]
+def render_all(
+    chosen: Sequence[Report],
+    jobs: int,
+    on_done: Callable[[Report, Rendered], None],
+    **arguments: Any,
+) -> list[Rendered]:
+    """`render` every report, `jobs` at a time in separate processes; `on_done` as each ends."""
+    if jobs <= 1 or len(chosen) <= 1:
+        results = []
+        for report in chosen:
+            results.append(render(report, **arguments))
+            on_done(report, results[-1])
+        return results
+    workers = min(jobs, len(chosen))
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {report.name: pool.submit(render, report, **arguments) for report in chosen}
+        done = {}
+        for report in chosen:  # in order, so that messages read as a list
+            done[report.name] = futures[report.name].result()
+            on_done(report, done[report.name])
+    return [done[report.name] for report in chosen]
+
+
+def experiment_tables(data: Path, experiments: Iterable[str]) -> pd.DataFrame:
+    """The episode tables of `experiments` under `data`, as one table."""
+    frames = [read_table(data / f"{e}.parquet") for e in experiments]
     if not frames:
-        raise FileNotFoundError(f"no experiment tables under {data}; run `rsrl run all` first")
+        raise FileNotFoundError(f"no experiment tables under {data}; run `rsrl run` first")
     return pd.concat(frames, ignore_index=True)
 
 
-TABLE_FILES = ("convergence.csv", "claims.csv", "claims_sensitivity.csv")
-"""What `write_tables` writes under the tables folder."""
-SENSITIVITY_TOLERANCES = (1.0, 1.1, 1.2, 1.5)
-"""Convergence tolerances (steps ≤ ⌈tolerance·L*⌉) of the sensitivity table; SPEC §6 uses 1.1."""
-
-
-def claims_sensitivity(
-    episodes: pd.DataFrame, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
-) -> pd.DataFrame:
-    """The verdict of each claim and map under each of `SENSITIVITY_TOLERANCES`.
-
-    Beyond the paper: it shows how much a verdict depends on how near-optimal a run must be to
-    count as converged. The verdicts that count are those at SPEC §6's 1.1.
-    """
-    columns = {}
-    for tolerance in SENSITIVITY_TOLERANCES:
-        runs = analysis.run_convergence(episodes, tolerance=tolerance)
-        claims = analysis.claims_table(runs, n_boot=n_boot, seed=seed)
-        columns[f"tolerance {tolerance:g}"] = claims.set_index(["claim", "map"])["verdict"]
-    return pd.DataFrame(columns).reset_index()
-
-
 def write_tables(
-    data: Path, tables: Path, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
+    data: Path,
+    tables: Path,
+    experiments: Sequence[Experiment],
+    n_boot: int = analysis.N_BOOTSTRAP,
+    seed: int = 0,
 ) -> tuple[Path, ...]:
-    """`tables/convergence.csv`, `claims.csv` and `claims_sensitivity.csv` from `data`."""
-    episodes = experiment_tables(data)
+    """`convergence.csv`, `claims.csv` and `claims_sensitivity.csv` over `experiments`.
+
+    Convergence rows for every configuration, and every claim the experiments declare,
+    decided on their tables under `data`. Nothing is written (and nothing returned) when the
+    tables exist and their inputs' fingerprint, kept in `tables/.inputs`, is unchanged.
+    """
+    files = [data / f"{e.name}.parquet" for e in experiments]
+    declared = [claim for experiment in experiments for claim in experiment.claims]
+    stamp_path = tables / STAMP
+    stamp = fingerprint(
+        PACKAGE / "report.py", files, {"claims": declared, "n_boot": n_boot, "seed": seed}, ()
+    )
+    outputs = tuple(tables / name for name in TABLE_FILES)
+    if all(p.is_file() for p in outputs) and _read_stamp(stamp_path) == stamp:
+        return ()
+    episodes = experiment_tables(data, [e.name for e in experiments])
     runs = analysis.run_convergence(episodes)
     summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
     frames = {
         "convergence": analysis.convergence_table(summary),
-        "claims": analysis.claims_table(runs, n_boot=n_boot, seed=seed),
-        "claims_sensitivity": claims_sensitivity(episodes, n_boot=n_boot, seed=seed),
+        "claims": claims.claims_table(runs, declared, n_boot=n_boot, seed=seed),
+        "claims_sensitivity": claims.claims_sensitivity(
+            episodes, declared, n_boot=n_boot, seed=seed
+        ),
     }
     paths = []
     for stem, frame in frames.items():
         text = frame.to_csv(index=False)
         paths.append(atomic_write(tables / f"{stem}.csv", lambda t, text=text: t.write_text(text)))
+    atomic_write(stamp_path, lambda t: t.write_text(stamp))
     return tuple(paths)
 
 
-def write_index(reports: Path, tables: Path) -> Path:
-    """`reports/index.html`: the claims table, its sensitivity, then a link to every report."""
-    claims = pd.read_csv(tables / "claims.csv")
+def _read_stamp(path: Path) -> str | None:
+    try:
+        return path.read_text().strip()
+    except OSError:
+        return None
+
+
+def rendered_pages(reports: Path, order: Sequence[str]) -> list[tuple[str, str]]:
+    """(name, title) of every page rendered under `reports`: those in `order` first."""
+    found = {
+        page.stem: html.unescape(title)
+        for page in sorted(reports.glob("*.html"))
+        if (title := _recorded(page, TITLE)) is not None
+    }
+    return [(n, found[n]) for n in order if n in found] + [
+        (n, t) for n, t in found.items() if n not in order
+    ]
+
+
+def write_index(
+    reports: Path, tables: Path, order: Sequence[str], data_files: Sequence[Path]
+) -> Path:
+    """`reports/index.html`: the claims table, its sensitivity, then a link to every page."""
+    claims_frame = pd.read_csv(tables / "claims.csv")
     sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
     rows = "\n".join(
         "<tr class='{cls}'><td>{claim}</td><td>{map}</td><td><b>{verdict}</b></td>"
@@ -156,17 +387,19 @@ def write_index(reports: Path, tables: Path) -> Path:
                 for k in ("claim", "map", "verdict", "criterion", "evidence")
             },
         )
-        for row in claims.itertuples()
+        for row in claims_frame.itertuples()
     )
     links = "\n".join(
         f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
-        for name, (title, _) in REPORTS.items()
-        if (reports / f"{name}.html").exists()
+        for name, title in rendered_pages(reports, order)
     )
     page = INDEX_TEMPLATE.format(
-        rows=rows, links=links, sensitivity=sensitivity.to_html(index=False, border=0)
+        rows=rows,
+        links=links,
+        sensitivity=sensitivity.to_html(index=False, border=0),
+        footer=provenance_footer(data_files),
     )
-    return atomic_write(reports / "index.html", lambda t: t.write_text(page))
+    return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
 
 
 INDEX_TEMPLATE = """<!doctype html>
@@ -178,19 +411,21 @@ vertical-align: top; text-align: left; }} tr.reproduced td:nth-child(3) {{ color
 tr.not-reproduced td:nth-child(3) {{ color: #d55e00; }}
 </style></head><body>
 <h1>Reinforcement Learning for Robots Path Planning with Rule-based Shallow-trial: recomputed</h1>
-<p>Each claim of the paper is decided by the stated criterion on the runs under <code>data/</code>
-(see <code>tables/claims.csv</code> and <code>tables/convergence.csv</code>).</p>
+<p>Each claim is decided by the stated criterion on the runs under <code>data/</code>
+(see <code>tables/claims.csv</code> and <code>tables/convergence.csv</code>; the definitions are
+in the repository's <code>docs/statistics.md</code>).</p>
 <h2>Claims</h2>
 <table><tr><th>claim</th><th>map</th><th>verdict</th><th>criterion</th><th>evidence</th></tr>
 {rows}
 </table>
 <h2>Sensitivity of the verdicts to the convergence tolerance</h2>
-<p>Beyond the paper: the same criteria when a converged run must reach the goal in at most
-⌈tolerance·L*⌉ steps, for several tolerances. The verdicts above use SPEC's 1.1.</p>
+<p>The same criteria when a converged run must reach the goal in at most ⌈tolerance·L*⌉ steps,
+for several tolerances. The verdicts above use 1.1.</p>
 {sensitivity}
 <h2>Reports</h2>
 <ul>
 {links}
 </ul>
+{footer}
 </body></html>
 """

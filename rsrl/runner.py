@@ -18,7 +18,7 @@ import contextlib
 import hashlib
 import json
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +32,7 @@ from rsrl.config import LearnerConfig
 from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
 from rsrl.provenance import provenance
+from rsrl.rulespec import rules_identity
 from rsrl.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.store import read_metadata, remove_stale_temporaries, write_table
 
@@ -103,11 +104,16 @@ def _workers_share_disk(settings: Settings) -> bool:
     return settings.backend == "loky" or settings.scheduler is None
 
 
-def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> list[Path]:
+def run_experiments(
+    experiments: Sequence[Experiment],
+    settings: Settings,
+    on_written: Callable[[Path], None] | None = None,
+) -> list[Path]:
     """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
 
     A table is written as soon as all its units exist, so the main process writes earlier
-    experiments' tables while the workers compute later ones.
+    experiments' tables while the workers compute later ones; a fresh table is left alone.
+    `on_written(path)` is called for each table actually (re)written.
     """
     cache = Cache(settings.out / CACHE_FOLDER)
     for folder in (settings.out, *cache.root.glob("*/")):
@@ -130,7 +136,10 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
         # Written as soon as their units are in, while the workers go on with the rest.
         for experiment in experiments:
             if experiment.name not in paths and not missing[experiment.name]:
-                paths[experiment.name] = _write_experiment(experiment, settings, cache, computed)
+                path, written = _write_experiment(experiment, settings, cache, computed)
+                paths[experiment.name] = path
+                if written and on_written is not None:
+                    on_written(path)
 
     with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
@@ -213,11 +222,12 @@ def _write_experiment(
     settings: Settings,
     cache: Cache,
     computed: dict[tuple[str, int], Chunk],
-) -> Path:
+) -> tuple[Path, bool]:
+    """The experiment's table, and whether it was written (False: it was fresh)."""
     path = settings.out / f"{experiment.name}.parquet"
     metadata = _metadata(experiment, settings)
     if not settings.force and path.exists() and _is_fresh(path, metadata["table_key"]):
-        return path
+        return path, False
     tables = [
         episode_arrow(
             c.grid,
@@ -227,7 +237,7 @@ def _write_experiment(
         )
         for c in experiment.configurations
     ]
-    return write_table(pa.concat_tables(tables), path, metadata | provenance())
+    return write_table(pa.concat_tables(tables), path, metadata | provenance()), True
 
 
 def _is_fresh(path: Path, table_key: str) -> bool:
@@ -243,6 +253,7 @@ def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
             "map": c.grid.name,
             "swept": dict(c.swept),
             "unit_key": _key(c, settings),
+            "rules_identity": rules_identity(c.learner.rules),
             **c.learner.to_dict(),
         }
         for c in experiment.configurations

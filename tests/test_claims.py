@@ -176,3 +176,13 @@ def test_a_user_claim_is_attached_to_its_experiment():
     text = USER_FILE + '\n[[claim]]\nid = "G1"\nexperiment = "mine"\nparameter = "gamma"\n'
     (claim,) = read_registry(text, "my.toml", base_dir=None)["mine"].claims
     assert claim == claims.TrendClaim(id="G1", experiment="mine", parameter="gamma")
+
+
+def test_censored_values_at_both_ends_still_compare_in_order():
+    censored = episodes_by([20, 20, 10])
+    censored[0] = [np.nan] * 6
+    censored[1] = [np.nan] * 6
+    runs = sweep("ep_rule", [20, 30, 40], censored, experiment="fig4")
+    (row,) = decide("C4", runs)
+    assert "20: inf, 30: inf, 40: 11" in row.evidence
+    assert row.verdict == "reproduced"

@@ -104,7 +104,7 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         (["--max-steps", "100000000000000000000"], "allowed: 1 <= max_steps <= 1,000,000,000"),
         (["--seeds", "100000000000000"], "allowed: 1 <= seeds <= 1,000,000"),
         (["--seeds", "1000000", "--episodes", "1000"], "allowed: at most 200,000,000"),
-        (["--out", "/etc/passwd/x"], "--out = /etc/passwd/x: /etc/passwd is not a folder"),
+        (["--out", "/etc/passwd/x"], "--data = /etc/passwd/x: /etc/passwd is not a folder"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(user_map, tmp_path, capfd, args, message):

@@ -1,9 +1,13 @@
 """Every notebook executes headlessly on tiny data (plain nbclient, the path `make report` takes),
-none is committed with outputs, and the HTML holds the figures and the tables."""
+none is committed with outputs, the HTML holds the figures and the tables, and a user's own
+sweep on a map of their own gets a report whose panels and legends come from its data."""
 
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -13,13 +17,17 @@ from jupyter_client.kernelspec import KernelSpecManager
 from rsrl import paths, report
 from rsrl.cli import main
 from rsrl.experiments.registry import load_registry, select
+from rsrl.paper.reports import PAPER_REPORTS
 from rsrl.runner import Settings, run_experiments
 
 NOTEBOOKS = sorted(paths.NOTEBOOKS.glob("*.ipynb"))
+GOLDEN = Path(__file__).parent / "golden"
+"""The tables of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200 bootstrap
+replicates) as the implementation before the generic pipeline wrote them."""
 
 
 def test_every_report_has_its_notebook_and_none_has_outputs():
-    assert {p.stem for p in NOTEBOOKS} == set(report.REPORTS)
+    assert {p.stem for p in NOTEBOOKS} == {r.notebook for r in PAPER_REPORTS.values()}
     for path in NOTEBOOKS:
         notebook = json.loads(path.read_text())
         code = [c for c in notebook["cells"] if c["cell_type"] == "code"]
@@ -47,13 +55,15 @@ def rendered(tiny_data: Path, tmp_path_factory) -> Path:
     return reports
 
 
-@pytest.mark.parametrize("name", sorted(report.REPORTS))
+@pytest.mark.parametrize("name", sorted(PAPER_REPORTS))
 def test_each_report_renders_with_figures_and_without_code(rendered: Path, name: str):
     page = (rendered / f"{name}.html").read_text()
     assert "data:image/png;base64" in page
     assert "Traceback" not in page
     assert "from rsrl import" not in page  # code cells are hidden
     assert (rendered / f"{name}.html").stat().st_size < 2_000_000
+    assert "Rendered by rsrl" in page
+    assert re.search(r"fig\d\.parquet</code> sha256 [0-9a-f]{16}…, 4 seeds", page)
 
 
 def test_reports_hold_their_tables_and_verdicts(rendered: Path):
@@ -87,8 +97,9 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
     index = (rendered / "index.html").read_text()
     assert index.index("<h2>Claims</h2>") < index.index("<h2>Reports</h2>")
-    for name in report.REPORTS:
+    for name in PAPER_REPORTS:
         assert f"href='{name}.html'" in index
+    assert "Rendered by rsrl" in index
     assert index.count("<tr class=") == len(pd.read_csv(rendered / "tables" / "claims.csv"))
 
 
@@ -105,6 +116,8 @@ def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path
 def test_report_refuses_unknown_names_and_missing_data(tmp_path: Path, capfd):
     assert main(["report", "fig9", "--data", str(tmp_path)]) == 2
     assert "unknown report 'fig9'; allowed: fig1_maps" in capfd.readouterr().err
+    assert main(["report", "fig2", "--data", str(tmp_path)]) == 2
+    assert "no fig2.parquet; run `rsrl run fig2` first" in capfd.readouterr().err
     assert main(["report", "--data", str(tmp_path), "--reports", str(tmp_path / "r")]) == 2
     assert "no fig2.parquet; run `rsrl run fig2 fig3 fig4 fig5` first" in capfd.readouterr().err
     assert not (tmp_path / "r").exists()
@@ -123,3 +136,148 @@ def test_export_and_report_refuse_bad_names_and_unreadable_files(tiny_data, tmp_
     assert main(["info", str(junk / "fig2.parquet")]) == 2
     assert "not a parquet file" in capfd.readouterr().err
     assert not (tmp_path / "e").exists() and not (tmp_path / "r").exists()
+
+
+def test_the_paper_tables_are_those_of_the_implementation_before_the_generic_pipeline(tmp_path):
+    data = tmp_path / "data"
+    settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
+    experiments = select(load_registry(), ["all"])
+    run_experiments(experiments, settings)
+    report.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
+    for name in ("claims.csv", "claims_sensitivity.csv", "convergence.csv"):
+        new = pd.read_csv(tmp_path / "tables" / name)
+        old = pd.read_csv(GOLDEN / name)
+        if name == "claims.csv":  # the figure caption named its panels once: "Panel (a) ..."
+            pd.testing.assert_frame_equal(new, old)
+        else:
+            pd.testing.assert_frame_equal(new, old, check_exact=False, rtol=1e-12)
+
+
+def test_fresh_pages_and_tables_are_not_recomputed(tiny_data: Path, rendered: Path, capfd):
+    capfd.readouterr()
+    code = main(["report", "--data", str(tiny_data), "--reports", str(rendered)])
+    out = capfd.readouterr().out
+    assert code == 0
+    assert out.count("fresh (inputs unchanged)") == len(PAPER_REPORTS) + 1
+    assert "wrote" not in out.replace("wrote " + str(rendered / "index.html"), "")
+
+
+USER_MAP = """\
+S......#......
+.####..#..###.
+....#.....#...
+.##.#.###.#.#.
+.#..#...#...#.
+.#.####.#####.
+.#............
+.######.####..
+......#....#.G
+"""
+
+
+@pytest.fixture(scope="module")
+def user_sweeps(tmp_path_factory) -> Path:
+    """A folder with a map of the test's own and two sweeps of it: one and two parameters."""
+    folder = tmp_path_factory.mktemp("mine")
+    (folder / "maze.txt").write_text(USER_MAP)
+    (folder / "sweeps.toml").write_text(
+        """
+[base.maze]
+alpha = 0.5
+ep_rule = 20
+
+[[experiment]]
+name = "discount"
+title = "Discount factor on a maze"
+description = "γ swept on a map of the test's own."
+panels = [{ map = "maze.txt", vary = { gamma = [0.8, 0.99] } }]
+
+[[experiment]]
+name = "grid2"
+title = "Two parameters"
+panels = [
+  { map = "maze.txt", vary = { alpha = [0.3, 0.6], ep_rule = [10, 30] } },
+  { map = "map_a", vary = { alpha = [0.3, 0.6], ep_rule = [10, 30] } },
+]
+
+[[claim]]
+id = "G1"
+text = "a larger γ converges faster"
+experiment = "discount"
+parameter = "gamma"
+"""
+    )
+    return folder
+
+
+def _run_in(folder: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rsrl.cli", *args], cwd=folder, capture_output=True, text=True
+    )
+
+
+@pytest.mark.parametrize(
+    ("name", "legends", "panels"),
+    [
+        ("discount", ["γ = 0.8", "γ = 0.99"], ["(a) maze"]),
+        ("grid2", ["α = 0.3, Ep_rule = 10", "α = 0.6, Ep_rule = 30"], ["(a) map_a", "(b) maze"]),
+    ],
+)
+def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
+    user_sweeps, name, legends, panels
+):
+    run = _run_in(user_sweeps, "run", name, "--experiments", "sweeps.toml", "--seeds", "3",
+                  "--episodes", "20", "--jobs", "1")  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    made = _run_in(user_sweeps, "report", name, "--experiments", "sweeps.toml", "--jobs", "1")
+    assert made.returncode == 0, made.stderr
+    page = (user_sweeps / "reports" / f"{name}.html").read_text()
+    assert "Traceback" not in page
+    svg = {
+        stem: (user_sweeps / "reports" / "figures" / f"{stem}.svg").read_text()
+        for stem in (name, f"{name}_convergence")
+    }
+    for text in [*legends, *panels]:
+        assert text in svg[name], text
+    for drawn in svg.values():  # one panel per map of the data, no empty one
+        assert f"({'abc'[len(panels)]}) " not in drawn
+    if name == "grid2":
+        heatmap = (user_sweeps / "reports" / "figures" / "grid2_heatmap.svg").read_text()
+        assert "Ep_rule" in heatmap and "(b) maze" in heatmap
+        assert "over alpha × ep_rule" in page
+    else:
+        assert "G1 on maze:" in page and "Discount factor on a maze" in page
+
+
+def test_user_experiments_join_the_tables_and_the_index(user_sweeps: Path):
+    for name in ("discount", "grid2"):
+        _run_in(user_sweeps, "run", name, "--experiments", "sweeps.toml", "--seeds", "3",
+                "--episodes", "20", "--jobs", "1")  # fmt: skip
+        _run_in(user_sweeps, "report", name, "--experiments", "sweeps.toml", "--jobs", "1")
+    made = _run_in(user_sweeps, "report", "--tables", "--experiments", "sweeps.toml")
+    assert made.returncode == 0, made.stderr
+    convergence = pd.read_csv(user_sweeps / "reports" / "tables" / "convergence.csv")
+    assert set(convergence["experiment"]) == {"discount", "grid2"}
+    assert len(convergence) == 2 + 8
+    claims = pd.read_csv(user_sweeps / "reports" / "tables" / "claims.csv")
+    assert list(claims["claim"]) == ["G1"]
+    index = _run_in(user_sweeps, "report", "--index", "--experiments", "sweeps.toml")
+    assert index.returncode == 0, index.stderr
+    page = (user_sweeps / "reports" / "index.html").read_text()
+    assert "href='discount.html'>Discount factor on a maze" in page
+    assert "href='grid2.html'>Two parameters" in page
+
+
+def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    map_file = user_sweeps / "maze.txt"
+    assert _run_in(elsewhere, "run", "--map", str(map_file), "--seeds", "2", "--episodes", "10",
+                   "--name", "mine").returncode == 0  # fmt: skip
+    assert (elsewhere / "data" / "mine.parquet").is_file()
+    made = _run_in(elsewhere, "report", "mine", "--jobs", "1")
+    assert made.returncode == 0, made.stderr
+    assert (elsewhere / "reports" / "mine.html").is_file()
+    assert _run_in(elsewhere, "export", "mine").returncode == 0
+    assert (elsewhere / "reports" / "episodes" / "mine.csv").is_file()
+    assert not (paths.PROJECT_ROOT / "reports" / "mine.html").exists()

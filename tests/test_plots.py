@@ -125,17 +125,39 @@ def test_map_has_origin_lower_left_and_marks_start_goal_and_paths():
     assert ax.get_aspect() == 1.0
 
 
-def test_paper_figure_has_one_titled_panel_per_map():
+def test_panel_figure_has_one_titled_panel_per_map_of_the_data():
     curves = pd.concat([curves_frame(), curves_frame().assign(map="map_b", config_id="c")])
-    fig = plots.paper_figure(curves, label="config_id")
+    fig = plots.panel_figure(curves, label="config_id")
     assert [ax.get_title() for ax in fig.axes] == ["(a) map_a", "(b) map_b"]
     assert [len(ax.get_legend().get_texts()) for ax in fig.axes] == [3, 2]
+    three = pd.concat([curves, curves_frame().assign(map="maze", config_id="d")])
+    assert [ax.get_title() for ax in plots.panel_figure(three).axes] == [
+        "(a) map_a", "(b) map_b", "(c) maze",
+    ]  # fmt: skip
+    with pytest.raises(ValueError, match="no rows"):
+        plots.panel_figure(curves.iloc[:0])
 
 
-def test_paper_figure_takes_the_plot_function():
+def test_panel_figure_takes_the_plot_function():
     summary = pd.concat([summary_frame(), summary_frame().assign(map="map_b")])
-    fig = plots.paper_figure(summary, plots.plot_convergence, label="alpha")
+    fig = plots.panel_figure(summary, plots.plot_convergence, label="alpha")
     assert [ax.get_xlabel() for ax in fig.axes] == ["alpha", "alpha"]
+
+
+def test_heatmap_annotates_each_configuration_and_marks_censored_medians():
+    summary = pd.DataFrame(
+        {
+            "map": "m",
+            "alpha": [0.3, 0.3, 0.6, 0.6],
+            "ep_rule": [10, 30, 10, 30],
+            "median_convergence_episode": [40.0, 20.0, np.inf, 5.0],
+        }
+    )
+    ax = plots.plot_heatmap(summary, x="alpha", y="ep_rule", x_label="α")
+    texts = sorted(t.get_text() for t in ax.texts)
+    assert texts == ["20", "40", "5", "not conv."]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.3", "0.6"]
+    assert ax.get_xlabel() == "α" and ax.get_ylabel() == "ep_rule"
 
 
 def figure() -> plt.Figure:
@@ -164,7 +186,7 @@ def figure() -> plt.Figure:
         ),
         n_boot=100,
     )
-    return plots.paper_figure(pd.concat([curves, curves.assign(map="map_b", config_id="b")]))
+    return plots.panel_figure(pd.concat([curves, curves.assign(map="map_b", config_id="b")]))
 
 
 def test_save_figure_writes_three_identical_files(tmp_path):

@@ -309,3 +309,19 @@ def select(experiments: Mapping[str, Experiment], names: Iterable[str]) -> list[
             if item not in chosen:
                 chosen.append(item)
     return [experiments[name] for name in chosen]
+
+
+def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Experiment:
+    """One configuration as an experiment, as `rsrl run --map` and `rsrl.run` make it.
+
+    Named ``MAP_METHOD`` unless `name` is given; its configuration id is ``NAME/MAP/METHOD``.
+    """
+    name = f"{grid.name}_{learner.method}" if name is None else name
+    if not EXPERIMENT_NAME.fullmatch(name) or name == "all":
+        raise RegistryError(
+            f"name = {name!r}: letters, digits, '_', '-' or '.', starting with a letter or "
+            "digit, at most 64 characters, not 'all'"
+        )
+    config_id = f"{name}/{grid.name}/{learner.method}"
+    configuration = Configuration(name, config_id, grid, learner, ())
+    return Experiment(name, name, (configuration,), "--map")

@@ -1,0 +1,78 @@
+"""The Python front door: run a configuration or read results in one call.
+
+``rsrl.run(map, ...)`` is ``rsrl run --map ...`` from Python: the same experiment, the same
+cache under `data`, the same parallel runner, the same tidy table; ``rsrl.load(path)`` reads
+one results file or a folder of them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from rsrl.config import check_run_size
+from rsrl.experiments.registry import base_config, single
+from rsrl.grid import Grid, load_map
+from rsrl.rulespec import spec_of
+from rsrl.runner import Settings, run_experiments
+from rsrl.store import read_table
+
+
+def run(
+    map: str | Path | Grid,
+    *,
+    method: str = "rsrl",
+    rules: str | Callable[..., Any] = "paper",
+    seeds: int = 100,
+    episodes: int = 600,
+    root_seed: int = 0,
+    jobs: int = 1,
+    data: str | Path = "data",
+    name: str | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    force: bool = False,
+    progress: bool | None = None,
+    **parameters: Any,
+) -> pd.DataFrame:
+    """Runs `seeds` of one configuration on `map`; the tidy episode table (one row per episode).
+
+    `map` is a bundled name, a map file or a `Grid`. Parameters not given (``alpha=0.3``, ...)
+    are the map's base ones, as with ``rsrl run --map``. `rules` is a built-in name, an import
+    path ``module:attribute`` or a module-level rule function (its source is part of the cache
+    key). Results are cached under `data` and written to ``data/NAME.parquet`` (default name
+    ``MAP_METHOD``); the rows equal those of the CLI for the same configuration and seeds,
+    whatever `jobs` or `backend`.
+    """
+    grid = map if isinstance(map, Grid) else load_map(map)
+    learner = base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)
+    check_run_size(seeds, episodes, learner.ep_rule)
+    experiment = single(grid, learner, name)
+    settings = Settings(
+        seeds=seeds, episodes=episodes, root_seed=root_seed, jobs=jobs, out=Path(data),
+        backend=backend, scheduler=scheduler, force=force, progress=progress,
+    )  # fmt: skip
+    (path,) = run_experiments([experiment], settings)
+    return read_table(path)
+
+
+def load(path: str | Path) -> pd.DataFrame:
+    """The episode table of a results file, or of every ``*.parquet`` in a folder, as one."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.parquet"))
+        if not files:
+            raise FileNotFoundError(f"{path}: no results files (*.parquet)")
+        return pd.concat([read_table(f) for f in files], ignore_index=True)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    return read_table(path)
+
+
+def default_jobs() -> int:
+    """Every core this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1

@@ -1,0 +1,22 @@
+"""The paper's reports: Fig. 1 and Table I (notebooks of their own) and Figs. 2–5 (the generic
+sweep notebook on the paper's experiments), in the order the index lists them."""
+
+from __future__ import annotations
+
+from rsrl.report import Report, sweep_report
+
+PAPER_EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
+"""The experiments of the paper's registry, whose tables its claims and Table I read."""
+
+PAPER_REPORTS: dict[str, Report] = {
+    "fig1_maps": Report("fig1_maps", "Fig. 1: the two maps", "fig1_maps", ("fig5",)),
+    "table1": Report("table1", "Table I: parameters and outcomes", "table1", ("fig5",)),
+    "fig2_learning_rate": sweep_report("fig2", "Fig. 2: learning rate", "fig2_learning_rate"),
+    "fig3_exploration": sweep_report("fig3", "Fig. 3: exploration rate", "fig3_exploration"),
+    "fig4_rule_episodes": sweep_report(
+        "fig4", "Fig. 4: shallow-trial episodes", "fig4_rule_episodes"
+    ),
+    "fig5_rsrl_vs_qlearning": sweep_report(
+        "fig5", "Fig. 5: RSRL vs Q-learning", "fig5_rsrl_vs_qlearning"
+    ),
+}
