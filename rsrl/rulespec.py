@@ -15,6 +15,7 @@ import inspect
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 from rsrl.rules import BUILTIN_RULES, Rule
 
@@ -33,11 +34,7 @@ def resolve_rules(spec: str) -> Rule:
             "or an import path module:attribute"
         )
     module_name, attribute = spec.split(":", 1)
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise RuleSpecError(f"rules = {spec!r}: cannot import {module_name!r} ({error})") from None
-    target: object = module
+    target: object = _current_module(spec, module_name)
     for part in attribute.split("."):
         target = getattr(target, part, None)
         if target is None:
@@ -49,16 +46,41 @@ def resolve_rules(spec: str) -> Rule:
 
 
 def rules_identity(spec: str) -> dict[str, str]:
-    """What determines the rule's behaviour: its name, and for user code its source's hash."""
+    """What determines the rule's behaviour: its name, and for user code its source's hash.
+
+    The hash is that of the module as imported (and re-imported when its file changed), so
+    the cache key always describes the code that computes the results.
+    """
     if spec in BUILTIN_RULES:
         return {"rules": spec}
     resolve_rules(spec)
     module = sys.modules[spec.split(":", 1)[0]]
+    return {"rules": spec, "source_sha256": getattr(module, SOURCE_HASH)}
+
+
+SOURCE_HASH = "__rsrl_source_sha256__"
+"""The attribute under which an imported rule module keeps the hash of the source it ran."""
+
+
+def _current_module(spec: str, module_name: str) -> ModuleType:
+    """The module, imported, or re-imported when its file changed since it was imported."""
+    try:
+        module = importlib.import_module(module_name)
+        digest = _source_hash(spec, module)
+        if getattr(module, SOURCE_HASH, digest) != digest:
+            module = importlib.reload(module)
+    except ImportError as error:
+        raise RuleSpecError(f"rules = {spec!r}: cannot import {module_name!r} ({error})") from None
+    setattr(module, SOURCE_HASH, digest)
+    return module
+
+
+def _source_hash(spec: str, module: ModuleType) -> str:
     try:
         source = Path(inspect.getfile(module)).read_bytes()
     except (OSError, TypeError):
         raise RuleSpecError(f"rules = {spec!r}: the source of its module cannot be read") from None
-    return {"rules": spec, "source_sha256": hashlib.sha256(source).hexdigest()}
+    return hashlib.sha256(source).hexdigest()
 
 
 def spec_of(rule: str | Callable[..., object]) -> str:
