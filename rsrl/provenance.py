@@ -18,14 +18,18 @@ def package_version() -> str:
 
 
 def git_commit() -> str:
-    """The commit of the working tree rsrl runs from (``+dirty`` if modified), or ``unknown``."""
+    """The commit of the working tree rsrl runs from, or ``unknown``.
+
+    ``+dirty`` is appended when a tracked file is modified or an untracked, not ignored, file
+    exists: either could change what the code does.
+    """
     root = Path(__file__).resolve().parent
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=normal"],
             cwd=root, capture_output=True, text=True, check=True,
         ).stdout.strip()  # fmt: skip
     except (OSError, subprocess.CalledProcessError):

@@ -5,16 +5,13 @@ from __future__ import annotations
 import pandas as pd
 
 from rsrl import analysis
+from rsrl.config import PARAMETERS
 
 TABLE_I_ROWS = {
-    "alpha": "α",
-    "epsilon": "ε",
-    "gamma": "γ",
-    "ep_rule": "Ep_rule",
-    "r_goal": "R_goal",
-    "r_rule_step": "R_rule-step",
-    "r_learn_step": "R_learning-step",
+    name: PARAMETERS[name].symbol
+    for name in ("alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step")
 }
+"""The paper's Table I: its parameters, by their symbols."""
 
 
 def parameter_table(metadata: dict) -> pd.DataFrame:
