@@ -1,0 +1,202 @@
+"""Tests of rsrl.endpoints on scripted step sequences, and against the run table of real runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import TINY_MAPS
+
+from rsrl import analysis, endpoints
+from rsrl.config import LearnerConfig
+from rsrl.grid import parse_map
+from rsrl.runs import Labels, episode_table, run_chunk
+
+L_STAR = 10
+"""Shortest path of the scripted runs: near-optimal means at most ceil(1.1 * 10) = 11 steps."""
+
+
+def run(steps: list[int], reached: list[bool] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, reached) of one scripted run; every episode reaches the goal unless told."""
+    return np.array(steps), np.array(reached if reached is not None else [True] * len(steps))
+
+
+def test_step_bound_is_the_ceiling_without_float_error():
+    assert endpoints.step_bound(30) == 33  # 1.1 * 30 = 33.000000000000004
+    assert endpoints.step_bound(14) == 16  # 15.4
+    assert list(endpoints.step_bound(np.array([20, 21]), tolerance=1.0)) == [20, 21]
+
+
+def test_near_optimal_at_the_first_full_window():
+    assert endpoints.near_optimal_episode(*run([30, 20, *[11] * 10]), L_STAR) == 3
+
+
+def test_near_optimal_broken_window_and_later_window():
+    steps, reached = run([*[11] * 9, 12, *[11] * 10, 40])
+    assert endpoints.near_optimal_episode(steps, reached, L_STAR) == 11
+
+
+def test_near_optimal_censored_is_nan():
+    assert np.isnan(endpoints.near_optimal_episode(*run([*[11] * 9, 12]), L_STAR))
+
+
+def test_near_optimal_needs_the_goal_reached():
+    steps, reached = run([5] * 12, [True] * 5 + [False] + [True] * 6)
+    assert np.isnan(endpoints.near_optimal_episode(steps, reached, L_STAR))
+    steps, reached = run([5] * 12, [False] + [True] * 11)
+    assert endpoints.near_optimal_episode(steps, reached, L_STAR) == 2
+
+
+def test_near_optimal_window_at_the_very_end():
+    assert endpoints.near_optimal_episode(*run([20] * 5 + [11] * 10), L_STAR) == 6
+    assert np.isnan(endpoints.near_optimal_episode(*run([20] * 6 + [11] * 9), L_STAR))
+    assert np.isnan(endpoints.near_optimal_episode(*run([11] * 9), L_STAR))  # shorter than a window
+
+
+def test_near_optimal_window_and_tolerance():
+    steps, reached = run([15, 12, 11, 10, 11])
+    assert endpoints.near_optimal_episode(steps, reached, L_STAR, window=2) == 3
+    assert endpoints.near_optimal_episode(steps, reached, L_STAR, window=2, tolerance=1.5) == 1
+    assert endpoints.near_optimal_episode(steps, reached, L_STAR, window=1, tolerance=1.0) == 4
+    assert endpoints.near_optimal_episode(*run([33] * 3), 30, window=3) == 1
+
+
+def test_near_optimal_block_with_a_shortest_path_per_run():
+    steps = np.array([[30, 11, 11], [12, 12, 12], [9, 10, 9]])
+    reached = np.ones_like(steps, dtype=bool)
+    found = endpoints.near_optimal_episode(steps, reached, np.array([10, 11, 8]), window=2)
+    np.testing.assert_array_equal(found, [2, 1, np.nan])
+    rows = [
+        endpoints.near_optimal_episode(s, r, 10, window=2)
+        for s, r in zip(steps, reached, strict=True)
+    ]
+    np.testing.assert_array_equal(
+        endpoints.near_optimal_episode(steps, reached, 10, window=2), rows
+    )
+
+
+@pytest.mark.parametrize(
+    ("steps", "reached", "kwargs", "message"),
+    [
+        ([11, 11], [True], {}, "same shape"),
+        ([11.0, 11.0], [True, True], {}, "integers"),
+        ([11, 11], [1, 1], {}, "booleans"),
+        ([11, 11], [True, True], {"window": 0}, "window = 0"),
+        ([11, 11], [True, True], {"tolerance": 0.9}, "tolerance = 0.9"),
+        ([[11, 11]] * 2, [[True, True]] * 2, {"shortest_path": [10, 10, 10]}, "one value per run"),
+        ([11, 11], [True, True], {"shortest_path": 0}, "at least 1"),
+    ],
+)
+def test_near_optimal_refuses_bad_input(steps, reached, kwargs, message):
+    kwargs = {"shortest_path": L_STAR, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        endpoints.near_optimal_episode(np.array(steps), np.array(reached), **kwargs)
+
+
+@pytest.mark.parametrize(("window", "tolerance"), [(10, 1.1), (3, 1.0), (5, 1.5)])
+def test_near_optimal_agrees_with_the_run_table_of_real_runs(window, tolerance):
+    grid = parse_map(TINY_MAPS["detour"], source="detour.txt")
+    config = LearnerConfig(alpha=0.3, epsilon=0.1, ep_rule=5)
+    chunk = run_chunk(grid, config, range(12), 40)
+    table = episode_table(grid, config, chunk, Labels("test", "test/detour"))
+    expected = analysis.run_convergence(table, window=window, tolerance=tolerance)
+    found = endpoints.near_optimal_episode(
+        chunk.steps[:, config.ep_rule :],
+        chunk.reached_goal[:, config.ep_rule :],
+        grid.shortest_path,
+        window=window,
+        tolerance=tolerance,
+    )
+    np.testing.assert_array_equal(found, expected["convergence_episode"].to_numpy())
+    if (window, tolerance) == (10, 1.1):  # the data have both kinds of run
+        assert 0 < np.isnan(found).sum() < len(found)
+
+
+def test_final_plateau_is_the_most_frequent_count_ties_to_the_smallest():
+    assert endpoints.final_plateau(*run([9, 6, 6, 5, 5])) == 5
+    assert endpoints.final_plateau(*run([9, 6, 6, 6, 5, 5])) == 6
+
+
+def test_final_plateau_counts_only_goal_reaching_episodes_of_the_tail():
+    assert endpoints.final_plateau(*run([7, 7, 7, 5], [False, False, False, True])) == 5
+    steps, reached = run([9, 9, 9, 4, 4])
+    assert endpoints.final_plateau(steps, reached, tail=2) == 4
+    assert endpoints.final_plateau(steps, reached, tail=5) == 9
+    assert endpoints.final_plateau(steps, reached, tail=50) == 9  # a short run: all of it
+    assert np.isnan(endpoints.final_plateau(*run([5, 5], [False, False])))
+
+
+def test_final_plateau_block():
+    steps = np.array([[5, 5, 6, 6, 7], [9, 9, 9, 4, 4], [3, 3, 3, 3, 3]])
+    reached = np.array([[1, 1, 1, 1, 0], [1, 1, 1, 0, 0], [0, 0, 0, 0, 0]], dtype=bool)
+    np.testing.assert_array_equal(endpoints.final_plateau(steps, reached), [5, 9, np.nan])
+    with pytest.raises(ValueError, match="tail = 0"):
+        endpoints.final_plateau(steps, reached, tail=0)
+
+
+def test_settling_on_a_plateau_above_the_shortest_path():
+    steps, reached = run([30, 20, *[14] * 60])
+    assert endpoints.settling_episode(steps, reached) == 3
+    assert np.isnan(endpoints.near_optimal_episode(steps, reached, L_STAR))
+
+
+def test_settling_tolerance_is_ceil_of_tolerance_times_plateau():
+    # P = 14, bound ceil(15.4) = 16: 16 steps pass, 17 do not
+    assert endpoints.settling_episode(*run([17, *[16] * 10, *[14] * 50])) == 2
+    assert endpoints.settling_episode(*run([20, 16, 16, 16, 17, *[14] * 50])) == 6
+    assert endpoints.settling_episode(*run([17, *[16] * 10, *[14] * 50]), tolerance=1.0) == 12
+
+
+def test_settling_censored_without_a_window_or_without_a_plateau():
+    # 14 and 30 ten times each: P = 14 (the tie goes to the smaller), and no 10 in a row pass
+    assert endpoints.final_plateau(*run([14, 30] * 10)) == 14
+    assert np.isnan(endpoints.settling_episode(*run([14, 30] * 10)))
+    assert np.isnan(endpoints.settling_episode(*run([14] * 20, [False] * 20)))
+
+
+def test_settling_bound_is_an_upper_bound_from_the_tail():
+    # P = 40 from the tail; the earlier, shorter episodes are within ceil(1.1 * 40) as well
+    assert endpoints.settling_episode(*run([12] * 10 + [40] * 50)) == 1
+    # P = 12 (bound 14): the earlier 40s are not
+    assert endpoints.settling_episode(*run([40] * 10 + [12] * 50)) == 11
+    # only the last `tail` episodes make P: 20 over the last 50, 12 over the last 5
+    steps, reached = run([40] * 10 + [20] * 45 + [12] * 5)
+    assert endpoints.settling_episode(steps, reached) == 11
+    assert np.isnan(endpoints.settling_episode(steps, reached, tail=5))
+
+
+def test_settling_window_at_the_very_end_and_a_block():
+    steps = np.array([[30] * 5 + [14] * 10, [30] * 6 + [14] * 9])
+    reached = np.ones_like(steps, dtype=bool)
+    np.testing.assert_array_equal(endpoints.settling_episode(steps, reached), [6, np.nan])
+    with pytest.raises(ValueError, match="window = 0"):
+        endpoints.settling_episode(steps, reached, window=0)
+
+
+def test_route_excess_steps_over_the_shortest_path():
+    np.testing.assert_array_equal(
+        endpoints.route_excess(np.array([12, endpoints.NO_ROUTE, 10]), L_STAR), [2, np.inf, 0]
+    )
+    np.testing.assert_array_equal(
+        endpoints.route_excess(np.array([12, 12]), np.array([10, 12])), [2, 0]
+    )
+    assert endpoints.route_excess(endpoints.NO_ROUTE, L_STAR) == np.inf
+    assert endpoints.route_excess(13, L_STAR) == 3
+
+
+@pytest.mark.parametrize(
+    ("length", "message"),
+    [(np.array([12, 9]), r"route_length\[1\] = 9 is shorter"), (-2, "shorter"), (12.0, "integers")],
+)
+def test_route_excess_refuses_impossible_routes(length, message):
+    with pytest.raises(ValueError, match=message):
+        endpoints.route_excess(length, L_STAR)
+
+
+def test_survival_data_puts_censored_runs_at_the_horizon():
+    times, censored = endpoints.survival_data(np.array([3.0, np.nan, 7.0]), 7)
+    np.testing.assert_array_equal(times, [3, 7, 7])
+    np.testing.assert_array_equal(censored, [False, True, False])
+    times, _ = endpoints.survival_data(np.array([np.nan, np.nan]), np.array([5, 9]))
+    np.testing.assert_array_equal(times, [5, 9])
+    with pytest.raises(ValueError, match="after its horizon"):
+        endpoints.survival_data(np.array([8.0]), 7)
