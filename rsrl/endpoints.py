@@ -3,8 +3,9 @@
 Every function takes the learning-phase outcomes of one run, arrays of shape (episodes,), or a
 block of runs, shape (runs, episodes); learning episodes are numbered 1, 2, ... from the first
 column. One run gives a scalar, a block an array of shape (runs,). An endpoint is a learning
-episode (float) or NaN when the run is censored (it never meets the criterion); `survival_data`
-turns endpoints into the (time, censored) pairs that `rsrl.stats` compares.
+episode (float) or NaN when the run is censored (it never meets the criterion);
+`survival_data` and `steps_survival_data` turn endpoints into the (time, censored) pairs, in
+episodes or in environment steps, that `rsrl.stats` compares.
 
 - *near-optimal*: the first episode that opens `window` consecutive episodes each reaching the
   goal in at most ``ceil(tolerance * L*)`` steps (the project's convergence criterion);
@@ -126,12 +127,23 @@ def route_excess(route_length: ArrayLike, shortest_path: ArrayLike) -> np.ndarra
     return float(excess) if excess.ndim == 0 else excess
 
 
+def window_horizon(episodes: int, window: int = WINDOW) -> int:
+    """The last learning episode at which a window test can still pass: ``episodes − window + 1``.
+
+    A run censored by a window test over `episodes` learning episodes has its endpoint later
+    than this, or never.
+    """
+    horizon = episodes - window + 1
+    if horizon < 1:
+        raise ValueError(f"episodes = {episodes} must be at least the window ({window})")
+    return horizon
+
+
 def survival_data(endpoint: ArrayLike, horizon: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(times, censored) for `rsrl.stats`: endpoints with each censored (NaN) run at `horizon`.
 
-    `horizon` (scalar or per run) is the last episode at which the run's endpoint could still
-    have occurred, ``episodes − window + 1`` for the window tests here: a censored run is known
-    to have its event after it, or never.
+    `horizon` (scalar or per run) is `window_horizon`: a censored run is known to have its
+    event after it, or never. To count the shallow trials too, add ``ep_rule`` to both.
     """
     endpoint = np.atleast_1d(np.asarray(endpoint, dtype=float))
     horizon = np.broadcast_to(np.asarray(horizon, dtype=float), endpoint.shape)
@@ -139,6 +151,28 @@ def survival_data(endpoint: ArrayLike, horizon: ArrayLike) -> tuple[np.ndarray, 
     if np.any(endpoint[~censored] > horizon[~censored]):
         raise ValueError("an endpoint lies after its horizon; the horizon is the latest possible")
     return np.where(censored, horizon, endpoint), censored
+
+
+def steps_survival_data(
+    steps: ArrayLike, endpoint: ArrayLike, horizon: int, rule_steps: ArrayLike = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(environment steps, censored) per run: what a run paid before its endpoint episode.
+
+    The cost of episode e is ``rule_steps`` (the shallow trials) plus the steps of learning
+    episodes 1 … e−1. A censored run (NaN endpoint) carries the cost of `horizon`: its endpoint,
+    if any, comes after the horizon, so it costs more than that. `steps` has shape
+    (runs, episodes), `endpoint` (runs,), `rule_steps` a scalar or one value per run.
+    """
+    steps = np.atleast_2d(np.asarray(steps))
+    times, censored = survival_data(endpoint, horizon)
+    if len(times) != len(steps) or horizon > steps.shape[1]:
+        raise ValueError(
+            f"steps {steps.shape} must have one row per endpoint ({len(times)}) and at least "
+            f"horizon = {horizon} episodes"
+        )
+    paid = np.concatenate((np.zeros((len(steps), 1)), np.cumsum(steps, axis=1)), axis=1)
+    before = paid[np.arange(len(steps)), times.astype(np.int64) - 1]
+    return np.asarray(rule_steps, dtype=float) + before, censored
 
 
 def _block(steps: ArrayLike, reached: ArrayLike) -> tuple[np.ndarray, np.ndarray, bool]:

@@ -373,6 +373,10 @@ def verdict(p_supports: float, p_opposes: float, alpha: float = ALPHA) -> str:
     """
     if not 0 < alpha < 0.5:
         raise ValueError(f"alpha = {alpha} must lie in (0, 0.5)")
+    if not (0 <= p_supports <= 1 and 0 <= p_opposes <= 1):
+        raise ValueError(
+            f"p_supports = {p_supports} and p_opposes = {p_opposes} must lie in [0, 1]"
+        )
     if p_supports <= alpha and p_opposes <= alpha:
         raise ValueError(
             f"p_supports = {p_supports:g} and p_opposes = {p_opposes:g} are both ≤ α = {alpha:g}: "

@@ -107,6 +107,12 @@ def test_near_optimal_agrees_with_the_run_table_of_real_runs(window, tolerance):
         tolerance=tolerance,
     )
     np.testing.assert_array_equal(found, expected["convergence_episode"].to_numpy())
+    learn_steps = chunk.steps[:, config.ep_rule :]
+    rule_steps = chunk.steps[:, : config.ep_rule].sum(axis=1)
+    cost, censored = endpoints.steps_survival_data(
+        learn_steps, found, endpoints.window_horizon(40, window), rule_steps
+    )
+    np.testing.assert_array_equal(cost[~censored], expected["steps_to_convergence"].dropna())
     if (window, tolerance) == (10, 1.1):  # the data have both kinds of run
         assert 0 < np.isnan(found).sum() < len(found)
 
@@ -200,3 +206,25 @@ def test_survival_data_puts_censored_runs_at_the_horizon():
     np.testing.assert_array_equal(times, [5, 9])
     with pytest.raises(ValueError, match="after its horizon"):
         endpoints.survival_data(np.array([8.0]), 7)
+
+
+def test_window_horizon_is_the_last_possible_window_start():
+    assert endpoints.window_horizon(600) == 591
+    assert endpoints.window_horizon(10) == 1
+    with pytest.raises(ValueError, match="episodes = 9 must be at least the window"):
+        endpoints.window_horizon(9)
+
+
+def test_steps_survival_data_costs_rule_phase_and_earlier_episodes():
+    steps = np.array([[30, 20, 11, 11], [40, 12, 12, 12], [15, 15, 15, 15]])
+    endpoint = np.array([3.0, 1.0, np.nan])
+    cost, censored = endpoints.steps_survival_data(steps, endpoint, 3, np.array([100, 5, 7]))
+    # run 0: 100 + 30 + 20; run 1: 5 (nothing before episode 1); run 2 censored at episode 3
+    np.testing.assert_array_equal(cost, [150, 5, 7 + 30])
+    np.testing.assert_array_equal(censored, [False, False, True])
+    cost, _ = endpoints.steps_survival_data(steps, endpoint, 3)
+    np.testing.assert_array_equal(cost, [50, 0, 30])
+    with pytest.raises(ValueError, match="one row per endpoint"):
+        endpoints.steps_survival_data(steps[:2], endpoint, 3)
+    with pytest.raises(ValueError, match="at least horizon = 5"):
+        endpoints.steps_survival_data(steps, endpoint, 5)

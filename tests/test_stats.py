@@ -299,6 +299,8 @@ def test_verdict_each_branch():
 def test_verdict_refuses_bad_input():
     with pytest.raises(ValueError, match="both ≤ α"):
         stats.verdict(0.01, 0.02)
+    with pytest.raises(ValueError, match=r"must lie in \[0, 1\]"):
+        stats.verdict(np.nan, 0.5)
     with pytest.raises(ValueError, match=r"alpha = 0\.5"):
         stats.verdict(0.01, 0.99, alpha=0.5)
 
