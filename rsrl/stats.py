@@ -99,7 +99,9 @@ def count_outcomes(outcomes: ArrayLike) -> OutcomeCounts:
     outcomes = np.asarray(outcomes)
     unknown = set(np.unique(outcomes)) - {WIN, LOSS, TIE, UNDECIDABLE}
     if unknown:
-        raise ValueError(f"unknown outcomes {sorted(unknown)}; allowed: {WIN}, {LOSS}, {TIE}, ...")
+        raise ValueError(
+            f"unknown outcomes {sorted(unknown)}; allowed: {WIN}, {LOSS}, {TIE}, {UNDECIDABLE}"
+        )
     return OutcomeCounts(*(int(np.sum(outcomes == o)) for o in (WIN, LOSS, TIE, UNDECIDABLE)))
 
 
@@ -317,7 +319,8 @@ def page_trend(matrix: ArrayLike, alternative: TrendAlternative = "decreasing") 
 
     `matrix` has shape (seeds, sweep values): row i holds run i's time under each value, columns
     in increasing order of the swept value, at least 3. A censored run is +inf and ranks after
-    every observed time; equal values (two censored runs) share their mean rank. Rows whose
+    every observed time, which is exact when a row's censoring times are at least its observed
+    times (a common horizon); equal values (two censored runs) share their mean rank. Rows whose
     values are all equal are left out; with fewer than two rows left there is no evidence:
     p-value 1. Ties make the p-value conservative (scipy's null distribution assumes none).
     """
