@@ -241,6 +241,49 @@ def paired_rmst_difference(
     )
 
 
+@dataclass(frozen=True)
+class PairedComparison:
+    """Everything the claims table reports on one paired comparison of a against b."""
+
+    counts: OutcomeCounts
+    faster: SignTest
+    """One-sided sign test that a's event comes first more often ("greater")."""
+    slower: SignTest
+    """The opposite one-sided test ("less")."""
+    rmst: RMSTDifference
+
+
+def paired_comparison(
+    t_a: ArrayLike,
+    censored_a: ArrayLike,
+    t_b: ArrayLike,
+    censored_b: ArrayLike,
+    horizon: float,
+    *,
+    seed: Seed,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+) -> PairedComparison:
+    """`paired_outcomes` counted, the sign test in both directions and
+    `paired_rmst_difference`, for a claim "a is faster than b" and its opposite."""
+    counts = count_outcomes(paired_outcomes(t_a, censored_a, t_b, censored_b))
+    return PairedComparison(
+        counts=counts,
+        faster=sign_test(counts.wins, counts.losses, "greater"),
+        slower=sign_test(counts.wins, counts.losses, "less"),
+        rmst=paired_rmst_difference(
+            t_a,
+            censored_a,
+            t_b,
+            censored_b,
+            horizon,
+            seed=seed,
+            n_boot=n_boot,
+            confidence=confidence,
+        ),
+    )
+
+
 def _risk_table(
     times: np.ndarray, censored: np.ndarray, weights: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

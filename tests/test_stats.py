@@ -201,6 +201,19 @@ def test_paired_rmst_difference_refuses_bad_input():
         stats.paired_rmst_difference(TIMES, CENSORED, TIMES, CENSORED, 5, seed=0, n_boot=0)
 
 
+def test_paired_comparison_combines_counts_sign_tests_and_rmst():
+    t_a = np.array([1, 2, 3, 4, 5, 6, 9, 9.0])
+    c_a = flags(0, 0, 0, 0, 0, 0, 1, 1)
+    t_b = np.array([2, 3, 4, 5, 1, 9, 9, 2.0])
+    c_b = flags(0, 0, 0, 0, 0, 1, 1, 0)
+    result = stats.paired_comparison(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
+    # wins: pairs 0-3 and 5 (6 before b's censoring at 9); losses: 4 and 7; undecidable: 6
+    assert result.counts == stats.OutcomeCounts(wins=5, losses=2, ties=0, undecidable=1)
+    assert result.faster.p_value == pytest.approx((21 + 7 + 1) / 128)  # P(X ≥ 5), n = 7
+    assert result.slower.p_value == pytest.approx(1 - (7 + 1) / 128)  # P(X ≤ 5)
+    assert result.rmst == stats.paired_rmst_difference(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
+
+
 # --- trend ---------------------------------------------------------------------------------------
 
 
