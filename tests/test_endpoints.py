@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections import Counter
+
 import numpy as np
 import pytest
 from conftest import TINY_MAPS
@@ -228,3 +231,44 @@ def test_steps_survival_data_costs_rule_phase_and_earlier_episodes():
         endpoints.steps_survival_data(steps[:2], endpoint, 3)
     with pytest.raises(ValueError, match="at least horizon = 5"):
         endpoints.steps_survival_data(steps, endpoint, 5)
+
+
+def plain_plateau(steps: list[int], reached: list[bool], tail: int) -> float:
+    """Reference: P by counting, one run at a time."""
+    counts = Counter(s for s, r in zip(steps[-tail:], reached[-tail:], strict=True) if r)
+    if not counts:
+        return math.nan
+    best = max(counts.values())
+    return float(min(s for s, c in counts.items() if c == best))
+
+
+def plain_first_window(passing: list[bool], window: int) -> float:
+    """Reference: the first start of `window` passing episodes, by scanning."""
+    for start in range(len(passing) - window + 1):
+        if all(passing[start : start + window]):
+            return float(start + 1)
+    return math.nan
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_block_endpoints_equal_plain_loops_on_random_runs(seed):
+    rng = np.random.default_rng(seed)
+    steps = rng.choice([10, 11, 12, 14, 15, 30], size=(40, 70))
+    reached = rng.random((40, 70)) < 0.97
+    window, tail, tolerance = 4, 20, 1.1
+    plateau = endpoints.final_plateau(steps, reached, tail=tail)
+    settling = endpoints.settling_episode(
+        steps, reached, window=window, tail=tail, tolerance=tolerance
+    )
+    near = endpoints.near_optimal_episode(steps, reached, 10, window=window, tolerance=tolerance)
+    for run_steps, run_reached, p, settled, converged in zip(
+        steps.tolist(), reached.tolist(), plateau, settling, near, strict=True
+    ):
+        expected_p = plain_plateau(run_steps, run_reached, tail)
+        np.testing.assert_equal(p, expected_p)
+        bound = math.ceil(round(tolerance * expected_p, 9)) if expected_p == expected_p else -1
+        passing = [r and s <= bound for s, r in zip(run_steps, run_reached, strict=True)]
+        np.testing.assert_equal(settled, plain_first_window(passing, window))
+        passing = [r and s <= 11 for s, r in zip(run_steps, run_reached, strict=True)]
+        np.testing.assert_equal(converged, plain_first_window(passing, window))
+    assert 0 < np.isnan(settling).sum() < len(settling)  # both kinds of run occur

@@ -137,6 +137,19 @@ def test_kaplan_meier_agrees_with_scipy_on_random_censored_data():
     np.testing.assert_allclose(curve["survival"], reference.evaluate(curve["time"]), rtol=1e-12)
 
 
+def test_restricted_mean_is_the_area_under_scipys_curve():
+    rng = np.random.default_rng(12)
+    times = rng.integers(1, 30, 70).astype(float)
+    censored = rng.random(70) < 0.4
+    times[-1], censored[-1] = 29, False  # the curve is known up to the horizon
+    curve = scipy_stats.ecdf(
+        scipy_stats.CensoredData(uncensored=times[~censored], right=times[censored])
+    ).sf
+    grid = np.arange(0, 25, 0.25)  # S is constant between integers: a left sum is exact
+    expected = np.sum(curve.evaluate(grid)) * 0.25
+    assert stats.restricted_mean(times, censored, 25) == pytest.approx(expected, rel=1e-12)
+
+
 def test_restricted_mean_hand_computed():
     # S = 1 on [0, 1), 5/6 on [1, 2), 1/2 on [2, 5)
     assert stats.restricted_mean(TIMES, CENSORED, 5) == pytest.approx(1 + 5 / 6 + 3 / 2)
