@@ -55,8 +55,8 @@ def near_optimal_episode(
     steps, reached, single = _block(steps, reached)
     _check_window(window, tolerance)
     bound = _per_run(step_bound(shortest_path, tolerance), len(steps), "shortest_path")
-    if np.any(bound < 1):
-        raise ValueError(f"shortest_path must be at least 1; got {np.min(shortest_path)}")
+    if not np.all(bound >= 1):
+        raise ValueError(f"shortest_path must be at least 1; got {shortest_path}")
     return _unblock(_first_window(reached & (steps <= bound[:, None]), window), single)
 
 

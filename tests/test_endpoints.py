@@ -87,6 +87,7 @@ def test_near_optimal_block_with_a_shortest_path_per_run():
         ([11, 11], [True, True], {"tolerance": 0.9}, "tolerance = 0.9"),
         ([[11, 11]] * 2, [[True, True]] * 2, {"shortest_path": [10, 10, 10]}, "one value per run"),
         ([11, 11], [True, True], {"shortest_path": 0}, "at least 1"),
+        ([11, 11], [True, True], {"shortest_path": np.nan}, "at least 1; got nan"),
     ],
 )
 def test_near_optimal_refuses_bad_input(steps, reached, kwargs, message):
