@@ -95,7 +95,8 @@ def settling_episode(
     such window or the last `tail` episodes never reached the goal.
 
     The window test of `near_optimal_episode` with the run's own plateau in place of L*: the
-    episode from which the run stays near the route it ends on. Shapes as there.
+    first window already near the route the run ends on (what follows is not checked, as
+    there). Shapes as there.
     """
     steps, reached, single = _block(steps, reached)
     _check_window(window, tolerance)
