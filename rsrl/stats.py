@@ -145,7 +145,7 @@ def kaplan_meier(times: ArrayLike, censored: ArrayLike) -> pd.DataFrame:
     censored at a time where others have their event still counts as at risk there.
     """
     times, censored = _survival(times, censored, "times")
-    unique, at_risk, events = _risk_table(times, censored, np.ones((1, len(times))))
+    unique, at_risk, events = _risk_table(times, censored, _every_run_once(len(times)))
     counts = np.bincount(np.searchsorted(unique, times), minlength=len(unique))
     return pd.DataFrame(
         {
@@ -168,7 +168,7 @@ def restricted_mean(times: ArrayLike, censored: ArrayLike, horizon: float) -> fl
     times, censored = _survival(times, censored, "times")
     if len(times) == 0:
         raise ValueError("restricted_mean needs at least one run")
-    unique, at_risk, events = _risk_table(times, censored, np.ones((1, len(times))))
+    unique, at_risk, events = _risk_table(times, censored, _every_run_once(len(times)))
     survival = _survival_curve(at_risk, events)
     if horizon > unique[-1] and survival[0, -1] > 0:
         raise ValueError(
@@ -223,10 +223,8 @@ def paired_rmst_difference(
     )
     n = len(t_a)
     indices = generator(seed).integers(0, n, size=(n_boot, n))
-    offsets = (indices + n * np.arange(n_boot)[:, None]).ravel()
-    weights = np.bincount(offsets, minlength=n_boot * n).reshape(n_boot, n).astype(float)
-    replicates = _weighted_rmst(t_a, censored_a, weights, horizon) - _weighted_rmst(
-        t_b, censored_b, weights, horizon
+    replicates = _resampled_rmst(t_a, censored_a, indices, horizon) - _resampled_rmst(
+        t_b, censored_b, indices, horizon
     )
     low, high = percentile_interval(replicates, confidence)
     return RMSTDifference(
@@ -284,17 +282,27 @@ def paired_comparison(
     )
 
 
+def _every_run_once(n: int) -> np.ndarray:
+    """The one "resample" that takes every run once."""
+    return np.arange(n)[None, :]
+
+
 def _risk_table(
-    times: np.ndarray, censored: np.ndarray, weights: np.ndarray
+    times: np.ndarray, censored: np.ndarray, samples: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(distinct times, weighted at-risk counts, weighted event counts), weights (B, n)."""
+    """(distinct times, at-risk counts, event counts) of each sample of run indices.
+
+    `samples` has shape (B, n): row b lists the runs of sample b (repeats allowed); the counts
+    have shape (B, distinct times).
+    """
     unique, slot = np.unique(times, return_inverse=True)
-    present = np.zeros((len(times), len(unique)))
-    present[np.arange(len(times)), slot] = 1.0
-    ending = weights @ present
-    events = weights @ (present * ~censored[:, None])
+    n_samples, width = len(samples), len(unique)
+    cells = (slot[samples] + width * np.arange(n_samples)[:, None]).ravel()
+    size = n_samples * width
+    ending = np.bincount(cells, minlength=size).reshape(n_samples, width).astype(float)
+    events = np.bincount(cells, weights=~censored[samples].ravel(), minlength=size)
     at_risk = np.cumsum(ending[:, ::-1], axis=1)[:, ::-1]
-    return unique, at_risk, events
+    return unique, at_risk, events.reshape(n_samples, width)
 
 
 def _survival_curve(at_risk: np.ndarray, events: np.ndarray) -> np.ndarray:
@@ -312,11 +320,11 @@ def _area(unique: np.ndarray, survival: np.ndarray, horizon: float) -> np.ndarra
     return levels @ np.diff(edges)
 
 
-def _weighted_rmst(
-    times: np.ndarray, censored: np.ndarray, weights: np.ndarray, horizon: float
+def _resampled_rmst(
+    times: np.ndarray, censored: np.ndarray, samples: np.ndarray, horizon: float
 ) -> np.ndarray:
-    """The restricted mean of each weighting (row of `weights`) of the runs."""
-    unique, at_risk, events = _risk_table(times, censored, weights)
+    """The restricted mean of each sample of run indices (row of `samples`)."""
+    unique, at_risk, events = _risk_table(times, censored, samples)
     return _area(unique, _survival_curve(at_risk, events), horizon)
 
 
