@@ -240,6 +240,50 @@ def paired_rmst_difference(
 
 
 @dataclass(frozen=True)
+class CheapestColumn:
+    """Which column of paired times has the smallest restricted mean, and how sure that is."""
+
+    rmst: np.ndarray
+    """Restricted mean time of each column, shape (columns,)."""
+    best: int
+    """Index of the smallest (the first of equal ones)."""
+    shares: np.ndarray
+    """Share of bootstrap replicates in which each column is the smallest, shape (columns,)."""
+
+
+def cheapest_column(
+    times: ArrayLike,
+    censored: ArrayLike,
+    horizon: float,
+    *,
+    seed: Seed,
+    n_boot: int = N_BOOTSTRAP,
+) -> CheapestColumn:
+    """The column with the smallest `restricted_mean` up to `horizon`, with its bootstrap share.
+
+    `times` and `censored` have shape (runs, columns), a row per seed and a column per
+    configuration (e.g. per Ep_rule, times counted with the shallow trials). Each replicate
+    resamples whole rows, keeping the pairing, and finds its cheapest column (the first of equal
+    ones); `shares` is the distribution of that choice.
+    """
+    times, censored = np.asarray(times, dtype=float), np.asarray(censored)
+    if times.ndim != 2 or times.shape != censored.shape or 0 in times.shape:
+        raise ValueError(
+            f"times and censored must be (runs, columns) of one, nonempty shape; got "
+            f"{times.shape} and {censored.shape}"
+        )
+    if n_boot < 1:
+        raise ValueError(f"n_boot = {n_boot} must be at least 1")
+    columns = [_survival(times[:, j], censored[:, j], f"column {j}") for j in range(times.shape[1])]
+    rmst = np.array([restricted_mean(t, c, horizon) for t, c in columns])
+    indices = generator(seed).integers(0, len(times), size=(n_boot, len(times)))
+    replicates = np.column_stack([_resampled_rmst(t, c, indices, horizon) for t, c in columns])
+    choice = np.argmin(replicates, axis=1)
+    shares = np.bincount(choice, minlength=times.shape[1]) / n_boot
+    return CheapestColumn(rmst=rmst, best=int(np.argmin(rmst)), shares=shares)
+
+
+@dataclass(frozen=True)
 class PairedComparison:
     """Everything the claims table reports on one paired comparison of a against b."""
 

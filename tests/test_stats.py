@@ -227,6 +227,40 @@ def test_paired_comparison_combines_counts_sign_tests_and_rmst():
     assert result.rmst == stats.paired_rmst_difference(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
 
 
+def test_cheapest_column_when_one_column_is_cheapest_in_every_run():
+    times = np.array([[9, 4, 7], [8, 3, 9], [9, 5, 6], [9, 2, 9.0]])
+    censored = np.array([[1, 0, 0], [0, 0, 1], [1, 0, 0], [1, 0, 1]], dtype=bool)
+    result = stats.cheapest_column(times, censored, 9, seed=0, n_boot=50)
+    np.testing.assert_allclose(result.rmst, [8.75, 3.5, 7.75])  # common horizon: capped means
+    assert result.best == 1
+    np.testing.assert_array_equal(result.shares, [0, 1, 0])
+
+
+def test_cheapest_column_shares_equal_a_loop_over_resampled_rows():
+    rng = np.random.default_rng(6)
+    times = rng.integers(1, 12, (25, 4)).astype(float) + np.array([3, 0, 0, 2])
+    censored = times > 12
+    times[censored] = 12
+    result = stats.cheapest_column(times, censored, 12, seed=1, n_boot=300)
+    indices = stats.generator(1).integers(0, 25, size=(300, 25))
+    choices = [
+        np.argmin([stats.restricted_mean(times[i, j], censored[i, j], 12) for j in range(4)])
+        for i in indices
+    ]
+    np.testing.assert_allclose(result.shares, np.bincount(choices, minlength=4) / 300)
+    assert result.best == int(np.argmin(result.rmst))
+    assert 0 < result.shares[1] < 1 and result.shares.sum() == pytest.approx(1)
+
+
+def test_cheapest_column_refuses_bad_input():
+    with pytest.raises(ValueError, match="one, nonempty shape"):
+        stats.cheapest_column(np.ones((3, 2)), np.zeros((3, 3), bool), 5, seed=0)
+    with pytest.raises(ValueError, match=r"column 1: time\[2\] = nan"):
+        stats.cheapest_column([[1, 1], [2, 2], [3, np.nan]], np.zeros((3, 2), bool), 3, seed=0)
+    with pytest.raises(ValueError, match="n_boot = 0"):
+        stats.cheapest_column(np.ones((3, 2)), np.zeros((3, 2), bool), 1, seed=0, n_boot=0)
+
+
 # --- trend ---------------------------------------------------------------------------------------
 
 
