@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
+from rsrl import endpoints
 from rsrl.config import PARAMETERS as LEARNER_PARAMETERS
 
 PARAMETERS: tuple[str, ...] = (
@@ -51,6 +52,8 @@ _OPTIONAL_COLUMNS = tuple(
     name for name in LEARNER_PARAMETERS if name not in PARAMETERS and name != "method"
 )
 Statistic = Literal["mean", "median"]
+PER_RUN_COLUMNS = ("final_route_length",)
+"""Columns of an episode table that hold one value per run (repeated on its rows)."""
 
 
 def optimal_return(
@@ -161,7 +164,8 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
     new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
     run = np.cumsum(new_run) - 1
     n_runs = int(run[-1]) + 1 if len(run) else 0
-    runs = episodes[[*meta, "seed"]].iloc[order[new_run]].reset_index(drop=True)
+    per_run = [column for column in PER_RUN_COLUMNS if column in episodes]
+    runs = episodes[[*meta, "seed", *per_run]].iloc[order[new_run]].reset_index(drop=True)
 
     steps = episodes["steps"].to_numpy(np.int64)[order]
     learn = (episodes["phase"] == "learn").to_numpy()[order]
@@ -203,9 +207,14 @@ def run_convergence(
     - `converged` (bool); `convergence_episode` e (float, NaN when censored);
     - `steps_to_convergence`: environment steps paid before the run is converged, i.e. the whole
       rule phase plus learning episodes 1 … e−1 (NaN when censored);
+    - `settled` (bool), `settling_episode` (the second endpoint: the same window test against
+      the run's own final plateau, `rsrl.endpoints.settling_episode`, with `last` as its tail)
+      and `steps_to_settling`, as for convergence;
     - `rule_steps`, `total_steps` (rule phase plus all learning episodes), `learn_episodes`;
     - `mean_return` over all learning episodes and `final_return` over the last `last` (all of
-      them when the run has fewer).
+      them when the run has fewer);
+    - when the table has `final_route_length`, `route_excess`: the final greedy route's steps
+      beyond L* (+inf when it does not reach the goal).
     """
     if window < 1:
         raise ValueError(f"window = {window} must be at least 1")
@@ -230,22 +239,55 @@ def run_convergence(
         data.rule_steps[converged_runs] + prefix[earliest] - prefix[data.first[converged_runs]]
     )
     learn_episodes = np.diff(data.first)
+    settling_episode = _settling(data, learn_episodes, window, tolerance, last)
+    settled_runs = np.flatnonzero(~np.isnan(settling_episode))
+    steps_to_settling = np.full(n_runs, np.nan)
+    settle_at = data.first[settled_runs] + settling_episode[settled_runs].astype(np.int64) - 1
+    steps_to_settling[settled_runs] = (
+        data.rule_steps[settled_runs] + prefix[settle_at] - prefix[data.first[settled_runs]]
+    )
     tail = data.episode > learn_episodes[data.run] - last
     with np.errstate(invalid="ignore"):
         mean_return = np.bincount(data.run, data.returns, n_runs) / learn_episodes
         final_return = np.bincount(data.run[tail], data.returns[tail], n_runs) / np.minimum(
             learn_episodes, last
         )
+    extra = {}
+    if "final_route_length" in data.runs:
+        extra["route_excess"] = endpoints.route_excess(
+            data.runs["final_route_length"].to_numpy(np.int64),
+            data.runs["shortest_path"].to_numpy(np.int64),
+        )
     return data.runs.assign(
         converged=~np.isnan(convergence_episode),
         convergence_episode=convergence_episode,
         steps_to_convergence=steps_to_convergence,
+        settled=~np.isnan(settling_episode),
+        settling_episode=settling_episode,
+        steps_to_settling=steps_to_settling,
         rule_steps=data.rule_steps,
         total_steps=data.rule_steps + prefix[data.first[1:]] - prefix[data.first[:-1]],
         learn_episodes=learn_episodes,
         mean_return=mean_return,
         final_return=final_return,
+        **extra,
     )
+
+
+def _settling(
+    data: _Learning, lengths: np.ndarray, window: int, tolerance: float, tail: int
+) -> np.ndarray:
+    """The settling episode of every run, computed on blocks of runs of equal length."""
+    settling = np.full(len(lengths), np.nan)
+    for length in np.unique(lengths):
+        runs = np.flatnonzero(lengths == length)
+        if length == 0:
+            continue
+        rows = data.first[runs][:, None] + np.arange(length)
+        settling[runs] = endpoints.settling_episode(
+            data.steps[rows], data.reached[rows], window=window, tail=tail, tolerance=tolerance
+        )
+    return settling
 
 
 def learning_curves(
@@ -300,14 +342,15 @@ def learning_curves(
     return pd.concat([configs, curves], axis=1)
 
 
-def _config_columns(runs: pd.DataFrame) -> list[str]:
+def config_columns(runs: pd.DataFrame) -> list[str]:
     """The configuration columns of a run table: those before `seed`."""
     return list(runs.columns[: runs.columns.get_loc("seed")])
 
 
 def _with_infinity(runs: pd.DataFrame, metric: str) -> np.ndarray:
-    """`metric` of each run with censored (non-converged) runs as +inf."""
-    return np.where(runs["converged"], runs[metric].to_numpy(float), np.inf)
+    """`metric` of each run with censored runs (not converged, or not settled) as +inf."""
+    reached = runs["settled" if "settling" in metric else "converged"]
+    return np.where(reached, runs[metric].to_numpy(float), np.inf)
 
 
 def config_summary(
@@ -323,21 +366,35 @@ def config_summary(
     while more than half the runs converged and is inf otherwise; `ci_low`/`ci_high` (its
     bootstrap CI) may likewise be inf. Also `runs`, `converged_fraction`,
     `median_steps_to_convergence` (same convention), `mean_rule_steps`, `mean_return` (all
-    learning episodes), `final_return` (the last ones) and the map's `optimal_return`.
+    learning episodes), `final_return` (the last ones) and the map's `optimal_return`; the
+    settling endpoint's `settled_fraction`, `median_settling_episode` with its CI
+    (`settling_ci_low`, `settling_ci_high`) and `median_steps_to_settling`; and, when the run
+    table has it, the final greedy route's `median_route_excess` and `optimal_route_fraction`
+    (runs whose final route is a shortest path).
     """
     rows = []
+    boot = {"statistic": "median", "n_boot": n_boot, "confidence": confidence, "seed": seed}
     for _, group in runs.groupby("config_id", sort=False):
-        median, low, high = bootstrap_ci(
-            _with_infinity(group, "convergence_episode"),
-            statistic="median",
-            n_boot=n_boot,
-            confidence=confidence,
-            seed=seed,
-        )
+        median, low, high = bootstrap_ci(_with_infinity(group, "convergence_episode"), **boot)
         head = group.iloc[0]
+        settling = {}
+        if "settling_episode" in group:
+            s_median, s_low, s_high = bootstrap_ci(
+                _with_infinity(group, "settling_episode"), **boot
+            )
+            settling = {
+                "settled_fraction": group["settled"].mean(),
+                "median_settling_episode": s_median,
+                "settling_ci_low": s_low,
+                "settling_ci_high": s_high,
+                "median_steps_to_settling": np.median(_with_infinity(group, "steps_to_settling")),
+            }
+        if "route_excess" in group:
+            settling["median_route_excess"] = float(np.median(group["route_excess"]))
+            settling["optimal_route_fraction"] = float((group["route_excess"] == 0).mean())
         rows.append(
             {
-                **head[_config_columns(group)].to_dict(),
+                **head[config_columns(group)].to_dict(),
                 "runs": len(group),
                 "learn_episodes": int(group["learn_episodes"].max()),
                 "converged_fraction": group["converged"].mean(),
@@ -353,6 +410,8 @@ def config_summary(
                 "optimal_return": optimal_return(
                     head["shortest_path"], head["r_goal"], head["r_learn_step"]
                 ).item(),
+                "mean_total_steps": group["total_steps"].mean(),
+                **settling,
             }
         )
     return pd.DataFrame(rows)
@@ -376,7 +435,8 @@ def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
     Columns: experiment, config_id, map, method, parameter (the swept one, see
     `swept_parameters`; names joined by ", " when several vary), value (that parameter's value;
     joined text when several), runs, converged_fraction, median_convergence_episode, ci_low,
-    ci_high, final_return.
+    ci_high, final_return, then the settling endpoint's, the final route's and the mean
+    environment steps per run (`SECOND_ENDPOINT_COLUMNS`) where present.
     """
     parts = []
     for _, group in summary.groupby(["experiment", "map"], sort=False):
@@ -389,7 +449,16 @@ def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
     table = pd.concat(parts) if parts else summary.assign(parameter=None, value=None)
     columns = ["experiment", "config_id", "map", "method", "parameter", "value", "runs"]
     columns += ["converged_fraction", "median_convergence_episode", "ci_low", "ci_high"]
-    return table[[*columns, "final_return"]].reset_index(drop=True)
+    columns += ["final_return"]
+    columns += [c for c in SECOND_ENDPOINT_COLUMNS if c in table]
+    return table[columns].reset_index(drop=True)
+
+
+SECOND_ENDPOINT_COLUMNS = (
+    "settled_fraction", "median_settling_episode", "settling_ci_low", "settling_ci_high",
+    "median_route_excess", "optimal_route_fraction", "mean_total_steps",
+)  # fmt: skip
+"""What `convergence_table` adds after the near-optimal columns, when the summary has it."""
 
 
 @dataclass(frozen=True)

@@ -1,46 +1,52 @@
-"""Claims about a sweep, declared as data and decided on a run table.
+"""Claims about sweeps, declared as data and decided by paired tests that handle censoring.
 
 A claim names an experiment and says what its runs should show. Two kinds cover the paper's
 claims and most a user would write:
 
-- `TrendClaim`: along a swept parameter, a metric moves in a stated direction. It is decided per
-  map by the paired difference between the two ends of the sweep (run i against run i; a CI
-  entirely on the expected side of 0), optionally with an order requirement on the per-value
-  estimates and a minimum converged fraction for every value. A categorical sweep (the method)
-  names its two ends, `compare = [treatment, control]`.
-- `NeedsMoreClaim`: one map needs more of a parameter than another, measured by where each map
-  stops gaining from more of it (`saturation`).
+- `TrendClaim`: along a swept parameter, a metric moves in a stated direction: the time to an
+  endpoint (``metric = "time"``: convergence gets earlier), the mean learning-phase return, or
+  the final greedy route's excess over L*. With three or more numeric values it is decided by
+  Page's trend test on paired data (a row per seed); with two values, or a categorical sweep
+  (`compare = [treatment, control]`), by a sign test on the paired outcomes (win, loss, tie or
+  undecidable). `all_converge` adds a row asking every value to converge in more than that
+  fraction of runs.
+- `NeedsMoreClaim`: one map needs more of a parameter than another, measured by the
+  cost-optimal value on a common grid (fewest episodes or steps to the endpoint, shallow trials
+  included) and its bootstrap distribution.
 
-Claims are written in a registry file as ``[[claim]]`` tables (see `claim_from_mapping`); the
-paper's C2–C5 are in `rsrl/paper/paper.toml`. Nothing here reads files or runs experiments.
+A time claim is decided under both endpoints (near-optimal and settling) and three counts
+(learning episodes, episodes including shallow trials, environment steps including them). Every
+row's two one-sided p-values (the claim, and its opposite) are Holm-corrected together with all
+the other rows of the table, and the verdict is *reproduced*, *contradicted* or *inconclusive*
+(`rsrl.stats.verdicts`). docs/statistics.md states every test. Nothing here reads files or runs
+experiments.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
-from itertools import pairwise
 from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
+from scipy import stats as scipy_stats
 
-from rsrl import analysis
-from rsrl.analysis import CONFIDENCE, N_BOOTSTRAP, PairedDifference, paired_difference
+from rsrl import analysis, endpoints, stats
 from rsrl.config import PARAMETERS
 
-REPRODUCED, NOT_REPRODUCED = "reproduced", "not reproduced"
-METRICS: Mapping[str, str] = {
-    "convergence_episode": "convergence episode",
-    "steps_to_convergence": "environment steps to convergence",
-    "mean_return": "return over all learning episodes (averaged over runs)",
-    "final_return": "return over the last learning episodes (averaged over runs)",
+REPRODUCED, CONTRADICTED, INCONCLUSIVE = stats.REPRODUCED, stats.CONTRADICTED, stats.INCONCLUSIVE
+ENDPOINTS: Mapping[str, tuple[str, str, str]] = {
+    "near-optimal": ("convergence_episode", "steps_to_convergence", "converged"),
+    "settling": ("settling_episode", "steps_to_settling", "settled"),
 }
-"""The run-table metrics a trend claim can be about, and how the text names them."""
-_EVIDENCE_NAMES = {"mean_return": "learning-phase return", "final_return": "final return"}
-Direction = Literal["decreasing", "increasing"]
-Order = Literal["none", "non-increasing", "strict"]
+"""Endpoint name -> (episode column, steps column, reached column) of a run table."""
+COUNTS = ("learning episodes", "episodes incl. shallow trials", "steps incl. shallow trials")
+"""What a time is counted in: the paper's, and the two fair accountings."""
+METRICS = ("time", "mean_return", "route_excess")
 CLAIM_KINDS = ("trend", "needs-more")
+Direction = Literal["decreasing", "increasing"]
+ALPHA = stats.ALPHA
 
 
 class ClaimError(ValueError):
@@ -48,45 +54,24 @@ class ClaimError(ValueError):
 
 
 @dataclass(frozen=True)
-class Claim:
-    """A claim checked on one map: its verdict, the test that decided it, the numbers."""
-
-    claim: str
-    map: str
-    verdict: str
-    criterion: str
-    evidence: str
-
-
-@dataclass(frozen=True)
 class TrendClaim:
-    """Along `parameter`, `metric` goes in `direction` (e.g. convergence gets earlier).
-
-    `statistic` is the summary of the paired differences and of each value's runs (``median``
-    counts censored runs as +inf, ``mean`` needs finite values). `order` asks the per-value
-    estimates to follow the direction from value to value: ``non-increasing`` allows ties,
-    ``strict`` does not (read in the direction's sense). `all_converge`, when set, asks every
-    value to converge in at least that fraction of runs. `compare` names the two ends of a
-    categorical sweep as (treatment, control); a numeric sweep compares largest − smallest.
-    """
+    """Along `parameter`, `metric` goes in `direction` (a shorter time: "decreasing")."""
 
     id: str
     experiment: str
     parameter: str
-    metric: str = "convergence_episode"
-    statistic: analysis.Statistic = "median"
+    metric: str = "time"
     direction: Direction = "decreasing"
-    order: Order = "none"
     all_converge: float | None = None
+    """Also ask every value to converge in more than this fraction of runs (its own row)."""
     compare: tuple[str, str] | None = None
-    also_steps: bool = False
-    """Also report the paired difference in environment steps to convergence (no verdict)."""
+    """(treatment, control) of a categorical sweep; a numeric one goes by increasing value."""
     text: str = ""
 
 
 @dataclass(frozen=True)
 class NeedsMoreClaim:
-    """Map `harder` needs more `parameter` than map `easier` (see `saturation`)."""
+    """Map `harder` needs more `parameter` than map `easier`: a larger cost-optimal value."""
 
     id: str
     experiment: str
@@ -97,249 +82,477 @@ class NeedsMoreClaim:
 
 
 ClaimSpec = TrendClaim | NeedsMoreClaim
-Sweep = list[tuple[Any, str, pd.DataFrame]]
-"""(value, config_id, runs) per configuration of one map's sweep, in sweep order."""
 
 
-def _verdict(passed: bool) -> str:
-    return REPRODUCED if passed else NOT_REPRODUCED
+@dataclass(frozen=True)
+class Row:
+    """One decided claim row: what was tested, how, the numbers and the verdict."""
+
+    claim: str
+    map: str
+    endpoint: str
+    count: str
+    verdict: str
+    test: str
+    statistic: float
+    p_supports: float
+    p_opposes: float
+    p_supports_holm: float
+    p_opposes_holm: float
+    wins: int | None
+    losses: int | None
+    undecidable: int | None
+    effect: str
+    criterion: str
+    evidence: str
 
 
-def sweep_of(runs: pd.DataFrame, parameter: str, values: Sequence[Any] | None = None) -> Sweep:
-    """(value, config_id, runs) of each configuration of one map's sweep.
+@dataclass(frozen=True)
+class _Test:
+    """A row before the correction: the raw one-sided p-values and what they rest on."""
 
-    Ordered by increasing `parameter` value, or in the order of `values` (those configurations
-    only) for a categorical sweep.
-    """
-    groups = runs.groupby("config_id", sort=False)
-    items = [(group[parameter].iloc[0], config_id, group) for config_id, group in groups]
+    claim: str
+    map: str
+    endpoint: str
+    count: str
+    test: str
+    statistic: float
+    p_supports: float
+    p_opposes: float
+    wins: int | None
+    losses: int | None
+    undecidable: int | None
+    effect: str
+    criterion: str
+    evidence: str
+
+
+# --- run tables to paired times ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Arm:
+    """One configuration's runs by seed: its value, times, censoring and horizon."""
+
+    value: Any
+    config_id: str
+    runs: pd.DataFrame
+
+
+def _arms(runs: pd.DataFrame, parameter: str, values: Sequence[Any] | None) -> list[_Arm]:
+    """Each configuration of one map's sweep, by increasing value or in the order of `values`."""
+    groups = [
+        _Arm(group[parameter].iloc[0], config_id, group.sort_values("seed"))
+        for config_id, group in runs.groupby("config_id", sort=False)
+    ]
     if values is None:
-        sweep = sorted(items, key=lambda item: item[0])
+        arms = sorted(groups, key=lambda arm: arm.value)
     else:
-        sweep = [item for value in values for item in items if item[0] == value]
-    found = [value for value, _, _ in sweep]
+        arms = [arm for value in values for arm in groups if arm.value == value]
+    found = [arm.value for arm in arms]
     if len(set(found)) != len(found) or len(found) < 2:
         raise ValueError(
             f"a sweep needs at least two configurations with distinct {parameter}; got {found}"
         )
-    return sweep
+    seeds = [tuple(arm.runs["seed"]) for arm in arms]
+    if len(set(seeds)) != 1:
+        raise ValueError(f"the configurations of the {parameter} sweep ran different seeds")
+    return arms
 
 
-def _estimate(runs: pd.DataFrame, metric: str, statistic: str) -> float:
-    """`statistic` of `metric` over runs; censored runs are +inf for convergence metrics."""
-    if metric in ("convergence_episode", "steps_to_convergence"):
-        values = np.where(runs["converged"], runs[metric].to_numpy(float), np.inf)
-    else:
-        values = runs[metric].to_numpy(float)
-    return float(np.median(values) if statistic == "median" else np.mean(values))
+def survival_times(arm_runs: pd.DataFrame, endpoint: str, count: str) -> tuple[np.ndarray, ...]:
+    """(times, censored) of each run for `endpoint` in `count`; a censored run at its horizon.
+
+    Learning episodes: the endpoint episode, censored at the last episode a window can start.
+    With shallow trials: the same plus `ep_rule`. Steps: the steps paid before the endpoint,
+    shallow trials included, censored at the run's total steps.
+    """
+    episode, steps, _ = ENDPOINTS[endpoint]
+    if count == COUNTS[2]:
+        censored = np.isnan(arm_runs[steps].to_numpy(float))
+        times = np.where(censored, arm_runs["total_steps"], arm_runs[steps])
+        return times.astype(float), censored
+    horizon = arm_runs["learn_episodes"].to_numpy(float) - analysis.CONVERGENCE_WINDOW + 1
+    shift = arm_runs["ep_rule"].to_numpy(float) if count == COUNTS[1] else 0.0
+    times, censored = endpoints.survival_data(arm_runs[episode].to_numpy(float), horizon)
+    return times + shift, censored
 
 
-def _value_text(parameter: str, value: Any) -> str:
-    return PARAMETERS[parameter].label(value) if parameter == "method" else f"{value:g}"
+def _ranked_times(times: np.ndarray, censored: np.ndarray) -> np.ndarray:
+    """Times for ranking: a censored run after every observed one (+inf)."""
+    return np.where(censored, np.inf, times)
 
 
-def _ordered(estimates: list[float], claim: TrendClaim) -> bool:
-    """Whether the per-value estimates follow the claim's direction (inf compares as a number)."""
-    if claim.direction == "increasing":
-        estimates = [-e for e in estimates]
-    pairs = list(pairwise(estimates))
-    if claim.order == "strict":
-        return all(later < earlier for earlier, later in pairs)
-    return all(later <= earlier for earlier, later in pairs)
+def _metric(arm: _Arm, metric: str) -> np.ndarray:
+    return arm.runs[metric].to_numpy(float)
 
 
-def _criterion(claim: TrendClaim, confidence: float) -> str:
-    p, what = claim.parameter, f"{claim.statistic} {METRICS[claim.metric]}"
-    parts = []
-    if claim.all_converge is not None:
-        parts.append(f"every {p} converges in at least {claim.all_converge:.0%} of runs")
-    if claim.order == "non-increasing":
-        verb = "does not increase" if claim.direction == "decreasing" else "does not decrease"
-        parts.append(f"the {what} {verb} with {p}")
-    elif claim.order == "strict":
-        verb = "decreases" if claim.direction == "decreasing" else "increases"
-        parts.append(f"the {what} {verb} strictly with each larger {p}")
-    if claim.compare is None:
-        pair, named = f"largest − smallest {p}", ""
-    else:
-        treatment, control = (_value_text(p, v) for v in claim.compare)
-        pair = (
-            f"{treatment} − {control}, run i vs run i, a censored run counted as learning "
-            "episodes + 1"
-        )
-        named = "" if parts else f" in {METRICS[claim.metric]}"
-    side = "below" if claim.direction == "decreasing" else "above"
-    parts.append(
-        f"the {confidence:.0%} CI of the {claim.statistic} paired difference{named} ({pair}) "
-        f"lies {side} 0"
-    )
-    text = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + ", and " + parts[-1]
-    return text[0].upper() + text[1:] + "."
+# --- trend claims --------------------------------------------------------------------------------
 
 
-def _listing(sweep: Sweep, numbers: list[float], fmt: str, parameter: str) -> str:
-    pairs = zip(sweep, numbers, strict=True)
-    return ", ".join(
-        f"{_value_text(parameter, value)}: {number:{fmt}}" for (value, _, _), number in pairs
-    )
+def _label(parameter: str, value: Any) -> str:
+    return PARAMETERS[parameter].label(value)
 
 
-def check_trend(
-    runs: pd.DataFrame,
-    claim: TrendClaim,
-    *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """`claim` decided on each map of `runs` (the runs of its experiment)."""
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    criterion = _criterion(claim, confidence)
-    p = claim.parameter
-    fmt = ".1f" if claim.statistic == "mean" else "g"
-    name = f"{claim.statistic} {_EVIDENCE_NAMES.get(claim.metric, METRICS[claim.metric])}"
-    results = []
-    for map_name, group in runs.groupby("map", sort=True):
-        sweep = sweep_of(group, p, claim.compare)
-        if claim.compare is None:
-            (low_value, control, _), (high_value, treatment, _) = sweep[0], sweep[-1]
-            label = f"{p} {high_value:g} − {low_value:g}"
-        else:
-            (_, treatment, _), (_, control, _) = sweep
-            label = "episodes" if claim.also_steps else f"{p} {' − '.join(claim.compare)}"
-        difference = paired_difference(
-            group, treatment, control, metric=claim.metric, statistic=claim.statistic, **boot
-        )
-        estimates = [_estimate(g, claim.metric, claim.statistic) for _, _, g in sweep]
-        if claim.direction == "decreasing":
-            passed = difference.ci_high < 0
-        else:
-            passed = difference.ci_low > 0
-        passed = passed and (claim.order == "none" or _ordered(estimates, claim))
-        evidence = []
-        if claim.all_converge is not None:
-            fractions = [float(g["converged"].mean()) for _, _, g in sweep]
-            passed = passed and min(fractions) >= claim.all_converge
-            evidence.append(f"converged fraction by {p}: {_listing(sweep, fractions, '.2f', p)}")
-        if claim.compare is None:
-            evidence.append(f"{name} by {p}: {_listing(sweep, estimates, fmt, p)}")
-        else:
-            evidence.append(
-                f"{name}: "
-                + ", ".join(
-                    f"{_value_text(p, v)} {e:{fmt}}"
-                    for (v, _, _), e in zip(sweep, estimates, strict=True)
+def _sign_rows(
+    claim: TrendClaim, map_name: str, treatment: _Arm, control: _Arm, boot: dict[str, Any]
+) -> list[_Test]:
+    """Treatment against control, run i against run i, under each endpoint and count."""
+    sense = "earlier" if claim.direction == "decreasing" else "later"
+    pair = f"{_label(claim.parameter, treatment.value)} vs {_label(claim.parameter, control.value)}"
+    rows = []
+    for endpoint in ENDPOINTS:
+        for count in COUNTS:
+            t_a, c_a = survival_times(treatment.runs, endpoint, count)
+            t_b, c_b = survival_times(control.runs, endpoint, count)
+            counts = stats.count_outcomes(stats.paired_outcomes(t_a, c_a, t_b, c_b))
+            wins, losses = counts.wins, counts.losses
+            if claim.direction == "increasing":
+                wins, losses = losses, wins
+            supports = stats.sign_test(wins, losses, "greater")
+            opposes = stats.sign_test(wins, losses, "less")
+            effect = _rmst_effect(t_a, c_a, t_b, c_b, count, boot)
+            rows.append(
+                _Test(
+                    claim.id,
+                    map_name,
+                    endpoint,
+                    count,
+                    "sign test (paired, censoring-aware)",
+                    supports.statistic,
+                    supports.p_value,
+                    opposes.p_value,
+                    wins,
+                    losses,
+                    counts.undecidable + counts.ties,
+                    effect,
+                    f"{pair}: the {endpoint} endpoint comes {sense} for the first in more pairs "
+                    "than not (one-sided sign test on decidable pairs).",
+                    f"{wins} wins, {losses} losses, {counts.ties} ties, {counts.undecidable} "
+                    f"undecidable of {len(t_a)} pairs; {_censoring(treatment, control, endpoint)}",
                 )
             )
-        evidence.append(f"{label}: {_paired_text(difference, claim, sweep)}")
-        if claim.also_steps:
-            steps = paired_difference(
-                group, treatment, control, metric="steps_to_convergence",
-                statistic=claim.statistic, **boot,
-            )  # fmt: skip
-            evidence.append(f"environment steps incl. shallow trials: {steps}")
-        results.append(
-            Claim(claim.id, str(map_name), _verdict(passed), criterion, "; ".join(evidence))
-        )
-    return results
+    return rows
 
 
-def _paired_text(difference: PairedDifference, claim: TrendClaim, sweep: Sweep) -> str:
-    if claim.compare is None:
-        return str(difference)
-    treatment, control = (_value_text(claim.parameter, v) for v, _, _ in sweep)
+def _censoring(treatment: _Arm, control: _Arm, endpoint: str) -> str:
+    reached = ENDPOINTS[endpoint][2]
+    return f"reached: {treatment.runs[reached].mean():.0%} vs {control.runs[reached].mean():.0%}"
+
+
+def _rmst_effect(
+    t_a: np.ndarray,
+    c_a: np.ndarray,
+    t_b: np.ndarray,
+    c_b: np.ndarray,
+    count: str,
+    boot: dict[str, Any],
+) -> str:
+    """The paired restricted-mean difference up to the common horizon, as text."""
+    horizon = float(min(t_a[c_a].min(initial=t_a.max()), t_b[c_b].min(initial=t_b.max())))
+    try:
+        difference = stats.paired_rmst_difference(t_a, c_a, t_b, c_b, horizon, **boot)
+    except ValueError as error:
+        return f"restricted mean not defined ({error})"
+    unit = "steps" if count == COUNTS[2] else "episodes"
     return (
-        f"{difference} ({difference.treatment_censored} {treatment} and "
-        f"{difference.control_censored} {control} runs censored)"
+        f"restricted mean difference up to {horizon:g} {unit}: {difference.estimate:.4g} "
+        f"[{difference.ci_low:.4g}, {difference.ci_high:.4g}]"
     )
 
 
-def saturation(
-    runs: pd.DataFrame, sweep: Sweep, *, n_boot: int, confidence: float, seed: int
-) -> tuple[float, float]:
-    """Bounds (low, high] on the value from which more of the parameter stops helping.
+def _page_rows(claim: TrendClaim, map_name: str, arms: list[_Arm]) -> list[_Test]:
+    """Page's trend test along the sweep, under each endpoint and count (time claims)."""
+    values = ", ".join(_label(claim.parameter, arm.value) for arm in arms)
+    rows = []
+    for endpoint in ENDPOINTS:
+        for count in COUNTS:
+            matrix = np.column_stack(
+                [_ranked_times(*survival_times(arm.runs, endpoint, count)) for arm in arms]
+            )
+            rows.append(
+                _trend_row(
+                    claim,
+                    map_name,
+                    endpoint,
+                    count,
+                    matrix,
+                    f"the {endpoint} endpoint comes earlier along {values} (Page's trend test, "
+                    "paired by seed, a censored run ranked last).",
+                    _medians(arms, endpoint, count),
+                )
+            )
+    return rows
 
-    The saturation point is the fewest swept value than which no larger swept value converges
-    faster (CI of the median paired difference below 0). The map still gains at the swept value
-    just below it (`low`, 0 if none); `high` is the point itself, or inf when it is the largest
-    swept value (nothing larger was tried).
-    """
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    values = [value for value, _, _ in sweep]
-    for k, (_, base, _) in enumerate(sweep):
-        if all(
-            paired_difference(runs, other, base, **boot).ci_high >= 0
-            for _, other, _ in sweep[k + 1 :]
-        ):
-            break
-    low = float(values[k - 1]) if k > 0 else 0.0
-    return low, float(values[k]) if k < len(values) - 1 else np.inf
+
+def _medians(arms: list[_Arm], endpoint: str, count: str) -> str:
+    parts = []
+    for arm in arms:
+        times, censored = survival_times(arm.runs, endpoint, count)
+        median = np.median(_ranked_times(times, censored))
+        parts.append(
+            f"{arm.value if not isinstance(arm.value, float) else f'{arm.value:g}'}: {median:g}"
+        )
+    return "median by value (inf: half or more censored): " + ", ".join(parts)
 
 
-def check_needs_more(
-    runs: pd.DataFrame,
-    claim: NeedsMoreClaim,
-    *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
-    seed: int = 0,
-) -> list[Claim]:
-    """`claim` decided when both of its maps are in `runs`; no row otherwise."""
-    maps = set(runs["map"])
-    if claim.easier not in maps or claim.harder not in maps:
+def _trend_row(
+    claim: TrendClaim,
+    map_name: str,
+    endpoint: str,
+    count: str,
+    matrix: np.ndarray,
+    criterion: str,
+    evidence: str,
+) -> _Test:
+    supports = stats.page_trend(matrix, claim.direction)
+    opposite = "increasing" if claim.direction == "decreasing" else "decreasing"
+    opposes = stats.page_trend(matrix, opposite)
+    return _Test(
+        claim.id,
+        map_name,
+        endpoint,
+        count,
+        "Page's trend test (paired by seed)",
+        supports.statistic,
+        supports.p_value,
+        opposes.p_value,
+        None,
+        None,
+        supports.tied_rows,
+        f"{supports.rows} informative seeds",
+        criterion,
+        evidence,
+    )
+
+
+def _value_rows(claim: TrendClaim, map_name: str, arms: list[_Arm]) -> list[_Test]:
+    """A claim on a per-run value (mean return, route excess): Page's test or a sign test."""
+    metric = claim.metric
+    if metric not in arms[0].runs:
         return []
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    bounds = {
-        name: saturation(group, sweep_of(group, claim.parameter), **boot)
-        for name, group in runs.groupby("map", sort=True)
-        if name in (claim.easier, claim.harder)
-    }
-    (easy_low, easy_high), (hard_low, hard_high) = bounds[claim.easier], bounds[claim.harder]
-    p = claim.parameter
+    name = {"mean_return": "mean learning-phase return", "route_excess": "final route excess"}[
+        metric
+    ]
+    means = ", ".join(
+        f"{_label(claim.parameter, a.value)}: {np.mean(_metric(a, metric)):.4g}" for a in arms
+    )
+    endpoint = metric.replace("_", "-")
+    if len(arms) >= 3 and claim.compare is None:
+        matrix = np.column_stack([_metric(arm, metric) for arm in arms])
+        return [
+            _trend_row(
+                claim,
+                map_name,
+                endpoint,
+                "per run",
+                matrix,
+                f"the {name} is {claim.direction} along the sweep (Page's trend test, paired "
+                "by seed).",
+                f"mean by value: {means}",
+            )
+        ]
+    treatment, control = (arms[-1], arms[0]) if claim.compare is None else (arms[0], arms[1])
+    difference = _metric(treatment, metric) - _metric(control, metric)
+    wins = int(np.sum(difference < 0 if claim.direction == "decreasing" else difference > 0))
+    losses = int(np.sum(difference > 0 if claim.direction == "decreasing" else difference < 0))
+    supports = stats.sign_test(wins, losses, "greater")
+    opposes = stats.sign_test(wins, losses, "less")
     return [
-        Claim(
+        _Test(
             claim.id,
-            f"{claim.easier} vs {claim.harder}",
-            _verdict(hard_low >= easy_high),
-            f"{claim.harder} needs more shallow trials when it still converges faster with more "
-            f"{p} at a value at least as large as the fewest {p} from which {claim.easier} no "
-            f"longer does (a larger swept {p} counts as faster when the {confidence:.0%} CI of "
-            "the median paired difference lies below 0).",
-            f"{claim.easier} stops gaining from more {p} at a value in ({easy_low:g}, "
-            f"{easy_high:g}], {claim.harder} in ({hard_low:g}, {hard_high:g}]; reproduced when "
-            f"{hard_low:g} ≥ {easy_high:g}.",
+            map_name,
+            endpoint,
+            "per run",
+            "sign test (paired)",
+            supports.statistic,
+            supports.p_value,
+            opposes.p_value,
+            wins,
+            losses,
+            len(difference) - wins - losses,
+            f"mean paired difference {_finite_mean(difference):.4g} (pairs with a finite value)",
+            f"the {name} is {claim.direction} from {_label(claim.parameter, control.value)} to "
+            f"{_label(claim.parameter, treatment.value)} in more pairs than not.",
+            f"mean by value: {means}",
         )
     ]
 
 
-def check(runs: pd.DataFrame, claim: ClaimSpec, **boot: Any) -> list[Claim]:
-    """`claim` decided on the runs of its experiment in `runs` (no rows when it has none)."""
+def _finite_mean(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if len(finite) else float("nan")
+
+
+def _all_converge_rows(claim: TrendClaim, map_name: str, arms: list[_Arm]) -> list[_Test]:
+    """Every value converges in more than `all_converge` of its runs (exact binomial tests).
+
+    Supported when every configuration's test of "more than the fraction" rejects (the largest
+    p-value, an intersection-union test); opposed when some configuration's test of "less"
+    rejects (the smallest p-value times the number of configurations, Bonferroni).
+    """
+    fraction = claim.all_converge
+    rows = []
+    for endpoint, (_, _, reached) in ENDPOINTS.items():
+        counts = [(int(arm.runs[reached].sum()), len(arm.runs)) for arm in arms]
+        greater = [scipy_stats.binomtest(k, n, fraction, "greater").pvalue for k, n in counts]
+        less = [scipy_stats.binomtest(k, n, fraction, "less").pvalue for k, n in counts]
+        listing = ", ".join(
+            f"{_label(claim.parameter, arm.value)}: {k}/{n}"
+            for arm, (k, n) in zip(arms, counts, strict=True)
+        )
+        rows.append(
+            _Test(
+                f"{claim.id} (all converge)",
+                map_name,
+                endpoint,
+                "runs",
+                "exact binomial tests",
+                min(k / n for k, n in counts),
+                float(max(greater)),
+                float(min(1.0, min(less) * len(less))),
+                None,
+                None,
+                None,
+                f"lowest fraction {min(k / n for k, n in counts):.2f}",
+                f"every {claim.parameter} reaches the {endpoint} endpoint in more than "
+                f"{fraction:.0%} of runs.",
+                f"runs that reached it: {listing}",
+            )
+        )
+    return rows
+
+
+def check_trend(runs: pd.DataFrame, claim: TrendClaim, boot: dict[str, Any]) -> list[_Test]:
+    """`claim` tested on each map of `runs` (the runs of its experiment), before correction."""
+    rows: list[_Test] = []
+    for map_name, group in runs.groupby("map", sort=True):
+        arms = _arms(group, claim.parameter, claim.compare)
+        if claim.metric != "time":
+            rows += _value_rows(claim, str(map_name), arms)
+        elif len(arms) >= 3 and claim.compare is None:
+            rows += _page_rows(claim, str(map_name), arms)
+        else:
+            treatment, control = (arms[-1], arms[0]) if claim.compare is None else arms[:2]
+            rows += _sign_rows(claim, str(map_name), treatment, control, boot)
+        if claim.all_converge is not None:
+            rows += _all_converge_rows(claim, str(map_name), arms)
+    return rows
+
+
+# --- needs-more claims -------------------------------------------------------------------------
+
+
+def check_needs_more(
+    runs: pd.DataFrame, claim: NeedsMoreClaim, boot: dict[str, Any]
+) -> list[_Test]:
+    """The cost-optimal value of `parameter` on each map, compared between the two maps.
+
+    On each map and endpoint, the cost of a value is the restricted mean time to the endpoint
+    (shallow trials included; in episodes and in steps) up to the earliest censoring time; the
+    cost-optimal value is the cheapest. Each map's choice is bootstrapped over seeds (whole
+    rows, keeping the pairing); with the two maps' bootstraps independent,
+    P(harder's choice > easier's) is the support. p_supports = 1 − that probability and
+    p_opposes = 1 − P(harder's choice < easier's): bootstrap p-values.
+    """
+    maps = set(runs["map"])
+    if claim.easier not in maps or claim.harder not in maps:
+        return []
+    arms = {name: _arms(runs[runs["map"] == name], claim.parameter, None)
+            for name in (claim.easier, claim.harder)}  # fmt: skip
+    grids = {name: [arm.value for arm in found] for name, found in arms.items()}
+    if grids[claim.easier] != grids[claim.harder]:
+        raise ValueError(
+            f"claim {claim.id}: both maps need one common {claim.parameter} grid; got "
+            f"{grids[claim.easier]} and {grids[claim.harder]}"
+        )
+    grid = grids[claim.easier]
+    rows = []
+    for endpoint in ENDPOINTS:
+        for count in COUNTS[1:]:
+            cheapest = {}
+            for name, found in arms.items():
+                pairs = [survival_times(arm.runs, endpoint, count) for arm in found]
+                times = np.column_stack([t for t, _ in pairs])
+                censored = np.column_stack([c for _, c in pairs])
+                horizon = float(times[censored].min(initial=times.max()))
+                cheapest[name] = stats.cheapest_column(
+                    times, censored, horizon, seed=boot["seed"], n_boot=boot["n_boot"]
+                )
+            easy, hard = cheapest[claim.easier].shares, cheapest[claim.harder].shares
+            later = float(
+                sum(easy[i] * hard[j] for i in range(len(grid)) for j in range(i + 1, len(grid)))
+            )
+            earlier = float(sum(easy[i] * hard[j] for i in range(len(grid)) for j in range(i)))
+            best = {name: grid[c.best] for name, c in cheapest.items()}
+            rows.append(
+                _Test(
+                    claim.id,
+                    f"{claim.easier} vs {claim.harder}",
+                    endpoint,
+                    count,
+                    "cost-optimal value, bootstrap over seeds",
+                    later,
+                    1.0 - later,
+                    1.0 - earlier,
+                    None,
+                    None,
+                    None,
+                    f"cost-optimal {claim.parameter}: {claim.easier} {best[claim.easier]:g}, "
+                    f"{claim.harder} {best[claim.harder]:g}",
+                    f"the cheapest {claim.parameter} on {claim.harder} (fewest {count} to the "
+                    f"{endpoint} endpoint, restricted mean) is larger than on {claim.easier}.",
+                    f"bootstrap share of each {claim.parameter} in {grid}: {claim.easier} "
+                    f"{_shares(easy)}, {claim.harder} {_shares(hard)}; P(larger) = {later:.3f}, "
+                    f"P(smaller) = {earlier:.3f}",
+                )
+            )
+    return rows
+
+
+def _shares(shares: np.ndarray) -> str:
+    return "[" + ", ".join(f"{share:.2f}" for share in shares) + "]"
+
+
+# --- the table ---------------------------------------------------------------------------------
+
+
+def check(runs: pd.DataFrame, claim: ClaimSpec, boot: dict[str, Any]) -> list[_Test]:
+    """`claim` tested on the runs of its experiment in `runs` (no rows when it has none)."""
     subset = runs[runs["experiment"] == claim.experiment]
     if subset.empty:
         return []
     if isinstance(claim, TrendClaim):
-        return check_trend(subset, claim, **boot)
-    return check_needs_more(subset, claim, **boot)
+        return check_trend(subset, claim, boot)
+    return check_needs_more(subset, claim, boot)
 
 
 def claims_table(
     runs: pd.DataFrame,
     claims: Iterable[ClaimSpec],
     *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = stats.N_BOOTSTRAP,
     seed: int = 0,
+    alpha: float = ALPHA,
 ) -> pd.DataFrame:
-    """Every claim decided on `runs`: columns claim, map, verdict, criterion, evidence.
+    """Every claim decided on `runs`, one row per claim, map, endpoint and count (`Row`).
 
-    A claim whose experiment is not in `runs` gets no row (no data, no verdict). Trend claims
-    come first per map, then the cross-map claims of the same id, in declaration order.
+    The rows' one-sided p-values are Holm-corrected together (the family is this table); a
+    claim whose experiment is not in `runs` gets no row.
     """
-    rows = []
-    boot = {"n_boot": n_boot, "confidence": confidence, "seed": seed}
-    for claim in claims:
-        rows += [asdict(row) for row in check(runs, claim, **boot)]
-    return pd.DataFrame(rows, columns=[field.name for field in fields(Claim)])
+    boot = {"n_boot": n_boot, "seed": seed}
+    tested = [row for claim in claims for row in check(runs, claim, boot)]
+    columns = [f.name for f in fields(Row)]
+    if not tested:
+        return pd.DataFrame(columns=columns)
+    frame = pd.DataFrame([asdict(row) for row in tested])
+    corrected = stats.verdicts(frame["p_supports"], frame["p_opposes"], alpha)
+    frame["p_supports_holm"] = corrected["p_supports_holm"].to_numpy()
+    frame["p_opposes_holm"] = corrected["p_opposes_holm"].to_numpy()
+    frame["verdict"] = corrected["verdict"].to_numpy()
+    for column in ("wins", "losses", "undecidable"):
+        frame[column] = frame[column].astype("Int64")
+    return frame[columns]
 
 
 SENSITIVITY_TOLERANCES = (1.0, 1.1, 1.2, 1.5)
@@ -351,28 +564,40 @@ def claims_sensitivity(
     claims: Sequence[ClaimSpec],
     *,
     tolerances: Sequence[float] = SENSITIVITY_TOLERANCES,
-    n_boot: int = N_BOOTSTRAP,
+    n_boot: int = stats.N_BOOTSTRAP,
     seed: int = 0,
 ) -> pd.DataFrame:
-    """The verdict of each claim and map under each convergence tolerance.
-
-    It shows how much a verdict depends on how near-optimal a run must be to count as
-    converged; the verdicts that count are those at the default tolerance.
-    """
+    """The verdict of each claim row under each tolerance of both endpoints' window tests."""
     columns = {}
+    key = ["claim", "map", "endpoint", "count"]
     for tolerance in tolerances:
         runs = analysis.run_convergence(episodes, tolerance=tolerance)
         table = claims_table(runs, claims, n_boot=n_boot, seed=seed)
-        columns[f"tolerance {tolerance:g}"] = table.set_index(["claim", "map"])["verdict"]
+        columns[f"tolerance {tolerance:g}"] = table.set_index(key)["verdict"]
     return pd.DataFrame(columns).reset_index()
 
 
-def claims_markdown(claims: Iterable[Claim]) -> str:
-    """Claims as Markdown: verdict in bold, then the criterion and the evidence."""
-    return "\n\n".join(
-        f"**{c.claim} on {c.map}: {c.verdict}.** Criterion: {c.criterion} Evidence: {c.evidence}"
-        for c in claims
+def claims_markdown(rows: pd.DataFrame) -> str:
+    """Decided claim rows as Markdown: a bullet per row, the verdict in bold."""
+    lines = []
+    for row in rows.itertuples():
+        p = f"p = {row.p_supports:.3g} (Holm {row.p_supports_holm:.3g})"
+        lines.append(
+            f"- **{row.claim} on {row.map}, {row.endpoint}, {row.count}: {row.verdict}** — "
+            f"{row.test}; {p}, opposite direction p = {row.p_opposes:.3g} (Holm "
+            f"{row.p_opposes_holm:.3g}). {row.criterion} {row.evidence}; {row.effect}."
+        )
+    return "\n".join(lines)
+
+
+def verdict_summary(rows: pd.DataFrame) -> pd.DataFrame:
+    """Verdicts pivoted for reading: a row per claim and map, a column per endpoint and count."""
+    if rows.empty:
+        return rows
+    table = rows.pivot_table(
+        index=["claim", "map"], columns=["endpoint", "count"], values="verdict", aggfunc="first"
     )
+    return table.reset_index()
 
 
 _TREND_KEYS = {f.name for f in fields(TrendClaim)} | {"kind"}
@@ -409,24 +634,15 @@ def claim_from_mapping(table: Mapping[str, Any], source: str) -> ClaimSpec:
             if not isinstance(values.get(key), str):
                 raise ClaimError(f"{where}: needs {key} (a map name)")
         return NeedsMoreClaim(**values)
-    choices = {
-        "metric": tuple(METRICS),
-        "statistic": ("median", "mean"),
-        "direction": ("decreasing", "increasing"),
-        "order": ("none", "non-increasing", "strict"),
-    }
+    choices = {"metric": METRICS, "direction": ("decreasing", "increasing")}
     for key, allowed_values in choices.items():
         if key in values and values[key] not in allowed_values:
             raise ClaimError(
                 f"{where}: {key} = {values[key]!r} is unknown; allowed: {', '.join(allowed_values)}"
             )
-    if values.get("statistic") == "mean" and values.get("metric", "convergence_episode") in (
-        "convergence_episode", "steps_to_convergence",
-    ):  # fmt: skip
-        raise ClaimError(f"{where}: a mean of a censored metric is undefined; use median")
     fraction = values.get("all_converge")
-    if fraction is not None and not (isinstance(fraction, int | float) and 0 < fraction <= 1):
-        raise ClaimError(f"{where}: all_converge = {fraction!r}; allowed: 0 < all_converge <= 1")
+    if fraction is not None and not (isinstance(fraction, int | float) and 0 < fraction < 1):
+        raise ClaimError(f"{where}: all_converge = {fraction!r}; allowed: 0 < all_converge < 1")
     compare = values.get("compare")
     if compare is not None:
         if not (isinstance(compare, list) and len(compare) == 2):

@@ -15,7 +15,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from pandas.io.formats.style import Styler
 
-from rsrl import analysis, plots
+from rsrl import analysis, claims, plots, stats
 from rsrl.config import PARAMETERS
 
 
@@ -51,11 +51,57 @@ def learning_figure(
     )
 
 
-def convergence_figure(summary: pd.DataFrame, parameters: Sequence[str] | None = None) -> Figure:
-    """A panel per map: the median convergence episode of each curve with its 95 % CI."""
-    return plots.panel_figure(
-        summary, plots.plot_convergence, label=labels(summary, parameters), panel_size=(6.0, 4.0)
+def convergence_figure(
+    summary: pd.DataFrame,
+    parameters: Sequence[str] | None = None,
+    endpoint: str = "near-optimal",
+) -> Figure:
+    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI."""
+    chosen = endpoint_summary(summary, endpoint)
+    fig = plots.panel_figure(
+        chosen, plots.plot_convergence, label=labels(chosen, parameters), panel_size=(6.0, 4.0)
     )
+    if endpoint != "near-optimal":
+        for ax in fig.axes:
+            ax.set_ylabel(f"{endpoint} episode (median, 95% CI)")
+    return fig
+
+
+_SETTLING_COLUMNS = {
+    "median_settling_episode": "median_convergence_episode",
+    "settling_ci_low": "ci_low",
+    "settling_ci_high": "ci_high",
+}
+
+
+def endpoint_summary(summary: pd.DataFrame, endpoint: str) -> pd.DataFrame:
+    """`summary` with the `endpoint`'s median and CI in the columns the convergence plots read."""
+    if endpoint == "near-optimal":
+        return summary
+    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()))
+    return chosen.rename(columns=_SETTLING_COLUMNS)
+
+
+def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.DataFrame:
+    """Kaplan–Meier curves of `endpoint` per configuration of a run table, for `plot_survival`.
+
+    Times are learning episodes; a censored run is censored at the last episode a window can
+    start. Columns: the configuration columns of `runs`, time, survival.
+    """
+    parts = []
+    for _, group in runs.groupby("config_id", sort=False):
+        times, censored = claims.survival_times(group, endpoint, claims.COUNTS[0])
+        curve = stats.kaplan_meier(times, censored)[["time", "survival"]]
+        curve = pd.concat([pd.DataFrame({"time": [0.0], "survival": [1.0]}), curve])
+        head = group.iloc[[0] * len(curve)][analysis.config_columns(group)]
+        parts.append(pd.concat([head.reset_index(drop=True), curve.reset_index(drop=True)], axis=1))
+    return pd.concat(parts, ignore_index=True)
+
+
+def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figure:
+    """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
+    frame = survival_frame(runs, endpoint)
+    return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
 
 
 def heatmap_figure(

@@ -139,6 +139,28 @@ def plot_convergence(
     return ax
 
 
+def plot_survival(
+    survival: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+) -> Axes:
+    """Kaplan–Meier curves: the fraction of runs that have not reached an endpoint yet.
+
+    `survival` has one row per configuration and event time (columns config_id, time,
+    survival, as `rsrl.figures.survival_frame` builds it, starting at time 0 with survival 1);
+    a curve that stays above 0 at the end has censored runs.
+    """
+    ax = _axes(ax)
+    labels = _labels(survival, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    for (config_id, text), colour in zip(labels.items(), colours, strict=True):
+        curve = survival[survival["config_id"] == config_id]
+        ax.step(curve["time"], curve["survival"], where="post", color=colour, label=text)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("learning episode")
+    ax.set_ylabel("runs not yet at the endpoint (Kaplan–Meier)")
+    _legend(ax, label)
+    return ax
+
+
 def plot_map(
     blocked: np.ndarray,
     start: Point,

@@ -375,57 +375,75 @@ def rendered_pages(reports: Path, order: Sequence[str]) -> list[tuple[str, str]]
 def write_index(
     reports: Path, tables: Path, order: Sequence[str], data_files: Sequence[Path]
 ) -> Path:
-    """`reports/index.html`: the claims table, its sensitivity, then a link to every page."""
-    claims_frame = pd.read_csv(tables / "claims.csv")
+    """`reports/index.html`: the verdicts by endpoint and count, every claim row, the
+    verdicts' sensitivity to the convergence tolerance, then a link to every page."""
+    rows = pd.read_csv(tables / "claims.csv")
     sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
-    rows = "\n".join(
-        "<tr class='{cls}'><td>{claim}</td><td>{map}</td><td><b>{verdict}</b></td>"
-        "<td>{criterion}</td><td>{evidence}</td></tr>".format(
-            cls=row.verdict.replace(" ", "-"),
-            **{
-                k: html.escape(str(getattr(row, k)))
-                for k in ("claim", "map", "verdict", "criterion", "evidence")
-            },
-        )
-        for row in claims_frame.itertuples()
-    )
-    links = "\n".join(
-        f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
-        for name, title in rendered_pages(reports, order)
-    )
     page = INDEX_TEMPLATE.format(
-        rows=rows,
-        links=links,
-        sensitivity=sensitivity.to_html(index=False, border=0),
+        summary=_verdict_html(claims.verdict_summary(rows)),
+        rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
+        links="\n".join(
+            f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
+            for name, title in rendered_pages(reports, order)
+        ),
+        sensitivity=_verdict_html(sensitivity),
         footer=provenance_footer(data_files),
+        alpha=claims.ALPHA,
     )
     return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
+
+
+INDEX_COLUMNS = (
+    "claim", "map", "endpoint", "count", "verdict", "test", "p_supports_holm", "p_opposes_holm",
+    "wins", "losses", "undecidable", "effect", "criterion", "evidence",
+)  # fmt: skip
+"""The columns of the claim rows shown on the index (claims.csv has the raw p-values too)."""
+
+
+def _verdict_html(frame: pd.DataFrame) -> str:
+    """`frame` as an HTML table whose verdict cells are coloured by verdict."""
+    if isinstance(frame.columns, pd.MultiIndex):
+        frame = frame.copy()
+        frame.columns = [" / ".join(c for c in column if c) for column in frame.columns]
+    text = frame.to_html(index=False, border=0, na_rep="", float_format=lambda v: f"{v:.3g}")
+    for verdict in (claims.REPRODUCED, claims.CONTRADICTED, claims.INCONCLUSIVE):
+        text = text.replace(f"<td>{verdict}</td>", f"<td class='{verdict}'>{verdict}</td>")
+    return text
 
 
 INDEX_TEMPLATE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>rsrl: the paper's results recomputed</title>
 <style>
-body {{ font-family: system-ui, sans-serif; max-width: 75rem; margin: 2rem auto; padding: 0 1rem; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: .3rem .5rem;
-vertical-align: top; text-align: left; }} tr.reproduced td:nth-child(3) {{ color: #0072b2; }}
-tr.not-reproduced td:nth-child(3) {{ color: #d55e00; }}
+body {{ font-family: system-ui, sans-serif; max-width: 90rem; margin: 2rem auto; padding: 0 1rem; }}
+table {{ border-collapse: collapse; font-size: small; }} td, th {{ border: 1px solid #ccc;
+padding: .2rem .4rem; vertical-align: top; text-align: left; }}
+td.reproduced {{ color: #0072b2; font-weight: bold; }}
+td.contradicted {{ color: #d55e00; font-weight: bold; }}
+td.inconclusive {{ color: #555; font-style: italic; }}
 </style></head><body>
 <h1>Reinforcement Learning for Robots Path Planning with Rule-based Shallow-trial: recomputed</h1>
-<p>Each claim is decided by the stated criterion on the runs under <code>data/</code>
-(see <code>tables/claims.csv</code> and <code>tables/convergence.csv</code>; the definitions are
-in the repository's <code>docs/statistics.md</code>).</p>
+<p>Each claim of the paper (and of any experiment declaring claims) is tested on the runs under
+<code>data/</code>: per map, under two endpoints (<i>near-optimal</i>: ten consecutive episodes
+within ⌈1.1·L*⌉ steps; <i>settling</i>: the same window against the run's own final plateau)
+and three counts (learning episodes as in the paper; episodes and environment steps including
+the shallow trials). A verdict is <b>reproduced</b> when the test supports the claim,
+<b>contradicted</b> when it supports the opposite, <b>inconclusive</b> otherwise, at a
+familywise error rate of {alpha} over all rows (Holm). The tests and definitions are in the
+repository's <code>docs/statistics.md</code>; the numbers are in <code>tables/claims.csv</code>.</p>
 <h2>Claims</h2>
-<table><tr><th>claim</th><th>map</th><th>verdict</th><th>criterion</th><th>evidence</th></tr>
-{rows}
-</table>
-<h2>Sensitivity of the verdicts to the convergence tolerance</h2>
-<p>The same criteria when a converged run must reach the goal in at most ⌈tolerance·L*⌉ steps,
-for several tolerances. The verdicts above use 1.1.</p>
-{sensitivity}
+{summary}
 <h2>Reports</h2>
 <ul>
 {links}
 </ul>
+<h2>Every claim row</h2>
+<details><summary>tests, corrected p-values, paired outcomes, effects</summary>
+{rows}
+</details>
+<h2>Sensitivity of the verdicts to the convergence tolerance</h2>
+<p>The same tests when a window's episodes must reach the goal within ⌈tolerance·L*⌉ steps
+(⌈tolerance·P⌉ for settling), for several tolerances; the verdicts above use 1.1.</p>
+{sensitivity}
 {footer}
 </body></html>
 """
