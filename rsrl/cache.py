@@ -2,8 +2,9 @@
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
 goal, the learner parameters (with the source hash of user rules), the root seed, the number of
-learning episodes and the engine version. The seeds of a chunk are part of its file name. Files are written atomically and carry
-a digest of their arrays, so a damaged file is detected, reported and recomputed.
+learning episodes and the engine version. The seeds of a chunk are part of its file name. Files
+are written atomically and carry a digest of their arrays (per episode, and the per-run route
+lengths), so a damaged file is detected, reported and recomputed.
 """
 
 from __future__ import annotations
@@ -20,8 +21,7 @@ from rsrl.config import LearnerConfig
 from rsrl.engine import ENGINE_VERSION
 from rsrl.grid import Grid
 from rsrl.rulespec import rules_identity
-from rsrl.runs import OUTCOMES as ARRAYS
-from rsrl.runs import Chunk
+from rsrl.runs import OUTCOMES, RUN_OUTCOMES, Chunk
 from rsrl.store import atomic_write
 
 
@@ -39,6 +39,9 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "engine": ENGINE_VERSION,
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
+
+
+ARRAYS = (*OUTCOMES, *RUN_OUTCOMES)
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
@@ -75,7 +78,9 @@ class Cache:
             with np.load(path) as stored:
                 arrays = {name: stored[name] for name in ARRAYS}
                 digest = str(stored["digest"])
-            shape_ok = all(a.shape == (len(seeds), episodes) for a in arrays.values())
+            shape_ok = all(arrays[n].shape == (len(seeds), episodes) for n in OUTCOMES) and all(
+                arrays[n].shape == (len(seeds),) for n in RUN_OUTCOMES
+            )
             if not shape_ok or digest != _digest(arrays):
                 raise ValueError("digest or shape mismatch")
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:

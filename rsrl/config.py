@@ -14,10 +14,22 @@ import re
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Literal
 
-Method = Literal["rsrl", "qlearning"]
-METHODS: tuple[str, ...] = ("rsrl", "qlearning")
-METHOD_NAMES = {"rsrl": "RSRL", "qlearning": "Q-learning"}
+Method = Literal["rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init"]
+METHODS: tuple[str, ...] = (
+    "rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init",
+)  # fmt: skip
+METHOD_NAMES = {
+    "rsrl": "RSRL",
+    "qlearning": "Q-learning",
+    "random-trials": "random trials",
+    "heuristic-init": "heuristic init",
+    "optimistic-init": "optimistic init",
+}
 """How each method is named in figures and tables."""
+TRIAL_METHODS: tuple[str, ...] = ("rsrl", "random-trials")
+"""The methods with a trial phase of `ep_rule` episodes; every other one needs ``ep_rule = 0``."""
+METHOD_FIELDS = {"heuristic_scale": "heuristic-init", "q_init": "optimistic-init"}
+"""Parameters that only one method uses: any other method refuses a value but the default."""
 
 MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
@@ -133,12 +145,17 @@ class LearnerConfig:
 
     RSRL runs `ep_rule` shallow-trial episodes driven by the rules with step reward
     `r_rule_step`, then continues as Q-learning on the same Q-table with step reward
-    `r_learn_step`. Q-learning is the same learner with ``ep_rule = 0``.
+    `r_learn_step`. Q-learning is the same learner with ``ep_rule = 0``. The baselines:
+    random-trials replaces the rules by uniform random actions (the same amount of prior
+    experience without the rules' knowledge); heuristic-init and optimistic-init are Q-learning
+    from another initial Q-table (see `rsrl.reference.initial_q`).
     """
 
     method: Method = _declare(
         "rsrl", symbol="method", kind=str, choices=METHODS,
-        help="rsrl (shallow trials, then Q-learning) or qlearning (no rule phase)",
+        help="rsrl (shallow trials, then Q-learning), qlearning (no rule phase), random-trials "
+        "(uniform random walks instead of the rules), heuristic-init (Q-learning from a distance "
+        "heuristic Q0) or optimistic-init (Q-learning from a constant Q0)",
     )  # fmt: skip
     alpha: float = _declare(
         0.6, symbol="α", kind=float, low=0.0, high=1.0, low_open=True,
@@ -171,17 +188,36 @@ class LearnerConfig:
     )  # fmt: skip
     rules: str = _declare(
         "paper", symbol="rules", kind=str, pattern=RULES_SPEC,
-        help="behaviour rules of the shallow trials: paper, or an import path module:attribute",
+        help="behaviour rules of the shallow trials: paper, wall-follow, tabu, or an import "
+        "path module:attribute",
+    )  # fmt: skip
+    heuristic_scale: float = _declare(
+        1.0, symbol="κ", kind=float, low=0.0,
+        help="heuristic-init only: Q0(s, a) = -κ × Manhattan distance to the goal from the cell "
+        "that a reaches from s (κ = 1: one learning step's cost per cell)",
+    )  # fmt: skip
+    q_init: float = _declare(
+        1000.0, symbol="Q0", kind=float,
+        help="optimistic-init only: the initial value of every Q(s, a) (default the paper's "
+        "R_goal, no less than any discounted return when step rewards are negative)",
     )  # fmt: skip
 
     def __post_init__(self) -> None:
         for name, parameter in PARAMETERS.items():
             object.__setattr__(self, name, parameter.check(getattr(self, name)))
-        if self.method == "qlearning" and self.ep_rule != 0:
+        if self.method not in TRIAL_METHODS and self.ep_rule != 0:
             raise ConfigError(
                 "ep_rule",
-                f"ep_rule = {self.ep_rule} with method qlearning; allowed: 0 (no rule phase)",
+                f"ep_rule = {self.ep_rule} with method {self.method}; allowed: 0 (no rule phase)",
             )
+        for name, method in METHOD_FIELDS.items():
+            default = LearnerConfig.__dataclass_fields__[name].default
+            if self.method != method and getattr(self, name) != default:
+                raise ConfigError(
+                    name,
+                    f"{name} = {_number(getattr(self, name))} with method {self.method}; "
+                    f"allowed: {_number(default)} ({name} applies to method {method} only)",
+                )
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a plain dict (for metadata and tables)."""

@@ -4,25 +4,63 @@ The compiled loop draws from the same `numpy.random.Generator` (numba shares its
 generator), in the same order, with the same arithmetic, so for one seed it returns the same
 per-episode steps, returns and flags and the same final Q-table, bit for bit; the tests prove it.
 
-Built-in rules run compiled. A user's own rule runs in Python for the shallow trials, after
-which the learning phase continues compiled on the same Q-table and generator.
+Built-in rules run compiled, their episode memory in a scratch array (`new_memory`, a row per
+rule of the chain) reset at each episode's start. A user's own rule runs in Python for the
+shallow trials, after which the learning phase continues compiled on the same Q-table and
+generator.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numba
 import numpy as np
 
 from rsrl.config import LearnerConfig
 from rsrl.grid import Grid
-from rsrl.reference import RuleError, RunResult, new_result, rule_action, run_episode
-from rsrl.rules import PAPER_RULES, NoBacktrack, Rule, TowardsGoal, as_chain
+from rsrl.reference import (
+    RuleError,
+    RunResult,
+    initial_q,
+    new_result,
+    rule_action,
+    run_episode,
+    trial_rules,
+)
+from rsrl.rules import (
+    PAPER_RULES,
+    NoBacktrack,
+    RandomMove,
+    Rule,
+    Tabu,
+    TowardsGoal,
+    WallFollow,
+    as_chain,
+    observe,
+    private_copy,
+    start_episode,
+)
 
-ENGINE_VERSION = "1"
+ENGINE_VERSION = "2"
 """Bump when a change alters any result for some seed: it is part of every cache key."""
 
 TOWARDS_GOAL = TowardsGoal.code
 NO_BACKTRACK = NoBacktrack.code
+WALL_FOLLOW = WallFollow.code
+TABU = Tabu.code
+RANDOM_MOVE = RandomMove.code
+LEFT_OF = np.array([2, 3, 1, 0], dtype=np.int64)
+RIGHT_OF = np.array([3, 2, 0, 1], dtype=np.int64)
+BACK_OF = np.array([1, 0, 3, 2], dtype=np.int64)
+# Episode memory: one row of `memory` per rule of the chain. Wall-follow keeps
+# (following 0/1, heading, hit distance) in its first three cells, tabu the visits per state.
+FOLLOWING, HEADING, HIT_DISTANCE = 0, 1, 2
+
+
+def new_memory(n_codes: int, n_states: int) -> np.ndarray:
+    """The scratch array of a chain of `n_codes` compiled rules on a map of `n_states`."""
+    return np.zeros((n_codes, n_states + 3), dtype=np.int64)
 
 
 @numba.njit(cache=True)
@@ -33,8 +71,84 @@ def _choose(k: int, rng: np.random.Generator) -> int:
 
 
 @numba.njit(cache=True)
-def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng):
-    for code in codes:
+def _distance(state, width, goal_x, goal_y):
+    return abs(goal_x - state % width) + abs(goal_y - state // width)
+
+
+@numba.njit(cache=True)
+def _goalward(next_state, width, goal_x, goal_y, state, rng):
+    """As `rsrl.rules._goalward`: a free goal-ward move or -1, and the preferred move."""
+    dx = goal_x - state % width
+    dy = goal_y - state // width
+    x_move = 3 if dx > 0 else 2
+    y_move = 0 if dy > 0 else 1
+    if abs(dx) > abs(dy):
+        preferred, other, other_is_goalward = x_move, y_move, dy != 0
+    else:
+        preferred, other, other_is_goalward = y_move, x_move, dx != 0
+    preferred_free = next_state[state, preferred] != state
+    other_free = other_is_goalward and next_state[state, other] != state
+    if abs(dx) == abs(dy) and preferred_free and other_free:
+        return (y_move if _choose(2, rng) == 0 else x_move), preferred
+    if preferred_free:
+        return preferred, preferred
+    return (other if other_free else -1), preferred
+
+
+@numba.njit(cache=True)
+def _wall_follow(next_state, width, goal_x, goal_y, state, rng, memory):
+    distance = _distance(state, width, goal_x, goal_y)
+    if memory[FOLLOWING] == 1 and distance < memory[HIT_DISTANCE]:
+        memory[FOLLOWING] = 0
+    if memory[FOLLOWING] == 0:
+        move, preferred = _goalward(next_state, width, goal_x, goal_y, state, rng)
+        if move >= 0:
+            return move
+        memory[FOLLOWING] = 1
+        memory[HIT_DISTANCE] = distance
+        memory[HEADING] = RIGHT_OF[preferred]
+    heading = memory[HEADING]
+    for turn in (LEFT_OF[heading], heading, RIGHT_OF[heading], BACK_OF[heading]):
+        if next_state[state, turn] != state:
+            memory[HEADING] = turn
+            return turn
+    return -1
+
+
+@numba.njit(cache=True)
+def _tabu(next_state, width, goal_x, goal_y, state, rng, visits):
+    fewest = -1
+    for a in range(4):
+        following = next_state[state, a]
+        if following != state and (fewest < 0 or visits[following] < fewest):
+            fewest = visits[following]
+    nearest = -1
+    for a in range(4):
+        following = next_state[state, a]
+        if following != state and visits[following] == fewest:
+            distance = _distance(following, width, goal_x, goal_y)
+            if nearest < 0 or distance < nearest:
+                nearest = distance
+    options = np.empty(4, dtype=np.int64)
+    n_options = 0
+    for a in range(4):
+        following = next_state[state, a]
+        if (
+            following != state
+            and visits[following] == fewest
+            and _distance(following, width, goal_x, goal_y) == nearest
+        ):
+            options[n_options] = a
+            n_options += 1
+    if n_options == 0:
+        return -1
+    return options[_choose(n_options, rng)]
+
+
+@numba.njit(cache=True)
+def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng, memory):
+    for i in range(len(codes)):
+        code = codes[i]
         if code == TOWARDS_GOAL:
             if blocked_count[state] != 0:
                 continue
@@ -65,14 +179,66 @@ def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state,
                     n_options += 1
             if n_options > 0:
                 return options[_choose(n_options, rng)]
+        if code == WALL_FOLLOW:
+            action = _wall_follow(next_state, width, goal_x, goal_y, state, rng, memory[i])
+            if action >= 0:
+                return action
+        if code == TABU:
+            action = _tabu(next_state, width, goal_x, goal_y, state, rng, memory[i])
+            if action >= 0:
+                return action
+        if code == RANDOM_MOVE:
+            return _choose(4, rng)
     return -1
+
+
+@numba.njit(cache=True)
+def _start_episode(codes, memory, start):
+    """Reset the episode memory of each rule of the chain (as their `reset` methods do)."""
+    for i in range(len(codes)):
+        if codes[i] == WALL_FOLLOW:
+            memory[i, FOLLOWING] = 0
+        elif codes[i] == TABU:
+            memory[i, :] = 0
+            memory[i, start] = 1
+
+
+@numba.njit(cache=True)
+def _observe(codes, memory, following):
+    """Tell each rule of the chain the step just taken (as their `observe` methods do)."""
+    for i in range(len(codes)):
+        if codes[i] == TABU:
+            memory[i, following] += 1
+
+
+@numba.njit(cache=True)
+def _greedy_route_length(next_state, q, start, goal):
+    """As `rsrl.reference.greedy_route_length`."""
+    n_states = next_state.shape[0]
+    seen = np.zeros(n_states, dtype=np.bool_)
+    seen[start] = True
+    state = start
+    steps = 0
+    while state != goal:
+        if steps >= n_states:
+            return -1
+        best = 0
+        for a in range(1, 4):
+            if q[state, a] > q[state, best]:
+                best = a
+        state = next_state[state, best]
+        steps += 1
+        if seen[state]:
+            return -1
+        seen[state] = True
+    return steps
 
 
 @numba.njit(cache=True)
 def _run_episodes(
     next_state, blocked_count, width, start, goal, codes,
     first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
-    rng, q, steps_out, returns_out, reached_out, truncated_out,
+    rng, memory, q, steps_out, returns_out, reached_out, truncated_out,
 ):  # fmt: skip
     """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
     goal_x = goal % width
@@ -85,11 +251,14 @@ def _run_episodes(
         prev = -1
         steps = 0
         total = 0.0
+        if shallow:
+            _start_episode(codes, memory, start)
         while True:
             if shallow:
                 action = _rule_action(
-                    codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng
-                )
+                    codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng,
+                    memory,
+                )  # fmt: skip
                 if action < 0:
                     return state
             elif rng.random() < epsilon:
@@ -103,6 +272,8 @@ def _run_episodes(
                         n_ties += 1
                 action = ties[_choose(n_ties, rng)]
             following = next_state[state, action]
+            if shallow:
+                _observe(codes, memory, following)
             steps += 1
             terminal = following == goal
             if terminal:
@@ -127,7 +298,9 @@ def _run_episodes(
 
 
 @numba.njit(cache=True)
-def _rule_walks(next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng):
+def _rule_walks(
+    next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng, memory
+):  # fmt: skip
     """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing state."""
     goal_x = goal % width
     goal_y = goal // width
@@ -136,14 +309,16 @@ def _rule_walks(next_state, blocked_count, width, start, goal, codes, n_walks, m
         state = start
         prev = -1
         steps = 0
+        _start_episode(codes, memory, start)
         while state != goal and steps <= max_steps:
             action = _rule_action(
-                codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng
+                codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng, memory
             )
             if action < 0:
                 return lengths, state
             prev = state
             state = next_state[state, action]
+            _observe(codes, memory, state)
             steps += 1
         lengths[walk] = steps
     return lengths, -1
@@ -158,10 +333,12 @@ def run_fast(
 ) -> RunResult:
     """One run, as `rsrl.reference.run_reference`, on the compiled loop."""
     n_episodes = config.ep_rule + episodes
-    result = new_result(n_episodes, grid.n_states)
+    result = new_result(n_episodes, initial_q(grid, config))
+    rules = trial_rules(config, rules)
     codes = as_chain(rules).codes()
     first = 0
     if codes is None:
+        rules = private_copy(rules)
         for index in range(config.ep_rule):
             result.record(index, run_episode(grid, config, result.q, rng, rules))
         first, codes = config.ep_rule, ()
@@ -169,12 +346,13 @@ def run_fast(
         grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
         np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
         config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
-        config.r_learn_step, config.max_steps, rng,
+        config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
         result.q, result.steps, result.returns, result.reached_goal, result.truncated,
     )  # fmt: skip
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
-    return result
+    route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
+    return replace(result, route_length=int(route))
 
 
 def rule_walk_lengths(
@@ -195,7 +373,7 @@ def rule_walk_lengths(
         return _python_walks(grid, rng, n_walks, cap, rules)
     lengths, failed_state = _rule_walks(
         grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-        np.asarray(codes, dtype=np.int64), n_walks, cap, rng,
+        np.asarray(codes, dtype=np.int64), n_walks, cap, rng, new_memory(len(codes), grid.n_states),
     )  # fmt: skip
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
@@ -205,12 +383,15 @@ def rule_walk_lengths(
 def _python_walks(
     grid: Grid, rng: np.random.Generator, n_walks: int, cap: int, rules: Rule
 ) -> np.ndarray:
+    rules = private_copy(rules)
     lengths = np.empty(n_walks, dtype=np.int64)
     for walk in range(n_walks):
         state, prev, steps = grid.start_state, -1, 0
+        start_episode(rules, grid)
         while state != grid.goal_state and steps <= cap:
             action = rule_action(rules, grid, state, prev, rng)
             prev, state = state, int(grid.next_state[state, action])
+            observe(rules, prev, action, state)
             steps += 1
         lengths[walk] = steps
     return lengths

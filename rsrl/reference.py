@@ -15,19 +15,34 @@ Semantics (SPEC §1), shared exactly by the fast engine in `rsrl.engine`:
 * ε-greedy draws ``u = rng.random()`` every step; if ``u < ε`` a uniformly random action
   (blocked ones included), otherwise a greedy one, ties broken uniformly at random. Every choice
   among ``k > 1`` candidates draws one more double (see `rsrl.rules.choose`).
+* Rules that keep episode memory are reset at each shallow trial's start and told every step
+  (see `rsrl.rules`); each run works on its own copy of them.
+* The baselines differ only in the trial policy or the initial Q-table: random-trials takes
+  uniformly random actions (blocked ones included, one draw each) in its `ep_rule` trials;
+  heuristic-init and optimistic-init start from `initial_q` (every other method from zeros).
+* After the last episode, `route_length` is the length of the greedy route of the final Q from
+  the start (`greedy_route_length`), -1 when that route never reaches the goal.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from rsrl.config import LearnerConfig
 from rsrl.grid import Grid
-from rsrl.rules import PAPER_RULES, Rule, choose
-
-ALL_ACTIONS = (0, 1, 2, 3)
+from rsrl.rules import (
+    ALL_ACTIONS,
+    PAPER_RULES,
+    RANDOM_TRIALS,
+    Rule,
+    choose,
+    goal_distance,
+    observe,
+    private_copy,
+    start_episode,
+)
 
 
 class RuleError(RuntimeError):
@@ -36,13 +51,15 @@ class RuleError(RuntimeError):
 
 @dataclass(frozen=True)
 class RunResult:
-    """Per-episode outcomes of one run (all `ep_rule + episodes` episodes) and its final Q."""
+    """Per-episode outcomes of one run (all `ep_rule + episodes` episodes), its final Q and the
+    length of the final Q's greedy route (-1: it does not reach the goal)."""
 
     steps: np.ndarray
     returns: np.ndarray
     reached_goal: np.ndarray
     truncated: np.ndarray
     q: np.ndarray
+    route_length: int = -1
 
     def record(self, index: int, outcome: tuple[int, float, bool, bool]) -> None:
         """Store episode `index`'s (steps, return, reached_goal, truncated)."""
@@ -54,15 +71,57 @@ class RunResult:
         ) = outcome
 
 
-def new_result(n_episodes: int, n_states: int) -> RunResult:
-    """Zeroed output arrays for a run of `n_episodes` on a map of `n_states`."""
+def new_result(n_episodes: int, q: np.ndarray) -> RunResult:
+    """Zeroed output arrays for a run of `n_episodes` that starts from the Q-table `q`."""
     return RunResult(
         steps=np.zeros(n_episodes, dtype=np.int64),
         returns=np.zeros(n_episodes, dtype=np.float64),
         reached_goal=np.zeros(n_episodes, dtype=bool),
         truncated=np.zeros(n_episodes, dtype=bool),
-        q=np.zeros((n_states, 4), dtype=np.float64),
+        q=q,
     )
+
+
+def initial_q(grid: Grid, config: LearnerConfig) -> np.ndarray:
+    """The Q-table a run of `config` starts from.
+
+    heuristic-init: ``Q0(s, a) = -κ·d(s')`` with `s'` the cell that `a` reaches from `s` (`s`
+    itself when the move is blocked), `d` the Manhattan distance to the goal and κ
+    `config.heuristic_scale`; the greedy policy of Q0 heads for the goal. Starting from this
+    table is equivalent to learning from zeros with rewards shaped by the potential of the
+    state-action pair, which leaves the optimal policy unchanged. optimistic-init: every entry
+    `config.q_init`. Every other method: zeros.
+    """
+    if config.method == "heuristic-init":
+        distance = np.array([goal_distance(grid, s) for s in range(grid.n_states)], dtype=float)
+        return -config.heuristic_scale * distance[grid.next_state]
+    if config.method == "optimistic-init":
+        return np.full((grid.n_states, 4), config.q_init, dtype=np.float64)
+    return np.zeros((grid.n_states, 4), dtype=np.float64)
+
+
+def trial_rules(config: LearnerConfig, rules: Rule) -> Rule:
+    """The policy of the trial episodes: uniform random moves for random-trials, else `rules`."""
+    return RANDOM_TRIALS if config.method == "random-trials" else rules
+
+
+def greedy_route_length(grid: Grid, q: np.ndarray) -> int:
+    """Steps of the greedy route of `q` from the start to the goal (ties: the first action).
+
+    -1 when the route never gets there: it revisits a cell (a loop, or a blocked move) or has
+    taken `grid.n_states` steps. The same route as `rsrl.runs.greedy_path`.
+    """
+    state, seen = grid.start_state, {grid.start_state}
+    steps = 0
+    while state != grid.goal_state:
+        if steps >= grid.n_states:
+            return -1
+        state = int(grid.next_state[state, int(np.argmax(q[state]))])
+        steps += 1
+        if state in seen:
+            return -1
+        seen.add(state)
+    return steps
 
 
 def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
@@ -99,12 +158,16 @@ def run_episode(
     goal = grid.goal_state
     state, prev = grid.start_state, -1
     steps, total = 0, 0.0
+    if rules is not None:
+        start_episode(rules, grid)
     while True:
         if rules is not None:
             action = rule_action(rules, grid, state, prev, rng)
         else:
             action = epsilon_greedy(q[state], config.epsilon, rng)
         following = int(grid.next_state[state, action])
+        if rules is not None:
+            observe(rules, state, action, following)
         steps += 1
         terminal = following == goal
         reward = config.r_goal if terminal else step_reward
@@ -127,10 +190,11 @@ def run_reference(
     rng: np.random.Generator,
     rules: Rule = PAPER_RULES,
 ) -> RunResult:
-    """One run: `config.ep_rule` shallow trials with `rules`, then `episodes` learning episodes."""
+    """One run: `config.ep_rule` trials (with `rules` for rsrl), then `episodes` learning ones."""
     n_episodes = config.ep_rule + episodes
-    result = new_result(n_episodes, grid.n_states)
+    result = new_result(n_episodes, initial_q(grid, config))
+    rules = private_copy(trial_rules(config, rules))
     for index in range(n_episodes):
         phase_rules = rules if index < config.ep_rule else None
         result.record(index, run_episode(grid, config, result.q, rng, phase_rules))
-    return result
+    return replace(result, route_length=greedy_route_length(grid, result.q))

@@ -25,11 +25,14 @@ Engine = Callable[[Grid, LearnerConfig, int, np.random.Generator, Rule], RunResu
 
 OUTCOME_COLUMNS: tuple[str, ...] = (
     "seed", "episode", "phase", "steps", "return", "reached_goal", "truncated", "shortest_path",
+    "final_route_length",
 )  # fmt: skip
 EPISODE_COLUMNS: tuple[str, ...] = ("experiment", "config_id", "map", *PARAMETERS, *OUTCOME_COLUMNS)
 """Columns of an episode table, in order: the labels, every learner parameter (`PARAMETERS`),
-then the outcomes of each episode and `shortest_path` (L* of the map, so that each table
-carries what its analysis needs)."""
+then the outcomes of each episode, `shortest_path` (L* of the map, so that each table carries
+what its analysis needs) and `final_route_length`: the length of the greedy route of the run's
+final Q-table from the start (-1 when it does not reach the goal), the same on every row of
+the run."""
 _ARROW_TYPES = {float: pa.float64(), int: pa.int64()}
 
 
@@ -47,24 +50,33 @@ class Labels:
 
 
 OUTCOMES = ("steps", "returns", "reached_goal", "truncated")
+"""The per-episode outcomes of a chunk, arrays of shape (runs, episodes)."""
+RUN_OUTCOMES = ("route_length",)
+"""The per-run outcomes of a chunk, arrays of shape (runs,)."""
 
 
 @dataclass(frozen=True)
 class Chunk:
-    """Per-episode outcomes of consecutive runs `seeds`: arrays of shape (runs, episodes)."""
+    """Outcomes of consecutive runs `seeds`: per episode (`OUTCOMES`, shape (runs, episodes))
+    and per run (`RUN_OUTCOMES`, shape (runs,): the final greedy route's length, -1 if it does
+    not reach the goal)."""
 
     seeds: range
     steps: np.ndarray
     returns: np.ndarray
     reached_goal: np.ndarray
     truncated: np.ndarray
+    route_length: np.ndarray
 
     @staticmethod
     def join(chunks: Sequence[Chunk]) -> Chunk:
         """Consecutive chunks as one."""
         return Chunk(
             seeds=range(chunks[0].seeds.start, chunks[-1].seeds.stop),
-            **{name: np.concatenate([getattr(c, name) for c in chunks]) for name in OUTCOMES},
+            **{
+                name: np.concatenate([getattr(c, name) for c in chunks])
+                for name in (*OUTCOMES, *RUN_OUTCOMES)
+            },
         )
 
 
@@ -87,6 +99,7 @@ def run_chunk(
     return Chunk(
         seeds=seeds,
         **{name: np.array([getattr(r, name) for r in results]).reshape(shape) for name in OUTCOMES},
+        route_length=np.array([r.route_length for r in results], dtype=np.int64),
     )
 
 
@@ -125,6 +138,7 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
         "reached_goal": chunk.reached_goal.reshape(-1).astype(bool, copy=False),
         "truncated": chunk.truncated.reshape(-1).astype(bool, copy=False),
         "shortest_path": np.full(n_rows, grid.shortest_path, dtype=np.int64),
+        "final_route_length": np.repeat(chunk.route_length.astype(np.int64), n_episodes),
     }
     return pa.table({name: columns[name] for name in EPISODE_COLUMNS})
 

@@ -4,7 +4,8 @@ A registry file has ``[base.MAP]`` tables (a map's base parameters, the paper's 
 map_a and map_b) and ``[[experiment]]`` entries, each with a `name`, a `title` and `panels`.
 A panel names a `map` (a bundled name, or a file relative to the registry file), may `set`
 parameters on top of the map's base and `vary` parameters over lists of values (their Cartesian
-product). ``method = "qlearning"`` implies ``ep_rule = 0`` unless ep_rule is set or varied.
+product). A method without a trial phase (``qlearning``, ``heuristic-init``,
+``optimistic-init``) implies ``ep_rule = 0`` unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
 (``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
@@ -23,7 +24,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rsrl.config import FIELD_NAMES, ConfigError, LearnerConfig
+from rsrl.config import FIELD_NAMES, TRIAL_METHODS, ConfigError, LearnerConfig
 from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
 
 PAPER_REGISTRY = "paper.toml"
@@ -79,7 +80,7 @@ def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
     """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
     bases = paper_bases()
     base = bases.get(map_name, bases[FALLBACK_BASE_MAP])
-    return base if method == "rsrl" else base.with_changes(method=method, ep_rule=0)
+    return base if method in TRIAL_METHODS else base.with_changes(method=method, ep_rule=0)
 
 
 def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
@@ -202,7 +203,7 @@ def _panel(
     for values in itertools.product(*(vary[n] for n in names)):
         swept = tuple(zip(names, values, strict=True))
         changes = {**fixed, **dict(swept)}
-        if changes.get("method") == "qlearning" and "ep_rule" not in changes:
+        if changes.get("method", "rsrl") not in TRIAL_METHODS and "ep_rule" not in changes:
             changes["ep_rule"] = 0
         label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
         try:
