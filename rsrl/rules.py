@@ -70,9 +70,16 @@ def observe(rule: Rule, state: int, action: int, next_state: int) -> None:
         seen(state, action, next_state)
 
 
+def keeps_memory(rule: Rule) -> bool:
+    """True when `rule` (or a rule of its chain) keeps memory over an episode."""
+    if isinstance(rule, RuleChain):
+        return any(keeps_memory(member) for member in rule.rules)
+    return hasattr(rule, "reset")
+
+
 def private_copy(rule: Rule) -> Rule:
     """A copy of `rule` for one run if it keeps episode memory, else `rule` itself."""
-    return copy.deepcopy(rule) if hasattr(rule, "reset") else rule
+    return copy.deepcopy(rule) if keeps_memory(rule) else rule
 
 
 @dataclass(frozen=True)

@@ -9,20 +9,35 @@ from conftest import TINY_MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rsrl.config import LearnerConfig
+from rsrl.config import TRIAL_METHODS, LearnerConfig
 from rsrl.engine import rule_walk_lengths, run_fast
 from rsrl.experiments.registry import base_config
 from rsrl.grid import MapError, load_map, parse_map
 from rsrl.reference import RuleError, run_reference
 from rsrl.rules import DOWN, PAPER_RULES, RuleChain
-from rsrl.runs import run_generator
+from rsrl.rulespec import resolve_rules
+from rsrl.runs import greedy_path, run_generator
 
-FIELDS = ("steps", "returns", "reached_goal", "truncated", "q")
+FIELDS = ("steps", "returns", "reached_goal", "truncated", "q", "route_length")
 
 
 def assert_identical(a, b):
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+METHOD_CASES = [
+    ("rsrl", "wall-follow"),
+    ("rsrl", "tabu"),
+    ("random-trials", "paper"),
+    ("heuristic-init", "paper"),
+    ("optimistic-init", "paper"),
+]
+
+
+def method_config(method, rules, ep_rule, **changes):
+    trials = method in TRIAL_METHODS
+    return LearnerConfig(method=method, rules=rules, ep_rule=ep_rule if trials else 0, **changes)
 
 
 CONFIGS = [
@@ -41,18 +56,48 @@ def test_engine_equals_reference_on_tiny_maps(tiny_grid, config):
         assert_identical(actual, expected)
 
 
+def route_of_greedy_path(grid, q):
+    path = greedy_path(grid, q)
+    return len(path) - 1 if path[-1] == grid.goal else -1
+
+
+@pytest.mark.parametrize("case", METHOD_CASES, ids=lambda case: "/".join(case))
+def test_methods_and_memory_rules_compiled_equal_reference_on_tiny_maps(tiny_grid, case):
+    for run in range(2):
+        config = method_config(*case, ep_rule=4, epsilon=0.1, max_steps=200)
+        rule = resolve_rules(config.rules)
+        expected = run_reference(tiny_grid, config, 20, run_generator(5, run), rule)
+        actual = run_fast(tiny_grid, config, 20, run_generator(5, run), rule)
+        assert_identical(actual, expected)
+        assert actual.route_length == route_of_greedy_path(tiny_grid, actual.q)
+
+
+PAPER_CASES = [("rsrl", "paper"), ("qlearning", "paper")]
+
+
 @pytest.mark.parametrize("name", ["map_a", "map_b"])
-@pytest.mark.parametrize("method", ["rsrl", "qlearning"])
-def test_engine_equals_reference_on_the_bundled_maps(name, method):
+@pytest.mark.parametrize("case", PAPER_CASES + METHOD_CASES, ids=lambda case: "/".join(case))
+def test_engine_equals_reference_on_the_bundled_maps(name, case):
     grid = load_map(name)
-    config = base_config(name, method).with_changes(max_steps=3000)
-    if method == "rsrl":
+    method, rules = case
+    config = base_config(name, method).with_changes(max_steps=3000, rules=rules)
+    if method in TRIAL_METHODS:
         config = config.with_changes(ep_rule=10)
-    expected = run_reference(grid, config, 25, run_generator(11, 0))
-    actual = run_fast(grid, config, 25, run_generator(11, 0))
+    rule = resolve_rules(rules)
+    expected = run_reference(grid, config, 25, run_generator(11, 0), rule)
+    actual = run_fast(grid, config, 25, run_generator(11, 0), rule)
     assert_identical(actual, expected)
     assert (actual.steps[actual.truncated] == config.max_steps).all()
     assert (actual.steps[~actual.truncated] <= config.max_steps).all()
+    assert actual.route_length == route_of_greedy_path(grid, actual.q)
+    assert actual.route_length == -1 or actual.route_length >= grid.shortest_path
+
+
+def test_heuristic_init_learns_the_shortest_route_of_map_a_at_once():
+    grid = load_map("map_a")
+    config = base_config("map_a", "heuristic-init")
+    routes = [run_fast(grid, config, 20, run_generator(0, i)).route_length for i in range(5)]
+    assert routes == [grid.shortest_path] * 5
 
 
 def test_engine_leaves_the_generator_where_the_reference_does():
@@ -142,11 +187,77 @@ def test_engine_agrees_with_an_independent_implementation(text, epsilon, ep_rule
         method=method, alpha=0.4, epsilon=epsilon, gamma=0.9, ep_rule=ep_rule, max_steps=60
     )
     ours = run_fast(grid, config, 8, run_generator(seed, 0))
-    theirs, q = independent.run(
+    theirs = independent.run(
         text, 0.4, epsilon, 0.9, ep_rule, 8, 1000.0, 1.0, -1.0, 60, run_generator(seed, 0)
     )
+    assert_agrees_with_independent(grid, ours, theirs)
+
+
+def assert_agrees_with_independent(grid, ours, theirs):
+    episodes, q, route = theirs
     assert list(zip(ours.steps, ours.returns, ours.reached_goal, ours.truncated, strict=True)) == [
-        tuple(t) for t in theirs
+        tuple(t) for t in episodes
     ]
+    assert len(q) == ours.q.size
     for (cell, action), value in q.items():
         assert ours.q[grid.state(cell), action] == value
+    assert ours.route_length == route
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    text=random_maps(),
+    case=st.sampled_from(METHOD_CASES),
+    epsilon=st.sampled_from([0.0, 0.1, 0.5]),
+    ep_rule=st.integers(1, 4),
+    seed=st.integers(0, 2**32),
+)
+def test_methods_and_memory_rules_equal_in_all_three_implementations(
+    text, case, epsilon, ep_rule, seed
+):
+    method, rules = case
+    grid = parse_map(text)
+    config = method_config(
+        method, rules, ep_rule, alpha=0.4, epsilon=epsilon, gamma=0.9, max_steps=60,
+        **({"heuristic_scale": 2.5} if method == "heuristic-init" else {}),
+        **({"q_init": 50.0} if method == "optimistic-init" else {}),
+    )  # fmt: skip
+    rule = resolve_rules(rules)
+    ours = run_fast(grid, config, 8, run_generator(seed, 0), rule)
+    assert_identical(ours, run_reference(grid, config, 8, run_generator(seed, 0), rule))
+    theirs = independent.run(
+        text, 0.4, epsilon, 0.9, config.ep_rule, 8, 1000.0, 1.0, -1.0, 60,
+        run_generator(seed, 0), method=method, rules=rules, scale=2.5, q0=50.0,
+    )  # fmt: skip
+    assert_agrees_with_independent(grid, ours, theirs)
+
+
+@settings(max_examples=30, deadline=None)
+@given(text=random_maps(), rules=st.sampled_from(["wall-follow", "tabu"]), seed=st.integers(0, 99))
+def test_memory_rule_walks_compiled_equal_python(text, rules, seed):
+    grid = parse_map(text)
+    compiled = rule_walk_lengths(grid, run_generator(seed, 0), 5, rules=resolve_rules(rules))
+    python = rule_walk_lengths(grid, run_generator(seed, 0), 5, rules=as_user_code(rules))
+    np.testing.assert_array_equal(compiled, python)
+
+
+def as_user_code(spec):
+    """The built-in rule `spec` hidden behind a chain with a user rule, so it runs in Python."""
+
+    def never(grid, state, prev, rng):
+        return None
+
+    return RuleChain((never, *resolve_rules(spec).rules))
+
+
+@pytest.mark.parametrize("python", [False, True], ids=["compiled", "python"])
+def test_memory_rule_walks_hand_computed(python):
+    # Tabu: the start (0, 1) opens only downwards, away from the goal; there the start (visited
+    # once) loses to the unvisited cell on the right although it is nearer the goal: 8 steps.
+    pocket = parse_map("G..\n##.\nS#.\n...\n")
+    tabu = as_user_code("tabu") if python else resolve_rules("tabu")
+    assert list(rule_walk_lengths(pocket, run_generator(0, 0), 3, rules=tabu)) == [8, 8, 8]
+    # Wall-follow: down to the wall, left-handed round its end, then goal-ward: 8 steps.
+    wall = parse_map("..S..\n.....\n.###.\n.....\n..G..\n")
+    follow = as_user_code("wall-follow") if python else resolve_rules("wall-follow")
+    assert list(rule_walk_lengths(wall, run_generator(0, 0), 3, rules=follow)) == [8, 8, 8]

@@ -6,10 +6,17 @@ import numpy as np
 import pytest
 from conftest import ScriptedRng
 
-from rsrl.config import LearnerConfig
+from rsrl.config import ConfigError, LearnerConfig
 from rsrl.grid import parse_map
-from rsrl.reference import RuleError, epsilon_greedy, run_episode, run_reference
-from rsrl.rules import PAPER_RULES
+from rsrl.reference import (
+    RuleError,
+    epsilon_greedy,
+    greedy_route_length,
+    initial_q,
+    run_episode,
+    run_reference,
+)
+from rsrl.rules import PAPER_RULES, TABU_RULES
 
 STRIP = parse_map("SG\n")
 LINE = parse_map("S.G\n")
@@ -120,3 +127,111 @@ def test_greedy_path_follows_the_best_action_and_stops_on_a_loop():
     q[1] = [0.0, 0.0, 2.0, 0.0]  # the middle sends the agent back: a loop
     assert greedy_path(LINE, q) == [(0, 0), (1, 0), (0, 0)]
     assert greedy_path(LINE, np.zeros((3, 4)), max_length=3) == [(0, 0), (0, 0)]  # up: blocked
+
+
+def test_heuristic_init_is_minus_scale_times_the_distance_from_the_cell_each_action_reaches():
+    config = LearnerConfig(method="heuristic-init", ep_rule=0, heuristic_scale=0.5)
+    q = initial_q(LINE, config)  # S.G: distances 2, 1, 0; only right and left ever move
+    np.testing.assert_array_equal(
+        q,
+        [
+            [-1.0, -1.0, -1.0, -0.5],  # from S: blocked moves stay at distance 2
+            [-0.5, -0.5, -1.0, 0.0],  # the middle: left back to S, right into the goal
+            [0.0, 0.0, -0.5, 0.0],  # the goal's row is never used (terminal)
+        ],
+    )
+    grid = parse_map("..G\n.#.\nS..\n")  # goal (2, 2), start (0, 0), wall (1, 1)
+    q = initial_q(grid, config.with_changes(heuristic_scale=1.0))
+    # From the start (distance 4): up reaches (0, 1) at 3, right (1, 0) at 3, others stay.
+    np.testing.assert_array_equal(q[grid.start_state], [-3.0, -4.0, -4.0, -3.0])
+    # From (1, 0) up is the wall: it stays at distance 3.
+    np.testing.assert_array_equal(q[grid.state((1, 0))], [-3.0, -3.0, -4.0, -2.0])
+
+
+def test_optimistic_init_and_the_other_methods_start_from_constants():
+    config = LearnerConfig(method="optimistic-init", ep_rule=0, q_init=7.5)
+    np.testing.assert_array_equal(initial_q(LINE, config), np.full((3, 4), 7.5))
+    assert LearnerConfig(method="optimistic-init", ep_rule=0).q_init == 1000.0
+    for method, ep_rule in (("rsrl", 3), ("qlearning", 0), ("random-trials", 3)):
+        config = LearnerConfig(method=method, ep_rule=ep_rule)
+        np.testing.assert_array_equal(initial_q(LINE, config), np.zeros((3, 4)))
+
+
+def test_a_run_starts_from_the_methods_initial_q():
+    config = LearnerConfig(method="optimistic-init", ep_rule=0, alpha=0.5, gamma=0.9, q_init=10.0)
+    # All four tie at 10: draw 0.9 -> right to the middle; its best is 10: Q = 5 + 0.5*(-1 + 9).
+    # Then right again (0.9) into the goal: Q = 5 + 0.5*1000.
+    result = run_reference(LINE, config, episodes=1, rng=ScriptedRng([0.5, 0.9, 0.5, 0.9]))
+    assert result.q[0, 3] == pytest.approx(5.0 + 0.5 * (-1.0 + 0.9 * 10.0))
+    assert result.q[1, 3] == pytest.approx(5.0 + 500.0)
+    assert result.q[0, 0] == 10.0
+    # The start's untried moves keep their optimistic 10 > 9: the greedy route goes up, blocked.
+    assert result.route_length == -1
+
+
+def test_random_trials_take_uniform_actions_blocked_ones_included_with_the_rule_step_reward():
+    config = LearnerConfig(method="random-trials", alpha=0.5, gamma=0.9, ep_rule=1)
+    # One draw per step, action floor(4u): up (blocked, stays), right, right into the goal.
+    # The rules given are not used by this method.
+    result = run_reference(
+        LINE, config, episodes=0, rng=ScriptedRng([0.1, 0.9, 0.9]), rules=lambda *_: None
+    )
+    assert list(result.steps) == [3] and list(result.returns) == [1.0 + 1.0 + 1000.0]
+    expected = np.zeros((3, 4))
+    expected[0, 0] = 0.5 * 1.0
+    expected[0, 3] = 0.5 * 1.0
+    expected[1, 3] = 0.5 * 1000.0
+    np.testing.assert_array_equal(result.q, expected)
+
+
+def test_a_memory_rule_is_reset_at_every_shallow_trial():
+    # Tabu on S.G: the start's only free move is right, the middle's least visited is the goal.
+    config = LearnerConfig(ep_rule=3, rules="tabu")
+    result = run_reference(LINE, config, episodes=0, rng=ScriptedRng([]), rules=TABU_RULES)
+    assert list(result.steps) == [2, 2, 2]
+    assert TABU_RULES.rules[0].visits.size == 0  # the shared object was not touched
+
+
+def test_greedy_route_length_counts_steps_to_the_goal_and_minus_one_otherwise():
+    q = np.zeros((3, 4))
+    q[0, 3] = q[1, 3] = 1.0
+    assert greedy_route_length(LINE, q) == 2
+    q[1] = [0.0, 0.0, 2.0, 0.0]  # the middle sends the agent back: a loop
+    assert greedy_route_length(LINE, q) == -1
+    assert greedy_route_length(LINE, np.zeros((3, 4))) == -1  # up first: blocked, stays
+    q = np.zeros((3, 4))
+    q[0] = [1.0, 1.0, 1.0, 1.0]  # ties: the first action (up), blocked
+    assert greedy_route_length(LINE, q) == -1
+    q[0, 3] = 1.0 + 1e-12
+    q[1, 3] = 5.0
+    assert greedy_route_length(LINE, q) == 2
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"method": "heuristic-init", "ep_rule": 4}, "ep_rule = 4 with method heuristic-init"),
+        ({"method": "optimistic-init", "ep_rule": 1}, "ep_rule = 1 with method optimistic-init"),
+        ({"method": "rsrl", "q_init": 5.0}, "q_init = 5 with method rsrl; allowed: 1000"),
+        (
+            {"method": "qlearning", "ep_rule": 0, "heuristic_scale": 2.0},
+            "applies to method heuristic-init only",
+        ),
+        (
+            {"method": "heuristic-init", "ep_rule": 0, "heuristic_scale": -1.0},
+            "heuristic_scale = -1 is out of range; allowed: 0 <= heuristic_scale",
+        ),
+        (
+            {"method": "random"},
+            "method = 'random' is unknown; allowed: rsrl, qlearning, "
+            "random-trials, heuristic-init, optimistic-init",
+        ),
+    ],
+)
+def test_method_parameters_are_checked(changes, message):
+    with pytest.raises(ConfigError, match=message):
+        LearnerConfig(**changes)
+
+
+def test_random_trials_keep_a_trial_phase():
+    assert LearnerConfig(method="random-trials", ep_rule=40).ep_rule == 40
