@@ -26,8 +26,9 @@ METHOD_NAMES = {
     "optimistic-init": "optimistic init",
 }
 """How each method is named in figures and tables."""
-TRIAL_METHODS: tuple[str, ...] = ("rsrl", "random-trials")
-"""The methods with a trial phase of `ep_rule` episodes; every other one needs ``ep_rule = 0``."""
+RULE_PHASE_METHODS: tuple[str, ...] = ("rsrl", "random-trials")
+"""Methods whose first `ep_rule` episodes are trials (with the rules, or random walks for
+random-trials); the others have ep_rule 0."""
 METHOD_FIELDS = {"heuristic_scale": "heuristic-init", "q_init": "optimistic-init"}
 """Parameters that only one method uses: any other method refuses a value but the default."""
 
@@ -205,7 +206,7 @@ class LearnerConfig:
     def __post_init__(self) -> None:
         for name, parameter in PARAMETERS.items():
             object.__setattr__(self, name, parameter.check(getattr(self, name)))
-        if self.method not in TRIAL_METHODS and self.ep_rule != 0:
+        if self.method not in RULE_PHASE_METHODS and self.ep_rule != 0:
             raise ConfigError(
                 "ep_rule",
                 f"ep_rule = {self.ep_rule} with method {self.method}; allowed: 0 (no rule phase)",

@@ -9,7 +9,7 @@ from conftest import TINY_MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rsrl.config import TRIAL_METHODS, LearnerConfig
+from rsrl.config import RULE_PHASE_METHODS, LearnerConfig
 from rsrl.engine import rule_walk_lengths, run_fast
 from rsrl.experiments.registry import base_config
 from rsrl.grid import MapError, load_map, parse_map
@@ -36,7 +36,7 @@ METHOD_CASES = [
 
 
 def method_config(method, rules, ep_rule, **changes):
-    trials = method in TRIAL_METHODS
+    trials = method in RULE_PHASE_METHODS
     return LearnerConfig(method=method, rules=rules, ep_rule=ep_rule if trials else 0, **changes)
 
 
@@ -81,7 +81,7 @@ def test_engine_equals_reference_on_the_bundled_maps(name, case):
     grid = load_map(name)
     method, rules = case
     config = base_config(name, method).with_changes(max_steps=3000, rules=rules)
-    if method in TRIAL_METHODS:
+    if method in RULE_PHASE_METHODS:
         config = config.with_changes(ep_rule=10)
     rule = resolve_rules(rules)
     expected = run_reference(grid, config, 25, run_generator(11, 0), rule)
