@@ -30,6 +30,9 @@ PARAMETER_FLAGS = {
     "r_rule_step": float,
     "r_learn_step": float,
     "max_steps": int,
+    "rules": str,
+    "heuristic_scale": float,
+    "q_init": float,
 }
 
 

@@ -12,6 +12,10 @@ import pandas as pd
 import pytest
 
 from rsrl.cli import main
+from rsrl.config import FIELD_NAMES, LearnerConfig
+from rsrl.engine import run_fast
+from rsrl.grid import load_map
+from rsrl.rulespec import resolve_rules
 from rsrl.runs import EPISODE_COLUMNS, run_generator
 from rsrl.store import read_metadata
 
@@ -98,6 +102,15 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         (["--jobs", "0"], "--jobs = 0 is out of range; allowed: jobs >= 1"),
         (["--method", "sarsa"], "argument --method: invalid choice: 'sarsa'"),
         (["--method", "qlearning", "--ep-rule", "5"], "ep_rule = 5 with method qlearning"),
+        (
+            ["--method", "heuristic-init", "--ep-rule", "3"],
+            "ep_rule = 3 with method heuristic-init",
+        ),
+        (["--q-init", "5"], "--q-init: q_init = 5 with method rsrl; allowed: 1000 (q_init applies"),
+        (
+            ["--method", "optimistic-init", "--heuristic-scale", "3"],
+            "heuristic_scale = 3 with method optimistic-init",
+        ),
         (["--alpha", "abc"], "argument --alpha: invalid float value: 'abc'"),
         (["--name", "../x"], "--name = '../x' is not a plain file name"),
         (["--root-seed", "-1"], "--root-seed = -1 is out of range"),
@@ -173,9 +186,38 @@ def test_rsrl_run_on_a_new_map_agrees_with_an_independent_implementation(tmp_pat
                  "--ep-rule", "5", "--epsilon", "0.1", "--out", str(tmp_path)]) == 0  # fmt: skip
     table = pd.read_parquet(tmp_path / "new_rsrl.parquet")
     for seed, rows in table.groupby("seed"):
-        theirs, _ = independent.run(
+        theirs, _, route = independent.run(
             text, 0.6, 0.1, 0.95, 5, 25, 1000.0, 1.0, -1.0, 10_000, run_generator(0, int(seed))
         )
         ours = list(zip(rows["steps"], rows["return"], rows["reached_goal"], rows["truncated"],
                         strict=True))  # fmt: skip
         assert ours == [tuple(t) for t in theirs]
+        assert (rows["final_route_length"] == route).all()
+
+
+@pytest.mark.parametrize(
+    ("args", "method", "ep_rule", "rules"),
+    [
+        (["--method", "random-trials"], "random-trials", 40, "paper"),  # map_a's Table I Ep_rule
+        (["--method", "heuristic-init", "--heuristic-scale", "2"], "heuristic-init", 0, "paper"),
+        (["--method", "optimistic-init", "--q-init", "50"], "optimistic-init", 0, "paper"),
+        (["--rules", "tabu"], "rsrl", 40, "tabu"),
+        (["--rules", "wall-follow", "--ep-rule", "3"], "rsrl", 3, "wall-follow"),
+    ],
+)
+def test_baselines_and_memory_rules_run_from_the_command_line(
+    tmp_path, args, method, ep_rule, rules
+):
+    assert main(["run", "--map", "map_a", "--seeds", "2", "--episodes", "15", "--max-steps",
+                 "400", "--name", "x", "--out", str(tmp_path), *args]) == 0  # fmt: skip
+    table = pd.read_parquet(tmp_path / "x.parquet")
+    assert (table["method"] == method).all() and (table["ep_rule"] == ep_rule).all()
+    assert (table["rules"] == rules).all()
+    assert (table["phase"] == "rule").sum() == 2 * ep_rule
+    stored = read_metadata(tmp_path / "x.parquet")["configurations"][f"x/map_a/{method}"]
+    learner = LearnerConfig(**{k: v for k, v in stored.items() if k in FIELD_NAMES})
+    grid = load_map("map_a")
+    for seed, rows in table.groupby("seed"):
+        result = run_fast(grid, learner, 15, run_generator(0, int(seed)), resolve_rules(rules))
+        assert rows["steps"].tolist() == result.steps.tolist()
+        assert (rows["final_route_length"] == result.route_length).all()

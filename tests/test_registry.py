@@ -156,3 +156,26 @@ def test_non_utf8_files_and_two_maps_with_one_name_are_refused(tmp_path: Path):
 def test_an_unknown_experiment_name_is_refused():
     with pytest.raises(RegistryError, match="unknown experiment 'fig9'; allowed: fig2, fig3, fig4"):
         select(load_registry(), ["fig9"])
+
+
+def test_a_sweep_over_the_baselines_and_the_memory_rules(tmp_path: Path):
+    (tmp_path / "room.txt").write_text(USER_MAP)
+    sweep = tmp_path / "baselines.toml"
+    sweep.write_text(
+        "[base.room]\nep_rule = 7\n"
+        '[[experiment]]\nname = "b"\n'
+        'panels = [{ map = "room.txt", set = { rules = "tabu" }, vary = { method = ["rsrl", '
+        '"random-trials", "heuristic-init", "optimistic-init"] } }, '
+        '{ map = "room.txt", set = { method = "optimistic-init", q_init = 20.0 } }]\n'
+    )
+    learners = [c.learner for c in load_registry([sweep])["b"].configurations]
+    assert [(c.method, c.ep_rule, c.rules) for c in learners] == [
+        ("rsrl", 7, "tabu"), ("random-trials", 7, "tabu"), ("heuristic-init", 0, "tabu"),
+        ("optimistic-init", 0, "tabu"), ("optimistic-init", 0, "paper"),
+    ]  # fmt: skip
+    assert learners[-1].q_init == 20.0
+    sweep.write_text(
+        '[[experiment]]\nname = "b"\npanels = [{ map = "room.txt", set = { q_init = 20.0 } }]\n'
+    )
+    with pytest.raises(RegistryError, match="q_init = 20 with method rsrl"):
+        load_registry([sweep])

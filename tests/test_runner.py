@@ -10,13 +10,18 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 import rsrl.runner as runner
+from rsrl.cache import Cache
 from rsrl.cli import main
+from rsrl.config import LearnerConfig
 from rsrl.experiments.registry import load_registry, select
+from rsrl.grid import parse_map
 from rsrl.runner import Settings, run_experiments
+from rsrl.runs import Chunk, run_chunk
 from rsrl.store import read_metadata
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
@@ -201,3 +206,23 @@ def test_only_rsrls_own_temporaries_of_dead_processes_are_removed(sweep, tmp_pat
     run_experiments(experiments(sweep, ["other"]), settings(out, seeds=2, episodes=2))
     assert all(path.read_text() == "keep" for path in mine)
     assert alive.exists() and not dead.exists()
+
+
+def test_the_cache_keeps_each_runs_route_length_and_checks_its_shape(tmp_path, capsys):
+    grid = parse_map(ROOM)
+    config = LearnerConfig(ep_rule=3)
+    chunk = run_chunk(grid, config, range(2, 5), 10)
+    assert chunk.route_length.shape == (3,)
+    cache = Cache(tmp_path)
+    cache.save("k", chunk)
+    loaded = cache.load("k", range(2, 5), 13)
+    assert loaded.route_length.tolist() == chunk.route_length.tolist()
+    assert Chunk.join([loaded, run_chunk(grid, config, range(5, 6), 10)]).route_length.shape == (4,)
+    path = cache.path("k", range(2, 5))
+    with np.load(path) as stored:
+        arrays = {name: stored[name] for name in stored.files}
+    arrays["route_length"] = arrays["route_length"][:2]
+    with path.open("wb") as handle:
+        np.savez(handle, **arrays)
+    assert cache.load("k", range(2, 5), 13) is None
+    assert "is damaged" in capsys.readouterr().err
