@@ -5,6 +5,10 @@
 2. The plain-Python reference on the same kind of workload, and the ratio.
 3. Wall time and peak resident memory of a whole `rsrl run` process: 100 seeds x 600
    episodes of Q-learning on map_a, after one warm-up run so that compiled code is cached.
+4. Shallow trials only (Table I's Ep_rule on map_b, no learning episodes), marginal rate of
+   each built-in rule and of random-trials, and each against the paper's rules (the target:
+   the memory rules within 2x of the paper rules' speed).
+5. The learning phase of each method on map_a (600 episodes at Table I's parameters).
 """
 
 from __future__ import annotations
@@ -18,11 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rsrl.engine import run_fast
+from rsrl.engine import rule_walk_lengths, run_fast
 from rsrl.experiments.registry import base_config
 from rsrl.grid import load_map
 from rsrl.reference import run_reference
-from rsrl.runs import run_chunk
+from rsrl.rules import BUILTIN_RULES
+from rsrl.runs import run_chunk, run_generator
 
 
 def timed_steps(engine, grid, config, seeds: int, episodes: int) -> tuple[int, float]:
@@ -53,6 +58,78 @@ def whole_process(seeds: int, episodes: int) -> tuple[float, float]:
     return wall, peak_mb
 
 
+def cpu_steps(grid, config, runs: int, episodes: int) -> tuple[int, float]:
+    """Steps of `runs` runs and the CPU seconds they took (the machine is shared: CPU time is
+    what this process spent, whatever else runs beside it)."""
+    start = time.process_time()
+    chunk = run_chunk(grid, config, range(runs), episodes)
+    return int(chunk.steps.sum()), time.process_time() - start
+
+
+def trial_rate(grid, config, repeats: int = 5) -> float:
+    """Marginal steps per CPU second of the trial phase: Ep_rule against 10 x Ep_rule, four
+    runs, no learning episodes (so per-run costs cancel); the best of `repeats`."""
+    rates = []
+    for _ in range(repeats):
+        steps_small, time_small = cpu_steps(grid, config, 4, 0)
+        steps_large, time_large = cpu_steps(
+            grid, config.with_changes(ep_rule=10 * config.ep_rule), 4, 0
+        )
+        rates.append((steps_large - steps_small) / (time_large - time_small))
+    return max(rates)
+
+
+def learning_rate(grid, config, repeats: int = 5) -> float:
+    """Marginal steps per CPU second of whole runs: 30 runs against 5, the best of `repeats`."""
+    rates = []
+    for _ in range(repeats):
+        steps_small, time_small = cpu_steps(grid, config, 5, 600)
+        steps_large, time_large = cpu_steps(grid, config, 30, 600)
+        rates.append((steps_large - steps_small) / (time_large - time_small))
+    return max(rates)
+
+
+def shallow_trials(grid) -> None:
+    """Section 4: steps per second of the trial phase alone, per rule and for random-trials."""
+    base = base_config(grid.name)
+    cases = {f"rsrl, rules {name}": base.with_changes(rules=name) for name in BUILTIN_RULES}
+    cases["random-trials"] = base.with_changes(method="random-trials", max_steps=1000)
+    print(f"{grid.name} shallow trials only, Ep_rule {base.ep_rule} vs {10 * base.ep_rule}, "
+          "one job, CPU time")  # fmt: skip
+    rates = {}
+    for label, config in cases.items():
+        run_chunk(grid, config, range(1), 0)  # compile
+        rates[label] = trial_rate(grid, config)
+    paper = rates["rsrl, rules paper"]
+    for label, rate in rates.items():
+        print(f"  {label:28s} {rate / 1e6:8.1f} M steps/s   {paper / rate:5.2f}x the paper's time")
+    print(f"{grid.name} rule-only walks (rule_walk_lengths), one job, CPU time")
+    for name, rules in BUILTIN_RULES.items():
+        rule_walk_lengths(grid, run_generator(0, 0), 10, rules=rules)  # compile
+        rate = max(walk_rate(grid, rules) for _ in range(5))
+        print(f"  rules {name:22s} {rate / 1e6:8.1f} M steps/s")
+
+
+def walk_rate(grid, rules) -> float:
+    """Marginal steps per CPU second of rule-only walks: 5000 walks against 500."""
+    timings = []
+    for n_walks in (500, 5000):
+        start = time.process_time()
+        steps = int(rule_walk_lengths(grid, run_generator(0, 0), n_walks, rules=rules).sum())
+        timings.append((steps, time.process_time() - start))
+    return (timings[1][0] - timings[0][0]) / (timings[1][1] - timings[0][1])
+
+
+def learning_phase(grid) -> None:
+    """Section 5: steps per second of each method over 600 episodes (trials included)."""
+    print(f"{grid.name} each method at Table I's parameters, 600 episodes, one job, CPU time")
+    for method in ("rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init"):
+        config = base_config(grid.name, method)
+        run_chunk(grid, config, range(1), 1)  # compile
+        rate = learning_rate(grid, config)
+        print(f"  {method:28s} {rate / 1e6:8.1f} M steps/s")
+
+
 def main() -> None:
     grid = load_map("map_a")
     config = base_config("map_a", "qlearning")
@@ -68,6 +145,8 @@ def main() -> None:
     print(f"whole `rsrl run` process, 100 seeds x 600 episodes ({steps / 1e6:.1f} M steps)")
     print(f"  wall time (compiled code cached) {wall:6.2f} s")
     print(f"  peak resident memory             {peak_mb:6.0f} MB")
+    shallow_trials(load_map("map_b"))
+    learning_phase(grid)
 
 
 if __name__ == "__main__":

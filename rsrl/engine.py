@@ -71,15 +71,20 @@ def _choose(k: int, rng: np.random.Generator) -> int:
 
 
 @numba.njit(cache=True)
-def _distance(state, width, goal_x, goal_y):
-    return abs(goal_x - state % width) + abs(goal_y - state // width)
+def _goal_offsets(n_states, width, goal):
+    """The goal's offsets (dx, dy) from each state, computed once (no division per step)."""
+    goal_dx = np.empty(n_states, dtype=np.int64)
+    goal_dy = np.empty(n_states, dtype=np.int64)
+    for state in range(n_states):
+        goal_dx[state] = goal % width - state % width
+        goal_dy[state] = goal // width - state // width
+    return goal_dx, goal_dy
 
 
-@numba.njit(cache=True)
-def _goalward(next_state, width, goal_x, goal_y, state, rng):
-    """As `rsrl.rules._goalward`: a free goal-ward move or -1, and the preferred move."""
-    dx = goal_x - state % width
-    dy = goal_y - state // width
+@numba.njit(cache=True, inline="always")
+def _goalward(next_state, dx, dy, state, rng):
+    """As `rsrl.rules._goalward` for the goal at (dx, dy) from `state`: a free goal-ward move
+    or -1, and the preferred move."""
     x_move = 3 if dx > 0 else 2
     y_move = 0 if dy > 0 else 1
     if abs(dx) > abs(dy):
@@ -95,49 +100,49 @@ def _goalward(next_state, width, goal_x, goal_y, state, rng):
     return (other if other_free else -1), preferred
 
 
-@numba.njit(cache=True)
-def _wall_follow(next_state, width, goal_x, goal_y, state, rng, memory):
-    distance = _distance(state, width, goal_x, goal_y)
-    if memory[FOLLOWING] == 1 and distance < memory[HIT_DISTANCE]:
-        memory[FOLLOWING] = 0
-    if memory[FOLLOWING] == 0:
-        move, preferred = _goalward(next_state, width, goal_x, goal_y, state, rng)
+@numba.njit(cache=True, inline="always")
+def _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, row):
+    """As `rsrl.rules.WallFollow`, its memory in `memory[row]` (FOLLOWING, HEADING, HIT_DISTANCE).
+
+    Rows are indexed in place, not sliced: a slice would count references at every step."""
+    dx = goal_dx[state]
+    dy = goal_dy[state]
+    distance = abs(dx) + abs(dy)
+    if memory[row, FOLLOWING] == 1 and distance < memory[row, HIT_DISTANCE]:
+        memory[row, FOLLOWING] = 0
+    if memory[row, FOLLOWING] == 0:
+        move, preferred = _goalward(next_state, dx, dy, state, rng)
         if move >= 0:
             return move
-        memory[FOLLOWING] = 1
-        memory[HIT_DISTANCE] = distance
-        memory[HEADING] = RIGHT_OF[preferred]
-    heading = memory[HEADING]
+        memory[row, FOLLOWING] = 1
+        memory[row, HIT_DISTANCE] = distance
+        memory[row, HEADING] = RIGHT_OF[preferred]
+    heading = memory[row, HEADING]
     for turn in (LEFT_OF[heading], heading, RIGHT_OF[heading], BACK_OF[heading]):
         if next_state[state, turn] != state:
-            memory[HEADING] = turn
+            memory[row, HEADING] = turn
             return turn
     return -1
 
 
-@numba.njit(cache=True)
-def _tabu(next_state, width, goal_x, goal_y, state, rng, visits):
-    fewest = -1
-    for a in range(4):
-        following = next_state[state, a]
-        if following != state and (fewest < 0 or visits[following] < fewest):
-            fewest = visits[following]
-    nearest = -1
-    for a in range(4):
-        following = next_state[state, a]
-        if following != state and visits[following] == fewest:
-            distance = _distance(following, width, goal_x, goal_y)
-            if nearest < 0 or distance < nearest:
-                nearest = distance
-    options = np.empty(4, dtype=np.int64)
+@numba.njit(cache=True, inline="always")
+def _tabu(next_state, goal_dx, goal_dy, state, rng, memory, row, options):
+    """As `rsrl.rules.Tabu`, in one pass: candidates with the least (visits, distance); the
+    visits in `memory[row]`."""
     n_options = 0
+    fewest = 0
+    nearest = 0
     for a in range(4):
         following = next_state[state, a]
-        if (
-            following != state
-            and visits[following] == fewest
-            and _distance(following, width, goal_x, goal_y) == nearest
-        ):
+        if following == state:
+            continue
+        count = memory[row, following]
+        distance = abs(goal_dx[following]) + abs(goal_dy[following])
+        if n_options == 0 or count < fewest or (count == fewest and distance < nearest):
+            fewest, nearest = count, distance
+            options[0] = a
+            n_options = 1
+        elif count == fewest and distance == nearest:
             options[n_options] = a
             n_options += 1
     if n_options == 0:
@@ -145,15 +150,19 @@ def _tabu(next_state, width, goal_x, goal_y, state, rng, visits):
     return options[_choose(n_options, rng)]
 
 
-@numba.njit(cache=True)
-def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng, memory):
+@numba.njit(cache=True, inline="always")
+def _rule_action(
+    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory, options
+):  # fmt: skip
+    """The chain's action in `state`, or -1; `options` is a scratch array of 4, `goal_dx` and
+    `goal_dy` the goal's offsets from each state (`_goal_offsets`)."""
     for i in range(len(codes)):
         code = codes[i]
         if code == TOWARDS_GOAL:
             if blocked_count[state] != 0:
                 continue
-            dx = goal_x - state % width
-            dy = goal_y - state // width
+            dx = goal_dx[state]
+            dy = goal_dy[state]
             x_move = 3 if dx > 0 else 2
             y_move = 0 if dy > 0 else 1
             if abs(dx) > abs(dy):
@@ -171,7 +180,6 @@ def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state,
             if n_free == 1:
                 return only
             n_options = 0
-            options = np.empty(4, dtype=np.int64)
             for a in range(4):
                 following = next_state[state, a]
                 if following != state and following != prev:
@@ -180,11 +188,11 @@ def _rule_action(codes, next_state, blocked_count, width, goal_x, goal_y, state,
             if n_options > 0:
                 return options[_choose(n_options, rng)]
         if code == WALL_FOLLOW:
-            action = _wall_follow(next_state, width, goal_x, goal_y, state, rng, memory[i])
+            action = _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, i)
             if action >= 0:
                 return action
         if code == TABU:
-            action = _tabu(next_state, width, goal_x, goal_y, state, rng, memory[i])
+            action = _tabu(next_state, goal_dx, goal_dy, state, rng, memory, i, options)
             if action >= 0:
                 return action
         if code == RANDOM_MOVE:
@@ -209,6 +217,12 @@ def _observe(codes, memory, following):
     for i in range(len(codes)):
         if codes[i] == TABU:
             memory[i, following] += 1
+
+
+@numba.njit(cache=True)
+def _observes(codes):
+    """True when a rule of the chain needs to be told each step (tabu)."""
+    return (codes == TABU).any()
 
 
 @numba.njit(cache=True)
@@ -241,9 +255,9 @@ def _run_episodes(
     rng, memory, q, steps_out, returns_out, reached_out, truncated_out,
 ):  # fmt: skip
     """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
-    goal_x = goal % width
-    goal_y = goal // width
-    ties = np.empty(4, dtype=np.int64)
+    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
+    observing = _observes(codes)
+    candidates = np.empty(4, dtype=np.int64)
     for index in range(first, last):
         shallow = index < ep_rule
         step_reward = r_rule_step if shallow else r_learn_step
@@ -256,8 +270,8 @@ def _run_episodes(
         while True:
             if shallow:
                 action = _rule_action(
-                    codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng,
-                    memory,
+                    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+                    candidates,
                 )  # fmt: skip
                 if action < 0:
                     return state
@@ -268,11 +282,11 @@ def _run_episodes(
                 n_ties = 0
                 for a in range(4):
                     if q[state, a] == best:
-                        ties[n_ties] = a
+                        candidates[n_ties] = a
                         n_ties += 1
-                action = ties[_choose(n_ties, rng)]
+                action = candidates[_choose(n_ties, rng)]
             following = next_state[state, action]
-            if shallow:
+            if shallow and observing:
                 _observe(codes, memory, following)
             steps += 1
             terminal = following == goal
@@ -302,9 +316,9 @@ def _rule_walks(
     next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng, memory
 ):  # fmt: skip
     """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing state."""
-    goal_x = goal % width
-    goal_y = goal // width
+    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
     lengths = np.empty(n_walks, dtype=np.int64)
+    options = np.empty(4, dtype=np.int64)
     for walk in range(n_walks):
         state = start
         prev = -1
@@ -312,8 +326,9 @@ def _rule_walks(
         _start_episode(codes, memory, start)
         while state != goal and steps <= max_steps:
             action = _rule_action(
-                codes, next_state, blocked_count, width, goal_x, goal_y, state, prev, rng, memory
-            )
+                codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+                options,
+            )  # fmt: skip
             if action < 0:
                 return lengths, state
             prev = state
