@@ -13,6 +13,7 @@ from rsrl.config import RULE_PHASE_METHODS, LearnerConfig
 from rsrl.engine import rule_walk_lengths, run_fast
 from rsrl.experiments.registry import base_config
 from rsrl.grid import MapError, load_map, parse_map
+from rsrl.mapstats import walk_lengths
 from rsrl.reference import RuleError, run_reference
 from rsrl.rules import DOWN, PAPER_RULES, RuleChain
 from rsrl.rulespec import resolve_rules
@@ -261,3 +262,22 @@ def test_memory_rule_walks_hand_computed(python):
     wall = parse_map("..S..\n.....\n.###.\n.....\n..G..\n")
     follow = as_user_code("wall-follow") if python else resolve_rules("wall-follow")
     assert list(rule_walk_lengths(wall, run_generator(0, 0), 3, rules=follow)) == [8, 8, 8]
+
+
+@pytest.mark.parametrize("spec", ["wall-follow", "tabu"])
+def test_memory_rules_in_python_trials_equal_the_compiled_ones(spec):
+    grid = load_map("map_b")
+    config = base_config("map_b").with_changes(rules=spec, ep_rule=15, max_steps=2000)
+    compiled = run_fast(grid, config, 5, run_generator(2, 0), resolve_rules(spec))
+    python = run_fast(grid, config, 5, run_generator(2, 0), as_user_code(spec))
+    assert_identical(compiled, python)
+
+
+@pytest.mark.parametrize("spec", ["wall-follow", "tabu"])
+def test_rule_walk_w_is_the_first_shallow_trial_of_run_w(spec):
+    grid = load_map("map_b")
+    config = base_config("map_b").with_changes(rules=spec, ep_rule=1)
+    walks = walk_lengths(grid, n_walks=4, rules=resolve_rules(spec))
+    trials = [run_fast(grid, config, 0, run_generator(0, w), resolve_rules(spec)).steps[0]
+              for w in range(4)]  # fmt: skip
+    assert list(walks) == trials
