@@ -502,7 +502,8 @@ def check_needs_more(
                     f"{claim.harder} {best[claim.harder]:g}",
                     f"the cheapest {claim.parameter} on {claim.harder} (fewest {count} to the "
                     f"{endpoint} endpoint, restricted mean) is larger than on {claim.easier}.",
-                    f"bootstrap share of each {claim.parameter} in {grid}: {claim.easier} "
+                    f"bootstrap share of each {claim.parameter} in "
+                    f"[{', '.join(f'{v:g}' for v in grid)}]: {claim.easier} "
                     f"{_shares(easy)}, {claim.harder} {_shares(hard)}; P(larger) = {later:.3f}, "
                     f"P(smaller) = {earlier:.3f}",
                 )

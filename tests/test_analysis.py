@@ -227,11 +227,18 @@ def runs_table(
     method: str = "rsrl",
     learn_episodes: int = 100,
     mean_return: list[float] | None = None,
+    settling: list[float] | None = None,
+    route_excess: list[float] | None = None,
     **parameters: float,
 ) -> pd.DataFrame:
-    """A run table as `run_convergence` gives, one run per value (NaN: censored)."""
+    """A run table as `run_convergence` gives, one run per value (NaN: censored).
+
+    The settling endpoint is the near-optimal one unless `settling` gives it.
+    """
     episode = np.array(episodes, dtype=float)
     converged = ~np.isnan(episode)
+    settle = episode if settling is None else np.array(settling, dtype=float)
+    extra = {} if route_excess is None else {"route_excess": route_excess}
     config = {"alpha": 0.5, "epsilon": 0.01, "gamma": 0.95, "ep_rule": 40, **parameters}
     return pd.DataFrame(
         {
@@ -253,6 +260,10 @@ def runs_table(
             "learn_episodes": learn_episodes,
             "mean_return": mean_return if mean_return is not None else 900.0,
             "final_return": 990.0,
+            "settled": ~np.isnan(settle),
+            "settling_episode": settle,
+            "steps_to_settling": settle * 100,
+            **extra,
         }
     )
 
@@ -358,6 +369,11 @@ def test_convergence_table_columns_and_swept_parameter():
         "ci_low",
         "ci_high",
         "final_return",
+        "settled_fraction",
+        "median_settling_episode",
+        "settling_ci_low",
+        "settling_ci_high",
+        "mean_total_steps",
     ]
     assert list(table.parameter) == ["alpha", "alpha", "method", "method"]
     assert list(table.value) == [0.4, 0.6, "rsrl", "qlearning"]

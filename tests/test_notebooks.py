@@ -22,8 +22,9 @@ from rsrl.runner import Settings, run_experiments
 
 NOTEBOOKS = sorted(paths.NOTEBOOKS.glob("*.ipynb"))
 GOLDEN = Path(__file__).parent / "golden"
-"""The tables of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200 bootstrap
-replicates) as the implementation before the generic pipeline wrote them."""
+"""The convergence table of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200
+bootstrap replicates) as the implementation before the generic pipeline wrote it (its columns
+must stay the same; later columns are added after them)."""
 
 
 def test_every_report_has_its_notebook_and_none_has_outputs():
@@ -68,8 +69,10 @@ def test_each_report_renders_with_figures_and_without_code(rendered: Path, name:
 
 def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig2 = (rendered / "fig2_learning_rate.html").read_text()
-    assert "converged_fraction" in fig2 and "Claim C2" in fig2
-    assert "C2 on map_a: " in fig2 and "C2 on map_b: " in fig2
+    assert "converged_fraction" in fig2 and "settled_fraction" in fig2
+    assert "C2 on map_a, near-optimal, learning episodes: " in fig2
+    assert "C2 on map_b, settling, steps incl. shallow trials: " in fig2
+    assert "Kaplan–Meier" in fig2
     table1 = (rendered / "table1.html").read_text()
     assert "R_rule-step" in table1 and "median convergence episode" in table1
     fig1 = (rendered / "fig1_maps.html").read_text()
@@ -82,10 +85,11 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
-    assert set(claims["claim"]) == {"C2", "C3", "C4", "C5"}
-    assert set(claims["verdict"]) <= {"reproduced", "not reproduced"}
+    assert set(claims["claim"]) == {"C2", "C2 (all converge)", "C3", "C4", "C5"}
+    assert set(claims["verdict"]) <= {"reproduced", "contradicted", "inconclusive"}
+    assert set(claims["endpoint"]) >= {"near-optimal", "settling", "mean-return", "route-excess"}
     sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")
-    assert list(sensitivity.columns[:2]) == ["claim", "map"]
+    assert list(sensitivity.columns[:4]) == ["claim", "map", "endpoint", "count"]
     assert len(sensitivity) == len(claims)
     assert (sensitivity["tolerance 1.1"].to_numpy() == claims["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")
@@ -100,7 +104,10 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
     for name in PAPER_REPORTS:
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
-    assert index.count("<tr class=") == len(pd.read_csv(rendered / "tables" / "claims.csv"))
+    rows = pd.read_csv(rendered / "tables" / "claims.csv")
+    shown = sum(index.count(f"<td class='{v}'>") for v in rows["verdict"].unique())
+    summary_cells = rows.groupby(["claim", "map"]).size().sum()
+    assert shown >= len(rows) + summary_cells - 1  # every row, and the summary's cells
 
 
 def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path):
@@ -138,19 +145,17 @@ def test_export_and_report_refuse_bad_names_and_unreadable_files(tiny_data, tmp_
     assert not (tmp_path / "e").exists() and not (tmp_path / "r").exists()
 
 
-def test_the_paper_tables_are_those_of_the_implementation_before_the_generic_pipeline(tmp_path):
+def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_pipeline(
+    tmp_path,
+):
     data = tmp_path / "data"
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
     experiments = select(load_registry(), ["all"])
     run_experiments(experiments, settings)
     report.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
-    for name in ("claims.csv", "claims_sensitivity.csv", "convergence.csv"):
-        new = pd.read_csv(tmp_path / "tables" / name)
-        old = pd.read_csv(GOLDEN / name)
-        if name == "claims.csv":  # the figure caption named its panels once: "Panel (a) ..."
-            pd.testing.assert_frame_equal(new, old)
-        else:
-            pd.testing.assert_frame_equal(new, old, check_exact=False, rtol=1e-12)
+    new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
+    old = pd.read_csv(GOLDEN / "convergence.csv")
+    pd.testing.assert_frame_equal(new[old.columns], old, check_exact=False, rtol=1e-12)
 
 
 def test_fresh_pages_and_tables_are_not_recomputed(tiny_data: Path, rendered: Path, capfd):
@@ -246,7 +251,8 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
         assert "Ep_rule" in heatmap and "(b) maze" in heatmap
         assert "over alpha × ep_rule" in page
     else:
-        assert "G1 on maze:" in page and "Discount factor on a maze" in page
+        assert "G1 on maze, settling, learning episodes:" in page
+        assert "Discount factor on a maze" in page
 
 
 def test_user_experiments_join_the_tables_and_the_index(user_sweeps: Path):
@@ -260,7 +266,7 @@ def test_user_experiments_join_the_tables_and_the_index(user_sweeps: Path):
     assert set(convergence["experiment"]) == {"discount", "grid2"}
     assert len(convergence) == 2 + 8
     claims = pd.read_csv(user_sweeps / "reports" / "tables" / "claims.csv")
-    assert list(claims["claim"]) == ["G1"]
+    assert set(claims["claim"]) == {"G1"} and len(claims) == 2 * 3  # endpoints × counts
     index = _run_in(user_sweeps, "report", "--index", "--experiments", "sweeps.toml")
     assert index.returncode == 0, index.stderr
     page = (user_sweeps / "reports" / "index.html").read_text()
