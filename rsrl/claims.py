@@ -16,10 +16,10 @@ claims and most a user would write:
 
 A time claim is decided under both endpoints (near-optimal and settling) and three counts
 (learning episodes, episodes including shallow trials, environment steps including them). Every
-row's two one-sided p-values (the claim, and its opposite) are Holm-corrected together with all
-the other rows of the table, and the verdict is *reproduced*, *contradicted* or *inconclusive*
-(`rsrl.stats.verdicts`). docs/statistics.md states every test. Nothing here reads files or runs
-experiments.
+row's two one-sided p-values (the claim, and its opposite) are Holm-corrected together with the
+other rows of its experiment's claims, and the verdict is *reproduced*, *contradicted* or
+*inconclusive* (`rsrl.stats.verdicts`). docs/statistics.md states every test. Nothing here
+reads files or runs experiments.
 """
 
 from __future__ import annotations
@@ -71,13 +71,17 @@ class TrendClaim:
 
 @dataclass(frozen=True)
 class NeedsMoreClaim:
-    """Map `harder` needs more `parameter` than map `easier`: a larger cost-optimal value."""
+    """`harder` needs more `parameter` than `easier`: a larger cost-optimal value.
+
+    `easier` and `harder` are values of `by`: two maps (the default), or e.g. two rules.
+    """
 
     id: str
     experiment: str
     parameter: str
     easier: str
     harder: str
+    by: str = "map"
     text: str = ""
 
 
@@ -455,10 +459,10 @@ def check_needs_more(
     P(harder's choice > easier's) is the support. p_supports = 1 − that probability and
     p_opposes = 1 − P(harder's choice < easier's): bootstrap p-values.
     """
-    maps = set(runs["map"])
-    if claim.easier not in maps or claim.harder not in maps:
+    groups = set(runs[claim.by])
+    if claim.easier not in groups or claim.harder not in groups:
         return []
-    arms = {name: _arms(runs[runs["map"] == name], claim.parameter, None)
+    arms = {name: _arms(runs[runs[claim.by] == name], claim.parameter, None)
             for name in (claim.easier, claim.harder)}  # fmt: skip
     grids = {name: [arm.value for arm in found] for name, found in arms.items()}
     if grids[claim.easier] != grids[claim.harder]:
@@ -488,7 +492,7 @@ def check_needs_more(
             rows.append(
                 _Test(
                     claim.id,
-                    f"{claim.easier} vs {claim.harder}",
+                    _needs_more_label(claim, runs),
                     endpoint,
                     count,
                     "cost-optimal value, bootstrap over seeds",
@@ -509,6 +513,14 @@ def check_needs_more(
                 )
             )
     return rows
+
+
+def _needs_more_label(claim: NeedsMoreClaim, runs: pd.DataFrame) -> str:
+    """The row's `map`: "map_a vs map_b", or "map_b: paper vs wall-follow" within a map."""
+    if claim.by == "map":
+        return f"{claim.easier} vs {claim.harder}"
+    maps = ", ".join(sorted(set(runs["map"])))
+    return f"{maps}: {claim.by} {claim.easier} vs {claim.harder}"
 
 
 def _shares(shares: np.ndarray) -> str:
@@ -538,19 +550,23 @@ def claims_table(
 ) -> pd.DataFrame:
     """Every claim decided on `runs`, one row per claim, map, endpoint and count (`Row`).
 
-    The rows' one-sided p-values are Holm-corrected together (the family is this table); a
-    claim whose experiment is not in `runs` gets no row.
+    The rows' one-sided p-values are Holm-corrected together within each experiment (the
+    family is an experiment's claim rows, so a sweep's report and this table agree); a claim
+    whose experiment is not in `runs` gets no row.
     """
     boot = {"n_boot": n_boot, "seed": seed}
-    tested = [row for claim in claims for row in check(runs, claim, boot)]
+    tested = [(claim.experiment, row) for claim in claims for row in check(runs, claim, boot)]
     columns = [f.name for f in fields(Row)]
     if not tested:
         return pd.DataFrame(columns=columns)
-    frame = pd.DataFrame([asdict(row) for row in tested])
-    corrected = stats.verdicts(frame["p_supports"], frame["p_opposes"], alpha)
-    frame["p_supports_holm"] = corrected["p_supports_holm"].to_numpy()
-    frame["p_opposes_holm"] = corrected["p_opposes_holm"].to_numpy()
-    frame["verdict"] = corrected["verdict"].to_numpy()
+    frame = pd.DataFrame([asdict(row) for _, row in tested])
+    family = np.array([experiment for experiment, _ in tested])
+    for name in dict.fromkeys(family):
+        rows = family == name
+        corrected = stats.verdicts(frame["p_supports"][rows], frame["p_opposes"][rows], alpha)
+        frame.loc[rows, "p_supports_holm"] = corrected["p_supports_holm"].to_numpy()
+        frame.loc[rows, "p_opposes_holm"] = corrected["p_opposes_holm"].to_numpy()
+        frame.loc[rows, "verdict"] = corrected["verdict"].to_numpy()
     for column in ("wins", "losses", "undecidable"):
         frame[column] = frame[column].astype("Int64")
     return frame[columns]

@@ -27,6 +27,7 @@ from rsrl.rulespec import RuleSpecError
 
 EXIT_BAD_INPUT = 2
 DATA, REPORTS = Path("data"), Path("reports")
+DEFAULT_SEEDS = 100
 """Default folders, relative to the working directory."""
 
 
@@ -81,7 +82,9 @@ def build_parser() -> Parser:
         _add_parameter(learner, parameter)
     run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
     run.add_argument("--root-seed", type=int, default=None, help="root of the seeds (default 0)")
-    run.add_argument("--seeds", type=int, default=100, help="runs per configuration (100)")
+    run.add_argument(
+        "--seeds", type=int, default=None, help="runs per configuration (the experiment's, or 100)"
+    )
     run.add_argument("--episodes", type=int, default=600, help="learning episodes per run (600)")
     run.add_argument("--jobs", type=int, default=None,
                      help="processes (default: all cores; 1 with --map)")  # fmt: skip
@@ -208,7 +211,8 @@ def _run(args: argparse.Namespace) -> int:
     from rsrl.experiments.registry import load_registry, select, single
     from rsrl.runner import BACKENDS, Settings, run_experiments, total_steps
 
-    check_run_size(args.seeds, args.episodes)
+    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    check_run_size(seeds, args.episodes)
     if args.backend not in BACKENDS:
         raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
     if args.scheduler is not None and args.backend != "dask":
@@ -238,12 +242,15 @@ def _run(args: argparse.Namespace) -> int:
         experiments = select(load_registry(args.experiments), args.experiment)
         jobs = default_jobs() if args.jobs is None else args.jobs
     _check_whole("--jobs", jobs, 1)
-    for configuration in (c for e in experiments for c in e.configurations):
-        check_run_size(args.seeds, args.episodes, configuration.learner.ep_rule)
     settings = Settings(
-        seeds=args.seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.data,
+        seeds=seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.data,
         backend=args.backend, scheduler=args.scheduler, force=args.force,
+        override_seeds=args.seeds is not None,
     )  # fmt: skip
+    for configuration in (c for e in experiments for c in e.configurations):
+        check_run_size(
+            settings.seeds_of(configuration), args.episodes, configuration.learner.ep_rule
+        )
     written: list[Path] = []
     paths = run_experiments(experiments, settings, on_written=written.append)
     for path in paths:

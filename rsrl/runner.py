@@ -64,6 +64,14 @@ class Settings:
     scheduler: str | None = None
     force: bool = False
     progress: bool | None = None
+    override_seeds: bool = False
+    """Use `seeds` even for experiments that declare their own number of runs."""
+
+    def seeds_of(self, configuration: Configuration) -> int:
+        """How many runs `configuration` gets: its experiment's own, unless overridden."""
+        if configuration.seeds is None or self.override_seeds:
+            return self.seeds
+        return configuration.seeds
 
 
 def seed_chunks(n_seeds: int, size: int = SEEDS_PER_UNIT) -> list[range]:
@@ -76,7 +84,7 @@ def plan(configurations: Sequence[Configuration], settings: Settings) -> list[Un
     units: dict[tuple[str, int], Unit] = {}
     for configuration in configurations:
         key = _key(configuration, settings)
-        for seeds in seed_chunks(settings.seeds):
+        for seeds in seed_chunks(settings.seeds_of(configuration)):
             units.setdefault(
                 (key, seeds.start), Unit(key, configuration.grid, configuration.learner, seeds)
             )
@@ -205,7 +213,7 @@ def _load_chunks(
     key = _key(configuration, settings)
     n_episodes = configuration.learner.ep_rule + settings.episodes
     chunks = []
-    for seeds in seed_chunks(settings.seeds):
+    for seeds in seed_chunks(settings.seeds_of(configuration)):
         chunk = computed.get((key, seeds.start)) or cache.load(key, seeds, n_episodes)
         if chunk is None:  # damaged since it was written: recompute it now
             chunk = run_chunk(
@@ -259,7 +267,8 @@ def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
         for c in experiment.configurations
     }
     maps = {c.grid.name: c.grid.text for c in experiment.configurations}
-    identity = {"configurations": configurations, "seeds": settings.seeds}
+    seeds = settings.seeds_of(experiment.configurations[0])
+    identity = {"configurations": configurations, "seeds": seeds}
     table_key = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
     return {
         "experiment": experiment.name,
@@ -268,7 +277,7 @@ def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
         "configurations": configurations,
         "maps": maps,
         "root_seed": settings.root_seed,
-        "seeds": settings.seeds,
+        "seeds": seeds,
         "episodes": settings.episodes,
         "shortest_paths": {c.grid.name: c.grid.shortest_path for c in experiment.configurations},
         "table_key": table_key,

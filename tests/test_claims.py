@@ -130,7 +130,7 @@ def test_a_value_claim_on_the_mean_return_and_on_the_route():
     assert set(opposite.verdict) == {"contradicted"}
 
 
-def test_holm_correction_spans_every_row_of_the_table():
+def test_holm_correction_spans_the_rows_of_each_experiment():
     runs = pd.concat(
         [
             sweep("alpha", [0.4, 0.5, 0.6], episodes_by([20, 15, 10]), experiment="fig2"),
@@ -139,11 +139,13 @@ def test_holm_correction_spans_every_row_of_the_table():
     )
     table = claims.claims_table(runs, PAPER_CLAIMS, n_boot=100)
     assert set(table.claim) == {"C2", "C2 (all converge)", "C5"}
-    raw = np.concatenate([table.p_supports, table.p_opposes])
-    holm = np.concatenate([table.p_supports_holm, table.p_opposes_holm])
-    smallest = np.argmin(raw)
-    assert holm[smallest] == pytest.approx(min(1.0, raw[smallest] * len(raw)))
-    assert (holm >= raw - 1e-15).all()
+    for claim_ids in (("C2", "C2 (all converge)"), ("C5",)):  # fig2's rows, fig5's rows
+        rows = table[table.claim.isin(claim_ids)]
+        raw = np.concatenate([rows.p_supports, rows.p_opposes])
+        holm = np.concatenate([rows.p_supports_holm, rows.p_opposes_holm])
+        smallest = np.argmin(raw)
+        assert holm[smallest] == pytest.approx(min(1.0, raw[smallest] * len(raw)))
+        assert (holm >= raw - 1e-15).all()
 
 
 def ep_grid(easy_medians, hard_medians, grid=(10, 50, 100)) -> pd.DataFrame:

@@ -106,7 +106,7 @@ def test_a_user_map_without_a_base_starts_from_map_a(tmp_path: Path):
         ("[[experiment]]\nname = 'x'\nfigure = 2\npanels = [{ map = 'map_a' }]",
          "experiment 1: unknown key 'figure'; allowed: name, title, description, panels"),
         ("[[experiment]]\nname = 'x'\npanels = [{ map = 'map_a', sweep = {} }]",
-         "unknown key 'sweep'; allowed: map, set, vary"),
+         "unknown key 'sweep'; allowed: map, family, set, vary"),
         ("[base.map_a]\nep_rule = 2.5\n", "[base.map_a]: ep_rule = 2.5 is not a whole number"),
         ("[[experiment]]\nname = 'x'\npanels = [{ map = 'map_a' }, { map = 'map_a' }]",
          "has configuration 'x/map_a/base' twice"),

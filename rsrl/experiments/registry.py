@@ -30,14 +30,30 @@ from pathlib import Path
 from typing import Any
 
 from rsrl.claims import ClaimError, ClaimSpec, claim_from_mapping
-from rsrl.config import FIELD_NAMES, RULE_PHASE_METHODS, ConfigError, LearnerConfig
+from rsrl.config import (
+    FIELD_NAMES,
+    MAX_SEEDS,
+    RULE_PHASE_METHODS,
+    ConfigError,
+    LearnerConfig,
+    check_count,
+)
 from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
+from rsrl.mapgen import (
+    MANIFEST,
+    MapFamily,
+    MapGenerationError,
+    generate_maps,
+    load_family,
+    write_family,
+)
 
 BUILTIN_REGISTRY = "paper.toml"
 """The built-in registry file, in the package `rsrl.paper`."""
 PARAMETERS = FIELD_NAMES
-EXPERIMENT_KEYS = ("name", "title", "description", "panels")
-PANEL_KEYS = ("map", "set", "vary")
+EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
+PANEL_KEYS = ("map", "family", "set", "vary")
+FAMILY_FOLDER_KEY = "folder"
 EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
 
@@ -55,6 +71,8 @@ class Configuration:
     grid: Grid
     learner: LearnerConfig
     swept: tuple[tuple[str, Any], ...]
+    seeds: int | None = None
+    """The experiment's own number of runs (``seeds = N`` in its entry); None: the run's."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +140,8 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise RegistryError(f"{source}: not valid TOML ({error})") from None
-    _only_keys(source, "the file", data, ("base", "experiment", "claim"))
+    _only_keys(source, "the file", data, ("base", "experiment", "claim", "map_family"))
+    families = _families(source, data.get("map_family", []), base_dir)
     bases = builtin_bases() if source != BUILTIN_REGISTRY else {}
     base_tables = data.get("base", {})
     if not isinstance(base_tables, Mapping):
@@ -152,8 +171,23 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
         configurations: list[Configuration] = []
         for number, panel in enumerate(panels, start=1):
             configurations.extend(
-                _panel(source, f"experiment {name!r} panel {number}", name, panel, bases, base_dir)
+                _panel(
+                    source,
+                    f"experiment {name!r} panel {number}",
+                    name,
+                    panel,
+                    bases,
+                    base_dir,
+                    families,
+                )
             )
+        own_seeds = entry.get("seeds")
+        if own_seeds is not None:
+            try:
+                check_count("seeds", own_seeds, minimum=1, maximum=MAX_SEEDS)
+            except ConfigError as error:
+                raise RegistryError(f"{source}: experiment {name!r}: {error}") from None
+            configurations = [replace(c, seeds=own_seeds) for c in configurations]
         _check_map_names(source, configurations)
         ids = [c.config_id for c in configurations]
         duplicate = next((i for i, n in Counter(ids).items() if n > 1), None)
@@ -206,21 +240,13 @@ def _panel(
     panel: Any,
     bases: Mapping[str, LearnerConfig],
     base_dir: Path | None,
+    families: Mapping[str, list[Grid]],
 ) -> list[Configuration]:
+    """The configurations of one panel: each map (one, or each of a family) × each combination."""
     if not isinstance(panel, Mapping):
         raise RegistryError(f"{source}: {where} is not a table")
     _only_keys(source, where, panel, PANEL_KEYS)
-    map_spec = panel.get("map")
-    if not isinstance(map_spec, str):
-        raise RegistryError(
-            f"{source}: {where} needs a map: one of {', '.join(BUNDLED_MAPS)} or a file"
-        )
-    if map_spec not in BUNDLED_MAPS and base_dir is not None:
-        map_spec = str(base_dir / map_spec)
-    try:
-        grid = load_map(map_spec)
-    except MapError as error:
-        raise RegistryError(f"{source}: {where}: {error}") from None
+    grids = _panel_maps(source, where, panel, base_dir, families)
     fixed, vary = panel.get("set", {}), panel.get("vary", {})
     for key, table in (("set", fixed), ("vary", vary)):
         if not isinstance(table, Mapping):
@@ -233,30 +259,105 @@ def _panel(
     for key, values in vary.items():
         if not isinstance(values, list) or not values:
             raise RegistryError(f"{source}: {where}: vary.{key} must be a non-empty list")
-    base = bases.get(grid.name, LearnerConfig())
     names = list(vary)
     configurations = []
-    for values in itertools.product(*(vary[n] for n in names)):
-        swept = tuple(zip(names, values, strict=True))
-        changes = {**fixed, **dict(swept)}
-        method = changes.get("method", base.method)
-        if method not in RULE_PHASE_METHODS and "ep_rule" not in changes:
-            changes["ep_rule"] = 0
-        label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
-        try:
-            learner = base.with_changes(**changes)
-        except ConfigError as error:
-            raise RegistryError(f"{source}: {where} ({label}): {error}") from None
-        configurations.append(
-            Configuration(
-                experiment=experiment,
-                config_id=f"{experiment}/{grid.name}/{label}",
-                grid=grid,
-                learner=learner,
-                swept=swept,
+    for grid in grids:
+        base = bases.get(grid.name, LearnerConfig())
+        for values in itertools.product(*(vary[n] for n in names)):
+            swept = tuple(zip(names, values, strict=True))
+            changes = {**fixed, **dict(swept)}
+            method = changes.get("method", base.method)
+            if method not in RULE_PHASE_METHODS and "ep_rule" not in changes:
+                changes["ep_rule"] = 0
+            label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
+            try:
+                learner = base.with_changes(**changes)
+            except ConfigError as error:
+                raise RegistryError(f"{source}: {where} ({label}): {error}") from None
+            configurations.append(
+                Configuration(
+                    experiment=experiment,
+                    config_id=f"{experiment}/{grid.name}/{label}",
+                    grid=grid,
+                    learner=learner,
+                    swept=swept,
+                )
             )
-        )
     return configurations
+
+
+def _panel_maps(
+    source: str,
+    where: str,
+    panel: Mapping[str, Any],
+    base_dir: Path | None,
+    families: Mapping[str, list[Grid]],
+) -> list[Grid]:
+    """The panel's maps: its `map`, or every map of its `family`."""
+    if ("map" in panel) == ("family" in panel):
+        raise RegistryError(
+            f"{source}: {where} needs a map (one of {', '.join(BUNDLED_MAPS)} or a file) or a "
+            "family (a [[map_family]] name), not both"
+        )
+    if "family" in panel:
+        name = panel["family"]
+        if name not in families:
+            raise RegistryError(
+                f"{source}: {where}: family {name!r} is not declared; declared: "
+                f"{', '.join(families) or 'none'}"
+            )
+        return families[name]
+    map_spec = panel["map"]
+    if not isinstance(map_spec, str):
+        raise RegistryError(f"{source}: {where}: map must be a name or a file")
+    if map_spec not in BUNDLED_MAPS and base_dir is not None:
+        map_spec = str(base_dir / map_spec)
+    try:
+        return [load_map(map_spec)]
+    except MapError as error:
+        raise RegistryError(f"{source}: {where}: {error}") from None
+
+
+def _families(source: str, entries: Any, base_dir: Path | None) -> dict[str, list[Grid]]:
+    """The maps of each ``[[map_family]]``: read from its `folder` if that holds this family,
+    else generated (and written to the folder, when one is named)."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise RegistryError(f"{source}: 'map_family' must be an array of tables [[map_family]]")
+    families: dict[str, list[Grid]] = {}
+    for entry in entries:
+        declared = {k: v for k, v in entry.items() if k != FAMILY_FOLDER_KEY}
+        try:
+            spec = MapFamily.from_mapping(declared, source)
+        except MapGenerationError as error:
+            raise RegistryError(str(error)) from None
+        if spec.name in families:
+            raise RegistryError(f"{source}: map_family {spec.name!r} is declared twice")
+        folder = entry.get(FAMILY_FOLDER_KEY)
+        if folder is not None:
+            folder = Path(folder) if base_dir is None else base_dir / folder
+        families[spec.name] = _family_maps(source, spec, folder)
+    return families
+
+
+def _family_maps(source: str, spec: MapFamily, folder: Path | None) -> list[Grid]:
+    if folder is not None and (folder / MANIFEST).is_file():
+        try:
+            stored, grids = load_family(folder)
+        except MapGenerationError as error:
+            raise RegistryError(f"{source}: map_family {spec.name!r}: {error}") from None
+        if stored != spec:
+            raise RegistryError(
+                f"{source}: map_family {spec.name!r}: {folder} holds another family "
+                f"({stored.to_mapping()}); remove the folder to generate this one"
+            )
+        return grids
+    try:
+        maps = generate_maps(spec)
+    except MapGenerationError as error:
+        raise RegistryError(f"{source}: map_family {spec.name!r}: {error}") from None
+    if folder is not None:
+        write_family(spec, maps, folder)
+    return [m.grid for m in maps]
 
 
 def _check_map_names(source: str, configurations: Iterable[Configuration]) -> None:
