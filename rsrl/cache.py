@@ -1,9 +1,11 @@
 """The result cache: a unit of work (a chunk of seeds of one configuration) stored by key.
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
-goal, the learner parameters, the root seed, the number of learning episodes and the engine
-version. The seeds of a chunk are part of its file name. Files are written atomically and carry
-a digest of their arrays, so a damaged file is detected, reported and recomputed.
+goal, the learner parameters (with the source hash of user rules), the root seed, the number of
+learning episodes and the engine version. The seeds of a chunk are part of its file name. Files
+are written atomically and carry a digest of their arrays (per episode, and the per-run route
+lengths) and a label of what they hold, so a damaged or misplaced file is detected, reported
+and recomputed.
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ import numpy as np
 from rsrl.config import LearnerConfig
 from rsrl.engine import ENGINE_VERSION
 from rsrl.grid import Grid
-from rsrl.runs import OUTCOMES as ARRAYS
-from rsrl.runs import Chunk
+from rsrl.rulespec import rules_identity
+from rsrl.runs import OUTCOMES, RUN_OUTCOMES, Chunk
 from rsrl.store import atomic_write
 
 
@@ -32,6 +34,7 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "start": list(grid.start),
         "goal": list(grid.goal),
         "learner": learner.to_dict(),
+        "rules": rules_identity(learner.rules),
         "root_seed": root_seed,
         "episodes": episodes,
         "engine": ENGINE_VERSION,
@@ -41,8 +44,12 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
 
 CACHE_FORMAT = 2
 """Version of the unit file layout; a file of another version is recomputed."""
-DTYPES = {"steps": "<i8", "returns": "<f8", "reached_goal": "|b1", "truncated": "|b1"}
-"""The stored dtype of each outcome array."""
+ARRAYS = (*OUTCOMES, *RUN_OUTCOMES)
+DTYPES = {
+    "steps": "<i8", "returns": "<f8", "reached_goal": "|b1", "truncated": "|b1",
+    "route_length": "<i8",
+}  # fmt: skip
+"""The stored dtype of each array."""
 MAX_LABEL_BYTES = 1 << 16
 """Largest label (identity and digest) member read from a unit file."""
 
@@ -108,7 +115,7 @@ class Cache:
         if not path.exists():
             return None
         try:
-            arrays, label, digest = _read_unit(path, (len(seeds), n_episodes))
+            arrays, label, digest = _read_unit(path, len(seeds), n_episodes)
             if digest != _digest(arrays):
                 raise CacheError("its arrays do not match their digest")
             if label != unit_label(key, seeds, n_episodes, learner):
@@ -120,17 +127,16 @@ class Cache:
         return Chunk(seeds=seeds, **arrays)
 
 
-def _read_unit(path: Path, shape: tuple[int, int]) -> tuple[dict[str, np.ndarray], str, str]:
-    """The arrays, label and digest of a unit file, reading no more than a unit of `shape` holds."""
-    rows = shape[0] * shape[1]
-    expected = {name: np.dtype(dtype) for name, dtype in DTYPES.items()}
-    limit = sum(rows * d.itemsize for d in expected.values()) + 4 * MAX_LABEL_BYTES
+def _read_unit(path: Path, runs: int, episodes: int) -> tuple[dict[str, np.ndarray], str, str]:
+    """The arrays, label and digest of a unit file, reading no more than such a unit holds."""
+    shapes = {name: (runs, episodes) for name in OUTCOMES} | {n: (runs,) for n in RUN_OUTCOMES}
+    expected = {name: np.dtype(DTYPES[name]) for name in ARRAYS}
+    limit = sum(int(np.prod(shapes[n])) * d.itemsize for n, d in expected.items())
+    limit += 4 * MAX_LABEL_BYTES
     if path.stat().st_size > limit:
         raise CacheError(f"{path.stat().st_size:,} bytes where a unit takes at most {limit:,}")
     with zipfile.ZipFile(path) as archive:
-        arrays = {}
-        for name, dtype in expected.items():
-            arrays[name] = _read_member(archive, name, shape, dtype)
+        arrays = {n: _read_member(archive, n, shapes[n], d) for n, d in expected.items()}
         label = str(_read_member(archive, "label", (), None))
         digest = str(_read_member(archive, "digest", (), None))
     return arrays, label, digest

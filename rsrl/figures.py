@@ -1,50 +1,117 @@
-"""The paper's figures assembled from analysis frames: panels, captions and claim text.
+"""Figures of any sweep assembled from analysis frames: a panel per map, legends from the swept
+parameters' symbols, captions.
 
 The notebooks call these; each returns a figure or text and never reads or runs anything.
+Panels and legends come from the data: any number of maps, any swept parameter or two.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pandas as pd
 from matplotlib.figure import Figure
 from pandas.io.formats.style import Styler
 
-from rsrl import analysis, plots
-
-SYMBOLS = {"alpha": "α", "epsilon": "ε", "ep_rule": "Ep_rule", "method": "method"}
-METHOD_NAMES = {"rsrl": "RSRL", "qlearning": "Q-learning"}
+from rsrl import analysis, claims, plots, stats
+from rsrl.config import PARAMETERS
 
 
-def labels(frame: pd.DataFrame, parameter: str) -> dict[str, str]:
-    """Legend text per config_id: ``α = 0.4``, or the method's name."""
+def swept(frame: pd.DataFrame) -> list[str]:
+    """The parameters that vary between the configurations of `frame`, within any map."""
+    names: dict[str, None] = {}
+    for _, group in frame.drop_duplicates("config_id").groupby("map", sort=False):
+        names.update(dict.fromkeys(analysis.swept_parameters(group)))
+    return list(names)
+
+
+def labels(frame: pd.DataFrame, parameters: Sequence[str] | None = None) -> dict[str, str]:
+    """Legend text per config_id from its swept values: ``α = 0.4``, ``RSRL``, ``α = 0.4, ε = 0.1``.
+
+    `parameters` defaults to those that vary in `frame` (`swept`); with none, the config_id.
+    """
+    parameters = swept(frame) if parameters is None else list(parameters)
     configs = frame.drop_duplicates("config_id")
-    if parameter == "method":
-        return {
-            c: METHOD_NAMES.get(m, m)
-            for c, m in zip(configs["config_id"], configs["method"], strict=True)
-        }
-    symbol = SYMBOLS.get(parameter, parameter)
+    if not parameters:
+        return {c: c for c in configs["config_id"]}
     return {
-        c: f"{symbol} = {v:g}"
-        for c, v in zip(configs["config_id"], configs[parameter], strict=True)
+        row["config_id"]: ", ".join(PARAMETERS[p].label(row[p]) for p in parameters)
+        for _, row in configs.iterrows()
     }
 
 
-def learning_figure(curves: pd.DataFrame, parameter: str, x: str = "learn_episode") -> Figure:
-    """Panels (a) map_a and (b) map_b: mean return with 95 % CI bands and the optimal return."""
-    return plots.paper_figure(
-        curves, plots.plot_learning_curves, label=labels(curves, parameter), x=x
+def learning_figure(
+    curves: pd.DataFrame, parameters: Sequence[str] | None = None, x: str = "learn_episode"
+) -> Figure:
+    """A panel per map: mean return with 95 % CI bands and the optimal return, a line per curve."""
+    return plots.panel_figure(
+        curves, plots.plot_learning_curves, label=labels(curves, parameters), x=x
     )
 
 
-def convergence_figure(summary: pd.DataFrame, parameter: str) -> Figure:
-    """Panels (a)/(b): the median convergence episode of each curve with its 95 % CI."""
-    return plots.paper_figure(
-        summary, plots.plot_convergence, label=labels(summary, parameter), figsize=(12.0, 4.0)
+def convergence_figure(
+    summary: pd.DataFrame,
+    parameters: Sequence[str] | None = None,
+    endpoint: str = "near-optimal",
+) -> Figure:
+    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI."""
+    chosen = endpoint_summary(summary, endpoint)
+    fig = plots.panel_figure(
+        chosen, plots.plot_convergence, label=labels(chosen, parameters), panel_size=(6.0, 4.0)
     )
+    if endpoint != "near-optimal":
+        for ax in fig.axes:
+            ax.set_ylabel(f"{endpoint} episode (median, 95% CI)")
+    return fig
+
+
+_SETTLING_COLUMNS = {
+    "median_settling_episode": "median_convergence_episode",
+    "settling_ci_low": "ci_low",
+    "settling_ci_high": "ci_high",
+}
+
+
+def endpoint_summary(summary: pd.DataFrame, endpoint: str) -> pd.DataFrame:
+    """`summary` with the `endpoint`'s median and CI in the columns the convergence plots read."""
+    if endpoint == "near-optimal":
+        return summary
+    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()))
+    return chosen.rename(columns=_SETTLING_COLUMNS)
+
+
+def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.DataFrame:
+    """Kaplan–Meier curves of `endpoint` per configuration of a run table, for `plot_survival`.
+
+    Times are learning episodes; a censored run is censored at the last episode a window can
+    start. Columns: the configuration columns of `runs`, time, survival.
+    """
+    parts = []
+    for _, group in runs.groupby("config_id", sort=False):
+        times, censored = claims.survival_times(group, endpoint, claims.COUNTS[0])
+        curve = stats.kaplan_meier(times, censored)[["time", "survival"]]
+        curve = pd.concat([pd.DataFrame({"time": [0.0], "survival": [1.0]}), curve])
+        head = group.iloc[[0] * len(curve)][analysis.config_columns(group)]
+        parts.append(pd.concat([head.reset_index(drop=True), curve.reset_index(drop=True)], axis=1))
+    return pd.concat(parts, ignore_index=True)
+
+
+def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figure:
+    """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
+    frame = survival_frame(runs, endpoint)
+    return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+
+
+def heatmap_figure(
+    summary: pd.DataFrame, x: str, y: str, value: str = "median_convergence_episode"
+) -> Figure:
+    """A panel per map: `value` over the grid of two swept parameters `x` and `y`."""
+    return plots.panel_figure(
+        summary, plots.plot_heatmap, x=x, y=y, value=value, panel_size=(6.0, 4.5),
+        x_label=PARAMETERS[x].symbol, y_label=PARAMETERS[y].symbol,
+    )  # fmt: skip
 
 
 def map_figure(grids: Sequence, paths: Sequence[dict]) -> Figure:
@@ -66,16 +133,16 @@ def curve_caption(summary: pd.DataFrame, title: str) -> str:
         f"**{title}.** Mean return per learning episode over {runs} runs per curve "
         f"({episodes} learning episodes after the shallow trials), with the 95 % percentile-"
         "bootstrap confidence band over runs; the dashed line is the optimal return "
-        "R_goal + (L* − 1)·R_learning-step. Panel (a) map_a, (b) map_b."
+        f"R_goal + (L* − 1)·R_learning-step. {panel_names(summary)}."
     )
 
 
-def claims_markdown(claims: Sequence[analysis.Claim]) -> str:
-    """Claims as Markdown: verdict in bold, then the criterion and the evidence."""
-    return "\n\n".join(
-        f"**{c.claim} on {c.map}: {c.verdict}.** Criterion: {c.criterion} Evidence: {c.evidence}"
-        for c in claims
-    )
+def panel_names(frame: pd.DataFrame) -> str:
+    """``Panel (a) map_a, (b) map_b``: the panels of a figure of `frame`, in drawing order."""
+    names = list(dict.fromkeys(frame["map"]))
+    letters = plots.panel_letters()
+    listed = ", ".join(f"({next(letters)}) {name}" for name in names)
+    return f"Panel{'s' if len(names) > 1 else ''} {listed}"
 
 
 def show(fig: Figure) -> None:
@@ -95,3 +162,9 @@ def table_view(table: pd.DataFrame, drop: Sequence[str] = ("experiment", "config
 def comparison_view(comparison: pd.DataFrame) -> Styler:
     """`analysis.method_comparison` for reading: map, metric, pairs, censored, estimate, CI."""
     return table_view(comparison, drop=("experiment", "treatment", "control", "statistic"))
+
+
+def save(fig: Figure, folder: str | Path | None, stem: str) -> None:
+    """Save `fig` as PNG, SVG and PDF under `folder` when one is given; else write nothing."""
+    if folder is not None:
+        plots.save_figure(fig, folder, stem)

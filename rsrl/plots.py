@@ -7,7 +7,7 @@ colour-blind palette. `save_figure` writes PNG, SVG and PDF that are byte-identi
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from string import ascii_lowercase
@@ -139,6 +139,28 @@ def plot_convergence(
     return ax
 
 
+def plot_survival(
+    survival: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+) -> Axes:
+    """Kaplan–Meier curves: the fraction of runs that have not reached an endpoint yet.
+
+    `survival` has one row per configuration and event time (columns config_id, time,
+    survival, as `rsrl.figures.survival_frame` builds it, starting at time 0 with survival 1);
+    a curve that stays above 0 at the end has censored runs.
+    """
+    ax = _axes(ax)
+    labels = _labels(survival, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    for (config_id, text), colour in zip(labels.items(), colours, strict=True):
+        curve = survival[survival["config_id"] == config_id]
+        ax.step(curve["time"], curve["survival"], where="post", color=colour, label=text)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("learning episode")
+    ax.set_ylabel("runs not yet at the endpoint (Kaplan–Meier)")
+    _legend(ax, label)
+    return ax
+
+
 def plot_map(
     blocked: np.ndarray,
     start: Point,
@@ -182,34 +204,88 @@ def plot_map(
     return ax
 
 
-def paper_figure(
+def panel_figure(
     frame: pd.DataFrame,
     plot: Callable[..., Axes] = plot_learning_curves,
     *,
-    maps: Sequence[str] = ("map_a", "map_b"),
-    figsize: tuple[float, float] = (12.0, 4.5),
+    panels: Sequence[str] | None = None,
+    panel_size: tuple[float, float] = (6.0, 4.5),
     **kwargs: object,
 ) -> Figure:
-    """The paper's layout: one panel per map, titled "(a) map_a", "(b) map_b".
+    """One panel per map, titled "(a) NAME", "(b) NAME", ..., side by side.
 
-    Each panel is ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. with
-    `plot_learning_curves` on curves or `plot_convergence` on a summary.
+    The panels are the maps present in `frame`, in order of appearance (or `panels`); each is
+    ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. `plot_learning_curves` on
+    curves or `plot_convergence` on a summary. No panel is drawn for a map without rows.
     """
-    fig, axes = plt.subplots(1, len(maps), figsize=figsize, layout="constrained", squeeze=False)
-    for letter, panel, name in zip(ascii_lowercase, axes[0], maps, strict=False):
+    names = list(dict.fromkeys(frame["map"])) if panels is None else list(panels)
+    names = [name for name in names if (frame["map"] == name).any()]
+    if not names:
+        raise ValueError("nothing to draw: the frame has no rows")
+    width, height = panel_size
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(width * len(names), height), layout="constrained", squeeze=False
+    )
+    for letter, panel, name in zip(panel_letters(), axes[0], names, strict=False):
         plot(frame[frame["map"] == name], ax=panel, **kwargs)
         panel.set_title(f"({letter}) {name}")
     return fig
 
 
+def panel_letters() -> Iterator[str]:
+    """a, b, ..., z, aa, ab, ...: a letter for any number of panels."""
+    yield from ascii_lowercase
+    for first in ascii_lowercase:
+        for second in ascii_lowercase:
+            yield first + second
+
+
+def plot_heatmap(
+    summary: pd.DataFrame,
+    *,
+    x: str,
+    y: str,
+    value: str = "median_convergence_episode",
+    x_label: str | None = None,
+    y_label: str | None = None,
+    ax: Axes | None = None,
+) -> Axes:
+    """`value` of each configuration on a grid of two swept parameters, annotated.
+
+    `summary` has one row per configuration (e.g. `rsrl.analysis.config_summary`) with columns
+    `x`, `y` and `value`. An infinite value (half or more of the runs censored) is shown as
+    "not conv." on a hatched cell; the colour scale covers the finite values.
+    """
+    ax = _axes(ax)
+    grid = summary.pivot_table(index=y, columns=x, values=value, aggfunc="first")
+    grid = grid.sort_index().sort_index(axis=1)
+    values = grid.to_numpy(dtype=float)
+    finite = np.where(np.isfinite(values), values, np.nan)
+    image = ax.imshow(finite, origin="lower", cmap="viridis_r", aspect="auto")
+    ax.figure.colorbar(image, ax=ax, label=value.replace("_", " "))
+    for (row, column), number in np.ndenumerate(values):
+        text = "not conv." if np.isinf(number) else "–" if np.isnan(number) else f"{number:g}"
+        if np.isinf(number):
+            ax.add_patch(
+                plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="//", lw=0)
+            )
+        ax.text(column, row, text, ha="center", va="center", fontsize="small", color="0.1")
+    ax.set_xticks(range(grid.shape[1]), [_text(v) for v in grid.columns])
+    ax.set_yticks(range(grid.shape[0]), [_text(v) for v in grid.index])
+    ax.set_xlabel(x_label or x)
+    ax.set_ylabel(y_label or y)
+    return ax
+
+
 def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:
     """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
 
-    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt) and each file is written
+    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt), SVG keeps text as text,
+    and each file is written
     atomically with mode 0644, so an interrupted save never leaves a partial figure.
     """
     paths = []
-    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none"}):
         for fmt in FIGURE_FORMATS:
             write = partial(
                 fig.savefig,

@@ -22,7 +22,7 @@ import os
 import re
 import sys
 from collections import Counter
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +36,7 @@ from rsrl.experiments.registry import Configuration, Experiment
 from rsrl.grid import Grid
 from rsrl.processes import bind_to_parent
 from rsrl.provenance import provenance
+from rsrl.rulespec import rules_identity
 from rsrl.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.store import read_metadata, remove_stale_temporaries, write_tables
 from rsrl.verify import check_replaceable, unverified
@@ -68,6 +69,14 @@ class Settings:
     scheduler: str | None = None
     force: bool = False
     progress: bool | None = None
+    override_seeds: bool = False
+    """Use `seeds` even for experiments that declare their own number of runs."""
+
+    def seeds_of(self, configuration: Configuration) -> int:
+        """How many runs `configuration` gets: its experiment's own, unless overridden."""
+        if configuration.seeds is None or self.override_seeds:
+            return self.seeds
+        return configuration.seeds
 
 
 SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
@@ -107,7 +116,7 @@ def plan(configurations: Sequence[Configuration], settings: Settings) -> list[Un
     units: dict[tuple[str, int], Unit] = {}
     for configuration in configurations:
         key = _key(configuration, settings)
-        for seeds in seed_chunks(settings.seeds):
+        for seeds in seed_chunks(settings.seeds_of(configuration)):
             units.setdefault(
                 (key, seeds.start), Unit(key, configuration.grid, configuration.learner, seeds)
             )
@@ -140,12 +149,17 @@ def _workers_share_disk(settings: Settings) -> bool:
     return settings.backend == "loky" or settings.scheduler is None
 
 
-def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> list[Path]:
+def run_experiments(
+    experiments: Sequence[Experiment],
+    settings: Settings,
+    on_written: Callable[[Path], None] | None = None,
+) -> list[Path]:
     """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
 
     A table is written as soon as all its units exist, so the main process writes earlier
-    experiments' tables while the workers compute later ones. Before any work, a table of
-    another experiment definition in a target's place is refused unless `settings.force`.
+    experiments' tables while the workers compute later ones; a fresh table is left alone.
+    `on_written(path)` is called for each table actually (re)written. Before any work, a table
+    of another experiment definition in a target's place is refused unless `settings.force`.
     """
     if not settings.force:
         for experiment in experiments:
@@ -174,7 +188,10 @@ def run_experiments(experiments: Sequence[Experiment], settings: Settings) -> li
         # the chunks that no table still to be written needs are let go.
         for experiment in experiments:
             if experiment.name not in paths and not missing[experiment.name]:
-                paths[experiment.name] = _write_experiment(experiment, settings, cache, computed)
+                path, written = _write_experiment(experiment, settings, cache, computed)
+                paths[experiment.name] = path
+                if written and on_written is not None:
+                    on_written(path)
                 for unit in units_of[experiment.name]:
                     readers[unit] -= 1
                     if readers[unit] == 0:
@@ -250,7 +267,7 @@ def _load_chunks(
     key = _key(configuration, settings)
     n_episodes = configuration.learner.ep_rule + settings.episodes
     chunks = []
-    for seeds in seed_chunks(settings.seeds):
+    for seeds in seed_chunks(settings.seeds_of(configuration)):
         chunk = computed.get((key, seeds.start)) or cache.load(
             key, seeds, n_episodes, configuration.learner
         )
@@ -273,12 +290,13 @@ def _write_experiment(
     settings: Settings,
     cache: Cache,
     computed: dict[tuple[str, int], Chunk],
-) -> Path:
-    """Write the experiment's table, one configuration in memory at a time, unless it is fresh."""
+) -> tuple[Path, bool]:
+    """The experiment's table, and whether it was written (False: it was fresh); written one
+    configuration in memory at a time."""
     path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
     if not settings.force and _is_fresh(path, metadata["table_key"]):
-        return path
+        return path, False
     tables = (
         episode_arrow(
             c.grid,
@@ -288,7 +306,7 @@ def _write_experiment(
         )
         for c in experiment.configurations
     )
-    return write_tables(tables, path, metadata | provenance())
+    return write_tables(tables, path, metadata | provenance()), True
 
 
 def _is_fresh(path: Path, table_key: str) -> bool:
@@ -312,12 +330,14 @@ def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
             "map": c.grid.name,
             "swept": dict(c.swept),
             "unit_key": _key(c, settings),
+            "rules_identity": rules_identity(c.learner.rules),
             **c.learner.to_dict(),
         }
         for c in experiment.configurations
     }
     maps = {c.grid.name: c.grid.text for c in experiment.configurations}
-    identity = {"configurations": configurations, "seeds": settings.seeds}
+    seeds = settings.seeds_of(experiment.configurations[0])
+    identity = {"configurations": configurations, "seeds": seeds}
     table_key = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
     return {
         "experiment": experiment.name,
@@ -326,7 +346,7 @@ def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
         "configurations": configurations,
         "maps": maps,
         "root_seed": settings.root_seed,
-        "seeds": settings.seeds,
+        "seeds": seeds,
         "episodes": settings.episodes,
         "shortest_paths": {c.grid.name: c.grid.shortest_path for c in experiment.configurations},
         "table_key": table_key,

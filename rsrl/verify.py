@@ -3,21 +3,23 @@
 When rsrl writes a table `NAME.parquet` it records the SHA-256 of the file's bytes beside it in
 `.NAME.parquet.sha256` (`rsrl.store.write_tables`, in the format of `sha256sum -c`). A table
 counts as fresh, or as input of a report, only if its bytes still match that record: one
-flipped bit anywhere, footer or data, is caught. Tables combined into one report must also come from
-the same protocol (root seed, seeds, learning episodes) and be the experiment they are named
-after.
+flipped bit anywhere, footer or data, is caught. Tables combined into one report must also come
+from one protocol (root seed, learning episodes, and seeds unless an experiment declares its
+own) and be the experiment they are named after.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from rsrl.experiments.registry import Experiment
 from rsrl.store import file_digest, read_metadata, record_path
 
-PROTOCOL = ("root_seed", "seeds", "episodes")
-"""Metadata that tables combined into one report must share."""
+PROTOCOL = ("root_seed", "episodes")
+"""Metadata that tables combined into one report must share (and seeds, unless an experiment
+declares its own number of runs)."""
 
 
 class VerifyError(ValueError):
@@ -69,37 +71,50 @@ def check_replaceable(path: Path, experiment: str, source: str) -> None:
         )
 
 
-def check_combinable(metadata: Mapping[Path, Mapping[str, Any]]) -> None:
+def check_combinable(
+    metadata: Mapping[Path, Mapping[str, Any]], own_seeds: Mapping[Path, int]
+) -> None:
     """Refuse tables (path -> metadata) that were not made under one protocol, or that have no
-    learning episodes to analyse."""
+    learning episodes to analyse. A table whose experiment declares its own number of runs
+    (`own_seeds`) must have that many; the others must agree among themselves."""
     first: tuple[Path, Mapping[str, Any]] | None = None
+    shared: tuple[Path, Mapping[str, Any]] | None = None
     for path, meta in metadata.items():
         if meta.get("episodes") == 0:
             raise VerifyError(
                 f"{path}: the runs have no learning episodes (--episodes 0); the analysis needs "
                 f"at least 1: rerun `rsrl run {path.stem} --episodes N`"
             )
-        if first is None:
-            first = path, meta
-            continue
-        for field in PROTOCOL:
-            if meta.get(field) != first[1].get(field):
+        if path in own_seeds and meta.get("seeds") != own_seeds[path]:
+            raise VerifyError(
+                f"{path} has seeds {meta.get('seeds')} but its experiment declares "
+                f"{own_seeds[path]}: rerun `rsrl run {path.stem}`"
+            )
+        first = first or (path, meta)
+        fields = PROTOCOL
+        if path not in own_seeds:
+            shared = shared or (path, meta)
+            fields = (*PROTOCOL, "seeds")
+        for field in fields:
+            other = shared if field == "seeds" else first
+            if meta.get(field) != other[1].get(field):
                 raise VerifyError(
-                    f"{path} has {field} {meta.get(field)} but {first[0]} has "
-                    f"{first[1].get(field)}; tables combined into one report must share "
-                    f"{', '.join(PROTOCOL)}: rerun them with the same values"
+                    f"{path} has {field} {meta.get(field)} but {other[0]} has "
+                    f"{other[1].get(field)}; tables combined into one report must share "
+                    f"{', '.join((*PROTOCOL, 'seeds'))}: rerun them with the same values"
                 )
 
 
-def check_report_inputs(data: Path, experiments: Mapping[str, str]) -> None:
-    """Verify the tables a report reads: `experiments` maps each name to its expected source.
+def check_report_inputs(data: Path, experiments: Sequence[Experiment]) -> None:
+    """Verify the tables of `experiments` that a report reads, under `data`.
 
     Each table must match its content record, be the experiment named by its file and come
-    from the expected definition (not a `--map` run saved under that name), and all of them
+    from that experiment's definition (not a `--map` run saved under its name), and all of them
     must share one protocol.
     """
-    metadata = {}
-    for name, source in experiments.items():
+    metadata, own_seeds = {}, {}
+    for experiment in experiments:
+        name, source = experiment.name, experiment.source
         path = data / f"{name}.parquet"
         meta = check_verified(path, f"rerun `rsrl run {name}`")
         if meta.get("experiment") != name or meta.get("source") != source:
@@ -109,4 +124,7 @@ def check_report_inputs(data: Path, experiments: Mapping[str, str]) -> None:
                 f"(add --force to replace it)"
             )
         metadata[path] = meta
-    check_combinable(metadata)
+        declared = {c.seeds for c in experiment.configurations} - {None}
+        if declared:
+            own_seeds[path] = declared.pop()
+    check_combinable(metadata, own_seeds)

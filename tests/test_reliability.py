@@ -226,11 +226,16 @@ def test_report_refuses_a_damaged_table_or_a_map_run_under_a_papers_name(
 
 
 def test_tables_combine_only_under_one_protocol():
+    a, b = Path("a.parquet"), Path("b.parquet")
     base = {"root_seed": 0, "seeds": 100, "episodes": 600}
-    check_combinable({Path("a.parquet"): base, Path("b.parquet"): dict(base)})
+    check_combinable({a: base, b: dict(base)}, {})
     for field, value in (("root_seed", 1), ("seeds", 50), ("episodes", 300)):
         with pytest.raises(VerifyError, match=f"b.parquet has {field} {value} but a.parquet"):
-            check_combinable({Path("a.parquet"): base, Path("b.parquet"): base | {field: value}})
+            check_combinable({a: base, b: base | {field: value}}, {})
+    # An experiment that declares its own number of runs must have that many, and only that.
+    check_combinable({a: base, b: base | {"seeds": 50}}, {b: 50})
+    with pytest.raises(VerifyError, match=r"has seeds 100 but its experiment declares 50"):
+        check_combinable({a: base, b: dict(base)}, {b: 50})
 
 
 # --- Parameters that overflow ------------------------------------------------------------------
@@ -379,7 +384,7 @@ def test_a_dangling_output_symlink_is_named(tmp_path, capfd):
     link = tmp_path / "out"
     link.symlink_to(tmp_path / "gone")
     assert cli("run", "--map", "map_a", "--out", str(link)) == 2
-    one_line_error(capfd, f"--out = {link}: a symbolic link to {tmp_path / 'gone'}, which is gone")
+    one_line_error(capfd, f"--data = {link}: a symbolic link to {tmp_path / 'gone'}, which is gone")
 
 
 def test_walks_are_bounded(tmp_path, capfd):

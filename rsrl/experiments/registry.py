@@ -1,15 +1,20 @@
-"""The experiment registry: Table I and the sweeps of Figs. 2–5, read from a TOML file.
+"""The experiment registry: base parameters, sweeps and claims, read from TOML files.
 
-A registry file has ``[base.MAP]`` tables (a map's base parameters, the paper's Table I for
-map_a and map_b) and ``[[experiment]]`` entries, each with a `name`, a `title` and `panels`.
+A registry file has ``[base.MAP]`` tables (a map's base parameters), ``[[experiment]]``
+entries, each with a `name`, a `title`, an optional `description` (Markdown, shown at the top of
+its report) and `panels`, and ``[[claim]]`` entries (`rsrl.claims.claim_from_mapping`), each
+naming the experiment whose runs decide it. The built-in file is the paper's
+(`rsrl/paper/paper.toml`: Table I, the sweeps of Figs. 2–5 and the claims C2–C5).
 A panel names a `map` (a bundled name, or a file relative to the registry file), may `set`
 parameters on top of the map's base and `vary` parameters over lists of values (their Cartesian
-product). ``method = "qlearning"`` implies ``ep_rule = 0`` unless ep_rule is set or varied.
+product). A method without a trial phase (``qlearning``, ``heuristic-init``,
+``optimistic-init``) implies ``ep_rule = 0`` unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
 (``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
-A user's own file (``rsrl run --experiments FILE``) is read the same way; its maps without a
-``[base.MAP]`` of their own start from map_a's Table I, as `rsrl run --map` does.
+A user's own file (``rsrl run --experiments FILE``) is read the same way, on top of the built-in
+one; a map without a ``[base.MAP]`` in any file starts from `LearnerConfig`'s defaults (which
+are the paper's map_a column of Table I), as `rsrl run --map` does.
 """
 
 from __future__ import annotations
@@ -17,21 +22,39 @@ from __future__ import annotations
 import itertools
 import re
 import tomllib
+from collections import Counter
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rsrl.config import FIELD_NAMES, ConfigError, LearnerConfig
+from rsrl.claims import ClaimError, ClaimSpec, claim_from_mapping
+from rsrl.config import (
+    FIELD_NAMES,
+    MAX_SEEDS,
+    RULE_PHASE_METHODS,
+    ConfigError,
+    LearnerConfig,
+    check_count,
+)
 from rsrl.grid import BUNDLED_MAPS, Grid, MapError, load_map
 from rsrl.limits import InputError, read_text
+from rsrl.mapgen import (
+    MANIFEST,
+    MapFamily,
+    MapGenerationError,
+    generate_maps,
+    load_family,
+    write_family,
+)
 
-PAPER_REGISTRY = "paper.toml"
-FALLBACK_BASE_MAP = "map_a"
-PARAMETERS = tuple(name for name in FIELD_NAMES)
-EXPERIMENT_KEYS = ("name", "title", "panels")
-PANEL_KEYS = ("map", "set", "vary")
+BUILTIN_REGISTRY = "paper.toml"
+"""The built-in registry file, in the package `rsrl.paper`."""
+PARAMETERS = FIELD_NAMES
+EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
+PANEL_KEYS = ("map", "family", "set", "vary")
+FAMILY_FOLDER_KEY = "folder"
 EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
 
@@ -49,6 +72,8 @@ class Configuration:
     grid: Grid
     learner: LearnerConfig
     swept: tuple[tuple[str, Any], ...]
+    seeds: int | None = None
+    """The experiment's own number of runs (``seeds = N`` in its entry); None: the run's."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +84,9 @@ class Experiment:
     title: str
     configurations: tuple[Configuration, ...]
     source: str
+    description: str = ""
+    claims: tuple[ClaimSpec, ...] = ()
+    """The claims that this experiment's runs decide, in declaration order."""
 
 
 def format_value(value: Any) -> str:
@@ -66,26 +94,27 @@ def format_value(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def _paper_text() -> str:
-    return resources.files("rsrl").joinpath("experiments", PAPER_REGISTRY).read_text()
+def _builtin_text() -> str:
+    return resources.files("rsrl.paper").joinpath(BUILTIN_REGISTRY).read_text(encoding="utf-8")
 
 
-def paper_bases() -> dict[str, LearnerConfig]:
-    """The base configuration of each bundled map (the paper's Table I)."""
-    data = tomllib.loads(_paper_text())
-    return {name: _learner(PAPER_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
+def builtin_bases() -> dict[str, LearnerConfig]:
+    """The base configuration of each map the built-in registry names (the paper's Table I)."""
+    data = tomllib.loads(_builtin_text())
+    return {name: _learner(BUILTIN_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
 
 
 def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
-    """Table I's parameters for a bundled map (map_a's for any other map), for `method`."""
-    bases = paper_bases()
-    base = bases.get(map_name, bases[FALLBACK_BASE_MAP])
-    return base if method == "rsrl" else base.with_changes(method=method, ep_rule=0)
+    """A map's base parameters (the defaults for a map without any), for `method`."""
+    base = builtin_bases().get(map_name, LearnerConfig())
+    if method in RULE_PHASE_METHODS:
+        return base.with_changes(method=method)
+    return base.with_changes(method=method, ep_rule=0)
 
 
 def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
-    """The paper's experiments plus those of each user registry file in `extra`."""
-    experiments = read_registry(_paper_text(), PAPER_REGISTRY, base_dir=None)
+    """The built-in experiments plus those of each user registry file in `extra`."""
+    experiments = read_registry(_builtin_text(), BUILTIN_REGISTRY, base_dir=None)
     for path in extra:
         path = Path(path)
         try:
@@ -108,9 +137,9 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise RegistryError(f"{source}: not valid TOML ({error})") from None
-    _only_keys(source, "the file", data, ("base", "experiment"))
-    paper = paper_bases() if source != PAPER_REGISTRY else {}
-    bases = {**paper}
+    _only_keys(source, "the file", data, ("base", "experiment", "claim", "map_family"))
+    families = _families(source, data.get("map_family", []), base_dir)
+    bases = builtin_bases() if source != BUILTIN_REGISTRY else {}
     base_tables = data.get("base", {})
     if not isinstance(base_tables, Mapping):
         raise RegistryError(f"{source}: 'base' must be tables [base.MAP]")
@@ -139,10 +168,26 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
         configurations: list[Configuration] = []
         for number, panel in enumerate(panels, start=1):
             configurations.extend(
-                _panel(source, f"experiment {name!r} panel {number}", name, panel, bases, base_dir)
+                _panel(
+                    source,
+                    f"experiment {name!r} panel {number}",
+                    name,
+                    panel,
+                    bases,
+                    base_dir,
+                    families,
+                )
             )
+        own_seeds = entry.get("seeds")
+        if own_seeds is not None:
+            try:
+                check_count("seeds", own_seeds, minimum=1, maximum=MAX_SEEDS)
+            except ConfigError as error:
+                raise RegistryError(f"{source}: experiment {name!r}: {error}") from None
+            configurations = [replace(c, seeds=own_seeds) for c in configurations]
         _check_map_names(source, configurations)
-        duplicate = _first_repeat(c.config_id for c in configurations)
+        ids = [c.config_id for c in configurations]
+        duplicate = next((i for i, n in Counter(ids).items() if n > 1), None)
         if duplicate is not None:
             raise RegistryError(
                 f"{source}: experiment {name!r} has configuration {duplicate!r} twice"
@@ -152,7 +197,36 @@ def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Ex
             title=str(entry.get("title", name)),
             configurations=tuple(configurations),
             source=source,
+            description=str(entry.get("description", "")),
         )
+    return _with_claims(source, data.get("claim", []), experiments)
+
+
+def _with_claims(
+    source: str, entries: Any, experiments: dict[str, Experiment]
+) -> dict[str, Experiment]:
+    """`experiments` with the file's ``[[claim]]`` entries attached to the experiment each names."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise RegistryError(f"{source}: 'claim' must be an array of tables [[claim]]")
+    for entry in entries:
+        try:
+            claim = claim_from_mapping(entry, source)
+        except ClaimError as error:
+            raise RegistryError(str(error)) from None
+        experiment = experiments.get(claim.experiment)
+        if experiment is None:
+            raise RegistryError(
+                f"{source}: claim {claim.id!r} names experiment {claim.experiment!r}, "
+                f"which this file does not define; defined: {', '.join(experiments) or 'none'}"
+            )
+        swept = {name for c in experiment.configurations for name, _ in c.swept}
+        if claim.parameter not in swept:
+            raise RegistryError(
+                f"{source}: claim {claim.id!r} is about {claim.parameter!r}, which experiment "
+                f"{experiment.name!r} does not vary; it varies: "
+                f"{', '.join(sorted(swept)) or 'nothing'}"
+            )
+        experiments[claim.experiment] = replace(experiment, claims=(*experiment.claims, claim))
     return experiments
 
 
@@ -163,21 +237,13 @@ def _panel(
     panel: Any,
     bases: Mapping[str, LearnerConfig],
     base_dir: Path | None,
+    families: Mapping[str, list[Grid]],
 ) -> list[Configuration]:
+    """The configurations of one panel: each map (one, or each of a family) × each combination."""
     if not isinstance(panel, Mapping):
         raise RegistryError(f"{source}: {where} is not a table")
     _only_keys(source, where, panel, PANEL_KEYS)
-    map_spec = panel.get("map")
-    if not isinstance(map_spec, str):
-        raise RegistryError(
-            f"{source}: {where} needs a map: one of {', '.join(BUNDLED_MAPS)} or a file"
-        )
-    if map_spec not in BUNDLED_MAPS and base_dir is not None:
-        map_spec = str(base_dir / map_spec)
-    try:
-        grid = load_map(map_spec)
-    except MapError as error:
-        raise RegistryError(f"{source}: {where}: {error}") from None
+    grids = _panel_maps(source, where, panel, base_dir, families)
     fixed, vary = panel.get("set", {}), panel.get("vary", {})
     for key, table in (("set", fixed), ("vary", vary)):
         if not isinstance(table, Mapping):
@@ -190,41 +256,105 @@ def _panel(
     for key, values in vary.items():
         if not isinstance(values, list) or not values:
             raise RegistryError(f"{source}: {where}: vary.{key} must be a non-empty list")
-    base = bases.get(grid.name, bases.get(FALLBACK_BASE_MAP))
-    if base is None:
-        raise RegistryError(f"{source}: {where}: no base parameters for map {grid.name!r}")
     names = list(vary)
     configurations = []
-    for values in itertools.product(*(vary[n] for n in names)):
-        swept = tuple(zip(names, values, strict=True))
-        changes = {**fixed, **dict(swept)}
-        if changes.get("method") == "qlearning" and "ep_rule" not in changes:
-            changes["ep_rule"] = 0
-        label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
-        try:
-            learner = base.with_changes(**changes)
-        except ConfigError as error:
-            raise RegistryError(f"{source}: {where} ({label}): {error}") from None
-        configurations.append(
-            Configuration(
-                experiment=experiment,
-                config_id=f"{experiment}/{grid.name}/{label}",
-                grid=grid,
-                learner=learner,
-                swept=swept,
+    for grid in grids:
+        base = bases.get(grid.name, LearnerConfig())
+        for values in itertools.product(*(vary[n] for n in names)):
+            swept = tuple(zip(names, values, strict=True))
+            changes = {**fixed, **dict(swept)}
+            method = changes.get("method", base.method)
+            if method not in RULE_PHASE_METHODS and "ep_rule" not in changes:
+                changes["ep_rule"] = 0
+            label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
+            try:
+                learner = base.with_changes(**changes)
+            except ConfigError as error:
+                raise RegistryError(f"{source}: {where} ({label}): {error}") from None
+            configurations.append(
+                Configuration(
+                    experiment=experiment,
+                    config_id=f"{experiment}/{grid.name}/{label}",
+                    grid=grid,
+                    learner=learner,
+                    swept=swept,
+                )
             )
-        )
     return configurations
 
 
-def _first_repeat(items: Iterable[str]) -> str | None:
-    """The first item seen twice, or None (linear: a sweep may have many configurations)."""
-    seen: set[str] = set()
-    for item in items:
-        if item in seen:
-            return item
-        seen.add(item)
-    return None
+def _panel_maps(
+    source: str,
+    where: str,
+    panel: Mapping[str, Any],
+    base_dir: Path | None,
+    families: Mapping[str, list[Grid]],
+) -> list[Grid]:
+    """The panel's maps: its `map`, or every map of its `family`."""
+    if ("map" in panel) == ("family" in panel):
+        raise RegistryError(
+            f"{source}: {where} needs a map (one of {', '.join(BUNDLED_MAPS)} or a file) or a "
+            "family (a [[map_family]] name), not both"
+        )
+    if "family" in panel:
+        name = panel["family"]
+        if name not in families:
+            raise RegistryError(
+                f"{source}: {where}: family {name!r} is not declared; declared: "
+                f"{', '.join(families) or 'none'}"
+            )
+        return families[name]
+    map_spec = panel["map"]
+    if not isinstance(map_spec, str):
+        raise RegistryError(f"{source}: {where}: map must be a name or a file")
+    if map_spec not in BUNDLED_MAPS and base_dir is not None:
+        map_spec = str(base_dir / map_spec)
+    try:
+        return [load_map(map_spec)]
+    except MapError as error:
+        raise RegistryError(f"{source}: {where}: {error}") from None
+
+
+def _families(source: str, entries: Any, base_dir: Path | None) -> dict[str, list[Grid]]:
+    """The maps of each ``[[map_family]]``: read from its `folder` if that holds this family,
+    else generated (and written to the folder, when one is named)."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise RegistryError(f"{source}: 'map_family' must be an array of tables [[map_family]]")
+    families: dict[str, list[Grid]] = {}
+    for entry in entries:
+        declared = {k: v for k, v in entry.items() if k != FAMILY_FOLDER_KEY}
+        try:
+            spec = MapFamily.from_mapping(declared, source)
+        except MapGenerationError as error:
+            raise RegistryError(str(error)) from None
+        if spec.name in families:
+            raise RegistryError(f"{source}: map_family {spec.name!r} is declared twice")
+        folder = entry.get(FAMILY_FOLDER_KEY)
+        if folder is not None:
+            folder = Path(folder) if base_dir is None else base_dir / folder
+        families[spec.name] = _family_maps(source, spec, folder)
+    return families
+
+
+def _family_maps(source: str, spec: MapFamily, folder: Path | None) -> list[Grid]:
+    if folder is not None and (folder / MANIFEST).is_file():
+        try:
+            stored, grids = load_family(folder)
+        except MapGenerationError as error:
+            raise RegistryError(f"{source}: map_family {spec.name!r}: {error}") from None
+        if stored != spec:
+            raise RegistryError(
+                f"{source}: map_family {spec.name!r}: {folder} holds another family "
+                f"({stored.to_mapping()}); remove the folder to generate this one"
+            )
+        return grids
+    try:
+        maps = generate_maps(spec)
+    except MapGenerationError as error:
+        raise RegistryError(f"{source}: map_family {spec.name!r}: {error}") from None
+    if folder is not None:
+        write_family(spec, maps, folder)
+    return [m.grid for m in maps]
 
 
 def _check_map_names(source: str, configurations: Iterable[Configuration]) -> None:
@@ -277,3 +407,19 @@ def select(experiments: Mapping[str, Experiment], names: Iterable[str]) -> list[
             if item not in chosen:
                 chosen.append(item)
     return [experiments[name] for name in chosen]
+
+
+def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Experiment:
+    """One configuration as an experiment, as `rsrl run --map` and `rsrl.run` make it.
+
+    Named ``MAP_METHOD`` unless `name` is given; its configuration id is ``NAME/MAP/METHOD``.
+    """
+    name = f"{grid.name}_{learner.method}" if name is None else name
+    if not EXPERIMENT_NAME.fullmatch(name) or name == "all":
+        raise RegistryError(
+            f"name = {name!r}: letters, digits, '_', '-' or '.', starting with a letter or "
+            "digit, at most 64 characters, not 'all'"
+        )
+    config_id = f"{name}/{grid.name}/{learner.method}"
+    configuration = Configuration(name, config_id, grid, learner, ())
+    return Experiment(name, name, (configuration,), "--map")
