@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import re
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,7 +25,7 @@ from rsrl import __version__
 from rsrl.config import METHODS, PARAMETERS, ConfigError, LearnerConfig, Parameter, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
-from rsrl.processes import Terminated, stop_workers, terminate_as_interrupt, worker_death
+from rsrl.processes import Terminated, stop_workers, stopping_signals, worker_death
 from rsrl.reference import NumericError, RuleError
 from rsrl.rulespec import RuleSpecError
 from rsrl.verify import VerifyError, check_report_inputs
@@ -191,8 +192,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _run, "experiments": _experiments, "maps": _maps, "report": _report,
         "export": _export, "info": _info, "maps generate": _generate_maps,
     }  # fmt: skip
+    received: set[int] = set()
     try:
-        with terminate_as_interrupt():
+        with stopping_signals() as received:
             return handlers[args.command](args)
     except ConfigError as error:
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
@@ -223,6 +225,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if death is None:
             raise
         stop_workers()
+        if received:  # Ctrl-C or SIGTERM killed a worker before it reached the main process
+            stopped = "stopped by SIGTERM" if signal.SIGTERM in received else "interrupted"
+            print(f"rsrl: {stopped}; {STOPPED}", file=sys.stderr)
+            return EXIT_TERMINATED if signal.SIGTERM in received else EXIT_INTERRUPTED
         print(f"rsrl: error: {death}; {STOPPED}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_BAD_INPUT

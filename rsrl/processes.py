@@ -95,20 +95,30 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises `Terminated` in the main thread (then restored)."""
+def stopping_signals() -> Iterator[set[int]]:
+    """Within the block, SIGTERM raises `Terminated` and SIGINT `KeyboardInterrupt` in the main
+    thread (then the previous handlers return); the set yielded collects the signals received.
+
+    Ctrl-C reaches the workers too; one that dies of it before it could ignore it makes the run
+    fail as a dead worker would, and the set tells that this was an interruption.
+    """
+    received: set[int] = set()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield received
         return
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        raise Terminated
+        received.add(signum)
+        raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {
+        signum: signal.signal(signum, handler) for signum in (signal.SIGTERM, signal.SIGINT)
+    }
     try:
-        yield
+        yield received
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler_before in previous.items():
+            signal.signal(signum, handler_before)
 
 
 def stop_workers() -> None:
@@ -119,9 +129,9 @@ def stop_workers() -> None:
     ends them itself. Finished units are already in the cache.
     """
     for child in multiprocessing.active_children():
-        with contextlib.suppress(OSError):
-            child.kill()
-            child.join(timeout=WATCH_INTERVAL)
+        with contextlib.suppress(OSError):  # loky's processes have no kill(): signal the pid
+            os.kill(child.pid, signal.SIGKILL)
+        child.join(timeout=WATCH_INTERVAL)
 
 
 def worker_death(error: BaseException) -> str | None:

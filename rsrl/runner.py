@@ -21,6 +21,7 @@ import logging
 import os
 import re
 import sys
+import warnings
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -222,7 +223,9 @@ def _execute(
     if settings.backend == "loky" and workers <= 1:
         yield from (_compute(u, *arguments) for u in units)
         return
-    with _backend(settings, workers):
+    with _backend(settings, workers), warnings.catch_warnings():
+        # A stopped run abandons its queue of units; joblib's warning about them is not news.
+        warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
         yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
 
 

@@ -31,8 +31,8 @@ SWEEP = (
     '[[experiment]]\nname = "second"\n'
     'panels = [{ map = "room.txt", set = { alpha = 0.6, epsilon = 0.1 } }]\n'
 )
-SEEDS, EPISODES = 300, 800
-"""4 distinct configurations x 12 units of 25 runs: some seconds on two cores."""
+SEEDS, EPISODES = 150, 400
+"""4 distinct configurations x 6 units of 25 runs: a few seconds on two cores."""
 NAMES = ("faulty", "second")
 GONE_WITHIN = 5.0
 """Seconds within which every process of a killed run must have ended."""
@@ -139,7 +139,7 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
         os.killpg(process.pid, signum)
     else:
         process.send_signal(signum)
-    assert process.wait(timeout=60) == status
+    assert process.wait(timeout=60) == status, err.read_text()
     assert_all_gone(processes)
     if signum != signal.SIGKILL:
         assert err.read_text().count("\n") == 1 and "rerun to resume" in err.read_text(), (
