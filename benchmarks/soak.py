@@ -77,6 +77,13 @@ def kill(rng: np.random.Generator, process: subprocess.Popen, max_wait: float) -
     return kind, sorted(seen)
 
 
+def _command(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")[-90:]
+    except OSError:
+        return "?"
+
+
 def _is_worker(pid: int) -> bool:
     try:
         return "LokyProcess" in Path(f"/proc/{pid}/cmdline").read_text()
@@ -143,7 +150,7 @@ def main() -> None:
     print(f"clean run: {clean_seconds:.1f} s, {len(list(clean.glob('*.parquet')))} tables")
 
     kills, damage = Counter(), Counter()
-    orphans = 0
+    orphans: Counter = Counter()
     argv = command(soak, args.seeds, args.episodes, args.jobs)
     for _ in range(args.faults):
         process = start(argv, log)
@@ -153,8 +160,8 @@ def main() -> None:
         while running(seen) and time.monotonic() < deadline:
             time.sleep(0.05)
         left = running(seen)
-        orphans += len(left)
         for pid in left:  # do not let one failure spoil the rest of the soak
+            orphans[kind, _command(pid)] += 1
             os.kill(pid, signal.SIGKILL)
         damage[corrupt(rng, soak)] += 1
 
@@ -179,7 +186,9 @@ def main() -> None:
         print(f"  {name:<24} {count}")
     print(f"final run: exit {final.returncode}")
     print(f"tables equal to the clean run: {held}/{len(tables)}")
-    print(f"orphaned processes (alive {GONE_WITHIN:g} s after a kill): {orphans}")
+    print(f"orphaned processes (alive {GONE_WITHIN:g} s after a kill): {sum(orphans.values())}")
+    for (kind, what), count in sorted(orphans.items()):
+        print(f"  after {kind}: {count} x {what}")
     print(f"temporaries left: {len(temporaries)}")
     print(f"rsrl messages on stderr: {len(lines)} (e.g. {sorted(set(lines))[:1]})")
     if args.keep is None:

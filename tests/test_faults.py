@@ -218,10 +218,10 @@ def test_random_kills_and_corruptions_end_in_clean_tables(workload, tmp_path):
 def test_ctrl_c_is_one_line_exit_130_and_leaves_the_cache_intact(workload, tmp_path):
     sweep, clean = workload
     out = tmp_path / "data"
-    process, err = start(sweep, out, "--jobs", "1")
-    busy(process, out, workers=0)
+    process, err = start(sweep, out, "--jobs", "2")
+    busy(process, out, workers=2)
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=60) == 130
+    assert process.wait(timeout=60) == 130, err.read_text()
     assert err.read_text() == (
         "rsrl: interrupted; finished units are cached and no file is half-written: "
         "rerun to resume\n"
