@@ -22,10 +22,11 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from rsrl import style
 from rsrl.analysis import optimal_return
 from rsrl.store import atomic_write
 
-PALETTE = "colorblind"
+PALETTE = style.PALETTE
 """Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
 BAND_ALPHA = 0.25
 """Opacity of confidence bands."""
@@ -33,13 +34,8 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 """Formats `save_figure` writes, in the order of the paths it returns."""
 PNG_DPI = 200
 """Resolution of saved PNG files."""
-SVG_HASH_SALT = "rsrl"
-"""Fixed salt for the ids in SVG output, so that files do not change between runs."""
-_SAVE_METADATA: Mapping[str, dict[str, None]] = {
-    "png": {},
-    "svg": {"Date": None},
-    "pdf": {"CreationDate": None},
-}
+_SOURCE_KEY = {"png": "Source", "svg": "Source", "pdf": "Subject"}
+"""The metadata entry that names a figure's data, per format."""
 _X_LABELS = {
     "learn_episode": "learning episode",
     "mean_cumulative_steps": "environment steps, incl. shallow trials (mean over runs)",
@@ -202,21 +198,40 @@ def paper_figure(
     return fig
 
 
-def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:
+def save_figure(
+    fig: Figure,
+    directory: Path | str,
+    stem: str,
+    *,
+    width: str | float | None = None,
+    source: str | None = None,
+) -> tuple[Path, ...]:
     """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
 
-    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt) and each file is written
-    atomically with mode 0644, so an interrupted save never leaves a partial figure.
+    Saved in the journal style's settings (`rsrl.style`: TrueType fonts in PDF, text as text in
+    SVG). With `width` (``"column"``, ``"page"`` or inches) the figure is resized to it, aspect
+    kept, and the page is exactly that wide; without, the page is cropped to what is drawn.
+    `source` (the data the figure shows) goes into each file's metadata. Output is
+    deterministic (no dates, a fixed SVG id salt) and each file is written atomically with mode
+    0644, so an interrupted save never leaves a partial figure.
     """
+    if width is not None:
+        inches, height = fig.get_size_inches()
+        fig.set_size_inches(style.figure_size(width, height / inches))
+        if fig.get_layout_engine() is None:
+            fig.set_layout_engine("constrained")
     paths = []
-    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+    with mpl.rc_context(dict(style.SAVE_RC)):
         for fmt in FIGURE_FORMATS:
+            metadata = dict(style.SAVE_METADATA[fmt])
+            if source:
+                metadata[_SOURCE_KEY[fmt]] = source
             write = partial(
                 fig.savefig,
                 format=fmt,
                 dpi=PNG_DPI,
-                metadata=_SAVE_METADATA[fmt],
-                bbox_inches="tight",
+                metadata=metadata,
+                bbox_inches="tight" if width is None else None,
             )
             paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
     return tuple(paths)
