@@ -187,7 +187,7 @@ def rule_walk_lengths(
     """Steps that rule-only walks (no learning) take from start to goal.
 
     A walk still short of the goal after `max_steps` (default 100·L*) counts as
-    ``max_steps + 1``. These are the map statistics of SPEC §1.
+    ``max_steps + 1``. These are the map statistics of docs/semantics.md.
     """
     cap = 100 * grid.shortest_path if max_steps is None else max_steps
     codes = as_chain(rules).codes()

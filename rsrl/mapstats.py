@@ -1,4 +1,4 @@
-"""What SPEC §1 asks of a map: L* and the statistics of walks driven by the rules alone.
+"""What docs/semantics.md asks of a map: L* and the statistics of walks driven by the rules alone.
 
 Walk `w` draws from run `w`'s stream (`rsrl.runs.run_generator(root_seed, w)`), so it is
 exactly the first shallow-trial episode of run `w` (when that reaches the goal within the cap).
@@ -19,7 +19,7 @@ from rsrl.rules import PAPER_RULES, Rule
 from rsrl.runs import run_generator
 
 CAP_FACTOR = 100
-"""Walks stop after CAP_FACTOR·L* steps (SPEC §1's longest horizon)."""
+"""Walks stop after CAP_FACTOR·L* steps (the longest horizon the map requirements use)."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,7 @@ def walk_lengths(
 def walk_statistics(
     grid: Grid, n_walks: int = 1000, root_seed: int = 0, rules: Rule = PAPER_RULES
 ) -> WalkStatistics:
-    """SPEC §1's map statistics. Unfinished walks count as longer than the cap."""
+    """The map statistics of docs/semantics.md. Unfinished walks count as longer than the cap."""
     lengths = walk_lengths(grid, n_walks, root_seed, rules)
     l_star = grid.shortest_path
     return WalkStatistics(
@@ -112,7 +112,7 @@ def statistics_table(stats: Iterable[WalkStatistics]) -> pd.DataFrame:
 
 
 def map_properties(a: WalkStatistics, b: WalkStatistics) -> list[tuple[str, bool, str]]:
-    """SPEC §1's requirements of map_a (`a`) and map_b (`b`): (requirement, met, measured)."""
+    """The requirements of map_a (`a`) and map_b (`b`): (requirement, met, measured)."""
     return [
         ("map_a: rules reach the goal within 10·L* in ≥ 99 % of walks", a.within_10 >= 0.99,
          f"{a.within_10:.1%}"),

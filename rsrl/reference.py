@@ -1,6 +1,6 @@
 """The plain-Python loop of the paper's Algorithm 3: the readable statement of the semantics.
 
-Semantics (SPEC §1), shared exactly by the fast engine in `rsrl.engine`:
+Semantics (docs/semantics.md), shared exactly by the fast engine in `rsrl.engine`:
 
 * Every episode starts at the start cell with ``prev = -1``. Each step the agent picks an
   action, moves (a move into an obstacle or off the grid leaves it in place and is still a

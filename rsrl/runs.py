@@ -1,4 +1,4 @@
-"""Runs of one configuration over many seeds, as a tidy episode table (SPEC §3).
+"""Runs of one configuration over many seeds, as a tidy episode table (docs/semantics.md).
 
 Run ``i`` draws from ``SeedSequence(root_seed, spawn_key=(i,))``: the same stream whichever
 configuration, process or backend computes it (common random numbers across configurations).
@@ -27,8 +27,9 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "r_rule_step", "r_learn_step", "max_steps", "seed", "episode", "phase", "steps", "return",
     "reached_goal", "truncated", "shortest_path",
 )  # fmt: skip
-"""Columns of an episode table, in order: SPEC §3's plus `config_id`, `max_steps` and
-`shortest_path` (L* of the map, so that each table carries what its analysis needs)."""
+"""Columns of an episode table, in order (docs/semantics.md): the required ones plus `config_id`,
+`max_steps` and `shortest_path` (L* of the map, so that each table carries what its analysis
+needs)."""
 
 
 def run_generator(root_seed: int, run: int) -> np.random.Generator:

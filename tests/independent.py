@@ -1,4 +1,4 @@
-"""A second, independent implementation of SPEC §1, written from the text alone.
+"""A second, independent implementation of docs/semantics.md, written from the text.
 
 It shares no code with `rsrl`: coordinates instead of state numbers, a dict Q-table, its own
 map reader. It draws random numbers by the documented convention (one `random()` for the

@@ -1,4 +1,4 @@
-"""The bundled maps have the properties SPEC §1 asks of them, measured as the report does."""
+"""The bundled maps have the properties docs/semantics.md asks of them, measured as in Fig. 1."""
 
 from __future__ import annotations
 
