@@ -6,6 +6,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 INSTALLED := $(VENV)/.installed
 LAB := $(VENV)/.lab
+LOCK := requirements/lock.txt
+LOCK_VENV := .venv-lock
+# JupyterLab refuses to run as root unless told; root is common in containers.
+LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
+LAB_ARGS ?=
 
 EXPERIMENTS := fig2 fig3 fig4 fig5
 REPORT_NAMES := fig1_maps table1 fig2_learning_rate fig3_exploration fig4_rule_episodes \
@@ -15,21 +20,33 @@ PAGES := $(REPORT_NAMES:%=reports/%.html)
 CSV := reports/tables/convergence.csv reports/tables/claims.csv reports/tables/claims_sensitivity.csv
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
-.PHONY: help install test lint format bench report lab clean
+.PHONY: help install lock test lint format bench report lab clean
 
 help: ## list the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
 		awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
 
-$(INSTALLED): pyproject.toml
+$(INSTALLED): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask]'
 	$(BIN)/python -m ipykernel install --sys-prefix --name rsrl --display-name "rsrl (.venv)"
 	touch $@
 
-install: $(INSTALLED) ## create .venv/ and install rsrl (editable), its dev extras and its kernel
+install: $(INSTALLED) ## create .venv/ and install rsrl (editable) at the locked versions, and its kernel
 	@echo "rsrl installed in $(VENV)/"
+
+lock: ## refresh requirements/lock.txt: the newest versions pyproject allows, from a fresh venv
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev,dask]'
+	mkdir -p $(dir $(LOCK))
+	{ echo "# Known-good versions for make install (pip install -c). Refresh: make lock."; \
+	  $(LOCK_VENV)/bin/python -m pip freeze --exclude-editable; } > $(LOCK).tmp
+	mv $(LOCK).tmp $(LOCK)
+	rm -rf $(LOCK_VENV)
+	@echo "wrote $(LOCK); make install picks it up"
 
 lint: $(INSTALLED) ## ruff lint and format check
 	$(BIN)/ruff check .
@@ -65,12 +82,13 @@ report: reports/index.html ## run what is not cached, execute the notebooks, wri
 	@echo "open reports/index.html"
 
 $(LAB): $(INSTALLED)
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask,notebooks]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,notebooks]'
 	touch $@
 
-lab: $(LAB) ## start JupyterLab on notebooks/ with the project's kernel
-	cd notebooks && ../$(BIN)/jupyter lab
+lab: $(LAB) ## start JupyterLab on notebooks/ with the project's kernel (extra options: LAB_ARGS=...)
+	@echo "JupyterLab on notebooks/: open the http://127.0.0.1:8888/lab?token=... address it prints"
+	cd notebooks && ../$(BIN)/jupyter lab $(LAB_ROOT) $(LAB_ARGS)
 
 clean: ## remove the environment, caches and build files (keeps data/ and reports/)
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(LOCK_VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

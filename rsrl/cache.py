@@ -1,9 +1,11 @@
 """The result cache: a unit of work (a chunk of seeds of one configuration) stored by key.
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
-goal, the learner parameters, the root seed, the number of learning episodes and the engine
-version. The seeds of a chunk are part of its file name. Files are written atomically and carry
-a digest of their arrays, so a damaged file is detected, reported and recomputed.
+goal, the learner parameters, the root seed, the number of learning episodes, the engine
+version and the versions of numpy (the random streams) and numba (the compiled loop), so a
+cache is never reused across a change that could alter the numbers. The seeds of a chunk are
+part of its file name. Files are written atomically and carry a digest of their arrays, so a
+damaged file is detected, reported and recomputed.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from rsrl.config import LearnerConfig
@@ -35,6 +38,8 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "root_seed": root_seed,
         "episodes": episodes,
         "engine": ENGINE_VERSION,
+        "numpy": np.__version__,
+        "numba": numba.__version__,
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 
