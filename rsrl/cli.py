@@ -20,7 +20,7 @@ from rsrl.config import METHODS, ConfigError, LearnerConfig, check_run_size
 from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.reference import RuleError
 
-EXIT_BAD_INPUT = 2
+EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
 PARAMETER_FLAGS = {
     "alpha": float,
     "epsilon": float,
@@ -283,7 +283,11 @@ def _report(args: argparse.Namespace) -> int:
         for path in written:
             print(f"wrote {path}")
     for name in args.name or (report.REPORTS if everything else ()):
-        print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
+        try:
+            print(f"wrote {report.render(name, paths.NOTEBOOKS, reports, parameters)}")
+        except report.NotebookError as error:  # the input was fine; the notebook's code failed
+            print(f"rsrl: error: {error}", file=sys.stderr)
+            return EXIT_FAILURE
     if everything or args.index:
         print(f"wrote {report.write_index(reports, tables)}")
     return 0

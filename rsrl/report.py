@@ -8,6 +8,8 @@ explicitly, installed by `make install`), with a timeout per cell; values for it
 from __future__ import annotations
 
 import html
+import os
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -15,13 +17,17 @@ from typing import Any
 import nbformat
 import pandas as pd
 from nbclient import NotebookClient
+from nbclient.exceptions import CellExecutionError, CellTimeoutError
 from nbconvert import HTMLExporter
+from traitlets.config import Config
 
 from rsrl import analysis
 from rsrl.store import atomic_write, read_table
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
+FAILED_DIR = Path(tempfile.gettempdir()) / "rsrl-failed"
+"""Where a notebook that failed is saved, executed up to the failing cell."""
 REPORTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "fig1_maps": ("Fig. 1: the two maps", ("fig5",)),
     "table1": ("Table I: parameters and outcomes", ("fig5",)),
@@ -51,20 +57,57 @@ def inject_parameters(notebook: nbformat.NotebookNode, parameters: Mapping[str, 
     notebook.cells.insert(parameters_cell_index(notebook) + 1, cell)
 
 
+class NotebookError(RuntimeError):
+    """A notebook's cell failed; the message is one line naming the notebook, cell and copy."""
+
+
+def _failed_cell(notebook: nbformat.NotebookNode) -> tuple[int, str]:
+    """(1-based index, "Name: value") of the first cell whose outputs hold an error."""
+    for index, cell in enumerate(notebook.cells, start=1):
+        for output in cell.get("outputs", []):
+            if output.get("output_type") == "error":
+                return index, f"{output.get('ename')}: {output.get('evalue')}"
+    return 0, "no cell recorded the error"
+
+
+def _kernel_config(sockets: Path) -> Config:
+    """Kernel manager settings: local sockets (IPC) where the OS has them, so nothing is sent
+    over TCP in plain text; Windows keeps TCP."""
+    if os.name != "posix":
+        return Config()
+    return Config({"KernelManager": {"transport": "ipc", "ip": str(sockets / "kernel")}})
+
+
 def execute(
     path: Path,
     parameters: Mapping[str, Any] | None = None,
     kernel: str = KERNEL,
     timeout: int = CELL_TIMEOUT,
 ) -> nbformat.NotebookNode:
-    """The notebook at `path`, executed in its own folder with `parameters` injected."""
+    """The notebook at `path`, executed in its own folder with `parameters` injected.
+
+    A failing cell raises `NotebookError` after the partially executed notebook is saved to
+    `FAILED_DIR` for inspection.
+    """
     notebook = nbformat.read(path, as_version=4)
     inject_parameters(notebook, parameters or {})
-    client = NotebookClient(
-        notebook, kernel_name=kernel, timeout=timeout,
-        resources={"metadata": {"path": str(path.parent)}},
-    )  # fmt: skip
-    client.execute()
+    with tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets:
+        client = NotebookClient(
+            notebook, kernel_name=kernel, timeout=timeout, config=_kernel_config(Path(sockets)),
+            resources={"metadata": {"path": str(path.parent)}},
+        )  # fmt: skip
+        try:
+            client.execute()
+        except (CellExecutionError, CellTimeoutError) as error:
+            saved = FAILED_DIR / path.name
+            atomic_write(saved, lambda t: nbformat.write(notebook, t))
+            index, reason = _failed_cell(notebook)
+            if isinstance(error, CellTimeoutError):
+                reason = f"no answer within {timeout} s"
+            raise NotebookError(
+                f"{path.name}: cell {index} failed ({reason}); "
+                f"the partially executed notebook is {saved}"
+            ) from None
     return notebook
 
 
