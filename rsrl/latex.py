@@ -2,9 +2,9 @@
 
 Each table has a first comment line naming the data it came from, ``\\caption`` and ``\\label``
 derived from its name, numbers rounded by `rsrl.tables_format` (a confidence interval as one
-``[low, high]`` column, a never-converged episode as "not converged"), the paper's symbols for
-the parameters (α → ``$\\alpha$``, Ep_rule → ``$Ep_{\\mathrm{rule}}$``) and every other LaTeX
-special character escaped. The only package it needs is ``booktabs``.
+``[low, high]`` column, a never-converged episode as "not converged"), the parameters by their
+declared symbols (α → ``$\\alpha$``, Ep_rule → ``$Ep_{\\textrm{rule}}$``) and every other
+LaTeX special character escaped. The only package it needs is ``booktabs``.
 """
 
 from __future__ import annotations
@@ -16,25 +16,32 @@ from pathlib import Path
 
 import pandas as pd
 
+from rsrl.config import PARAMETERS
 from rsrl.store import atomic_write
 from rsrl.tables_format import DECIMALS, Kind, column_kinds, is_ci_bound, round_value
 
-SYMBOLS = {
-    "alpha": r"$\alpha$",
-    "epsilon": r"$\varepsilon$",
-    "gamma": r"$\gamma$",
-    "ep_rule": r"$Ep_{\mathrm{rule}}$",
-    "r_goal": r"$R_{\mathrm{goal}}$",
-    "r_rule_step": r"$R_{\textrm{rule-step}}$",
-    "r_learn_step": r"$R_{\textrm{learning-step}}$",
-    "max_steps": r"$\mathit{max\_steps}$",
-    "l*": r"$L^*$",
-}
-"""Parameter names (and Table I's labels for them) -> the paper's notation."""
-_LABEL_ALIASES = {
-    "α": "alpha", "ε": "epsilon", "γ": "gamma", "r_rule-step": "r_rule_step",
-    "r_learning-step": "r_learn_step", "shortest_path": "l*",
-}  # fmt: skip
+_GREEK = {"α": r"\alpha", "ε": r"\varepsilon", "γ": r"\gamma"}
+SHORTEST_PATH = r"$L^*$"
+"""How L* (the shortest path, column ``shortest_path``) is written."""
+
+
+def _math(symbol: str) -> str:
+    """A parameter's declared symbol in LaTeX: ``α`` -> ``$\\alpha$``, ``Ep_rule`` ->
+    ``$Ep_{\\textrm{rule}}$``."""
+    if symbol in _GREEK:
+        return f"${_GREEK[symbol]}$"
+    base, _, subscript = symbol.partition("_")
+    return rf"${base}_{{\textrm{{{subscript}}}}}$" if subscript else f"${symbol}$"
+
+
+SYMBOLS: dict[str, str] = {
+    key: _math(parameter.symbol)
+    for name, parameter in PARAMETERS.items()
+    if parameter.symbol != name
+    for key in (name, parameter.symbol.lower())
+} | {"shortest_path": SHORTEST_PATH, "l*": SHORTEST_PATH}
+"""Parameter names and their declared symbols (Table I's labels), lower case -> LaTeX."""
+
 _CHARACTERS = {
     "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
     "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
@@ -60,8 +67,7 @@ def escape(text: str) -> str:
 
 def symbol(name: object) -> str:
     """A parameter's symbol for a name or Table I label (``alpha``, ``α``, ``Ep_rule``), else ''."""
-    key = str(name).strip().lower()
-    return SYMBOLS.get(_LABEL_ALIASES.get(key, key), "")
+    return SYMBOLS.get(str(name).strip().lower(), "")
 
 
 def header(name: object) -> str:

@@ -17,13 +17,14 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
+from rsrl.config import PARAMETERS
+
 Kind = Literal["count", "return", "fraction", "parameter", "real", "text"]
 DECIMALS: Mapping[Kind, int] = {"count": 0, "return": 1, "fraction": 3, "real": 2}
 """Decimals kept per kind; a parameter keeps all its digits, text is left alone."""
-PARAMETERS = ("alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step")
-"""Learner parameters: shown exactly, never rounded."""
-PARAMETER_COLUMNS = (*PARAMETERS, "max_steps", "value", "tolerance")
-"""Columns holding parameter values (``value`` is the swept one of a convergence table)."""
+PARAMETER_COLUMNS = (*PARAMETERS, "value", "tolerance")
+"""Columns holding parameter values, shown exactly, never rounded (``value`` is the swept one of
+a convergence table)."""
 
 _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
     ("fraction", re.compile(r"fraction|probabilit|share|rate\b|p[ _-]?value")),

@@ -102,7 +102,7 @@ def test_latex_table_is_booktabs_with_rounded_cells_and_one_ci_column():
     assert body == [
         ["fig2", r"fig2/map\_a/alpha=0.4", r"map\_a", r"$\alpha$", "0.4", "100", "0.950", "58",
          "[50, 60]", "962.6"],
-        ["fig2", r"fig2/map\_b/alpha=0.125", r"map\_b", r"$Ep_{\mathrm{rule}}$", "0.125", "100",
+        ["fig2", r"fig2/map\_b/alpha=0.125", r"map\_b", r"$Ep_{\textrm{rule}}$", "0.125", "100",
          "0.123", "not converged", r"[100, $\infty$]", "$-12.3$"],
     ]  # fmt: skip
 
@@ -114,7 +114,7 @@ def test_named_index_becomes_the_first_column_with_symbols():
     )
     heading, body = rows_of(latex.latex_table(table, "table1", title="Table I"))
     assert heading == ["parameter", r"map\_a", r"map\_b"]
-    assert body == [[r"$\alpha$", "0.6", "0.12"], [r"$Ep_{\mathrm{rule}}$", "40", "150"]]
+    assert body == [[r"$\alpha$", "0.6", "0.12"], [r"$Ep_{\textrm{rule}}$", "40", "150"]]
 
 
 def test_escape_special_and_non_ascii_characters():
