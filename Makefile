@@ -20,7 +20,7 @@ PAGES := $(REPORT_NAMES:%=reports/%.html)
 CSV := reports/tables/convergence.csv reports/tables/claims.csv reports/tables/claims_sensitivity.csv
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
-.PHONY: help install lock test lint format bench report lab clean
+.PHONY: help install lock test lint format bench report paper lab clean
 
 help: ## list the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
@@ -80,6 +80,10 @@ reports/index.html: $(PAGES) $(CSV)
 
 report: reports/index.html ## run what is not cached, execute the notebooks, write reports/*.html
 	@echo "open reports/index.html"
+
+paper: $(TABLES) ## write reports/paper/: figures, LaTeX and CSV tables, claims, provenance
+	$(BIN)/rsrl export --bundle reports/paper $(if $(FIGURE_WIDTH),--figure-width $(FIGURE_WIDTH))
+	@echo "reports/paper/ is ready to copy into a paper (see its PROVENANCE.md)"
 
 $(LAB): $(INSTALLED)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,notebooks]'

@@ -21,6 +21,8 @@ from rsrl.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.reference import RuleError
 
 EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
+EXPORT_FORMATS = ("csv", "parquet", "latex", "all")
+FIGURE_WIDTHS = ("column", "page")
 PARAMETER_FLAGS = {
     "alpha": float,
     "epsilon": float,
@@ -98,12 +100,23 @@ def build_parser() -> Parser:
     report.add_argument("--data", type=Path, default=None, help="experiment tables (data/)")
     report.add_argument("--reports", type=Path, default=None, help="output folder (reports/)")
 
-    export = commands.add_parser("export", help="write episode tables in another format")
+    export = commands.add_parser("export", help="tables as CSV, parquet or LaTeX; a paper bundle")
+    export.description = (
+        "rsrl export [EXPERIMENT...] --format F: per experiment its episode rows, run table and "
+        "convergence table, and the report tables (claims, their sensitivity, Table I), into "
+        "OUT (LaTeX: the summary tables only). rsrl export --bundle DIR: every figure, table, "
+        "the claims and PROVENANCE.md/.json, ready for a paper."
+    )
     export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
-    export.add_argument("--format", choices=("csv",), default="csv")
+    export.add_argument("--format", choices=EXPORT_FORMATS, default=None,
+                        help="csv (default), parquet, latex or all")  # fmt: skip
+    export.add_argument("--bundle", type=Path, default=None, metavar="DIR",
+                        help="write the paper bundle into DIR instead")  # fmt: skip
+    export.add_argument("--figure-width", choices=FIGURE_WIDTHS, default="column",
+                        help="bundle figures 3.5 in (column) or 7.2 in (page) wide")  # fmt: skip
     export.add_argument("--data", type=Path, default=Path("data"), help="parquet folder (data)")
     export.add_argument(
-        "--out", type=Path, default=Path("reports/episodes"), help="CSV folder (reports/episodes)"
+        "--out", type=Path, default=Path("reports/export"), help="output folder (reports/export)"
     )
 
     info = commands.add_parser("info", help="print the provenance of a results file")
@@ -114,6 +127,7 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rsrl` console script."""
     args = build_parser().parse_args(argv)
+    args.command_line = ["rsrl", *(sys.argv[1:] if argv is None else argv)]
     from rsrl.experiments.registry import RegistryError
 
     handlers = {
@@ -294,12 +308,17 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rsrl.store import atomic_write, read_table
+    from rsrl import bundle
+    from rsrl.experiments.registry import load_registry
+    from rsrl.store import read_metadata
 
     names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
     for name in names:
         _check_plain_name("experiment", name)
-    _check_output_folder("--out", args.out)
+    if args.bundle is not None and args.format is not None:
+        raise UsageError("--format applies to tables; --bundle writes every format it needs")
+    out = args.out if args.bundle is None else args.bundle
+    _check_output_folder("--out" if args.bundle is None else "--bundle", out)
     if not names:
         raise UsageError(f"--data = {args.data}: no parquet tables to export")
     missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
@@ -307,15 +326,25 @@ def _export(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.data}: no {missing[0]}.parquet to export")
     for name in names:
         try:
-            table = read_table(args.data / f"{name}.parquet")
+            read_metadata(args.data / f"{name}.parquet")
         except pa.ArrowException as error:
             raise UsageError(
                 f"{args.data / name}.parquet: not readable parquet ({error})"
             ) from None
-        path = atomic_write(
-            args.out / f"{name}.csv", lambda t, table=table: table.to_csv(t, index=False)
-        )
-        print(f"wrote {path} ({len(table):,} rows)")
+    registry = load_registry()
+
+    def progress(path: Path) -> None:
+        print(f"wrote {path}", flush=True)
+
+    if args.bundle is not None:
+        bundle.write_bundle(
+            args.data, args.bundle, names, registry, width=args.figure_width,
+            command=args.command_line, progress=progress,
+        )  # fmt: skip
+        return 0
+    fmt = args.format or "csv"
+    formats = bundle.FORMATS if fmt == "all" else (fmt,)
+    bundle.export(args.data, out, names, formats, registry, progress=progress)
     return 0
 
 

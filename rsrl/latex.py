@@ -51,6 +51,7 @@ _CHARACTERS = {
     "⌉": r"$\rceil$", "×": r"$\times$", "±": r"$\pm$", "§": r"\S{}", "∞": r"$\infty$",
 }  # fmt: skip
 """Characters LaTeX treats specially, and the non-ASCII ones our tables use."""
+_NEGATIVE = re.compile(r"-\d+(\.\d+)?(e[-+]?\d+)?")
 NOT_CONVERGED = "not converged"
 """How an infinite episode or step count (a run that never converged) reads in a table."""
 MISSING = "--"
@@ -101,6 +102,8 @@ def cell(value: object, kind: Kind) -> str:
         return MISSING
     if kind == "text":
         text = f"{value:g}" if isinstance(value, float) else str(value)
+        if _NEGATIVE.fullmatch(text):  # a number given as text, e.g. Table I's "-1"
+            return f"${text}$"
         return symbol(text) or escape(text)
     if kind == "count" and math.isinf(float(value)) and float(value) > 0:
         return NOT_CONVERGED

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import subprocess
+from collections.abc import Iterable
 from importlib import metadata
 from pathlib import Path
 
@@ -33,10 +35,10 @@ def git_commit() -> str:
     return f"{commit}+dirty" if dirty else commit
 
 
-def dependency_versions() -> dict[str, str]:
-    """Versions of the packages that determine results."""
+def dependency_versions(names: Iterable[str] = DEPENDENCIES) -> dict[str, str]:
+    """Versions of `names` (by default the packages that determine results)."""
     versions = {}
-    for name in DEPENDENCIES:
+    for name in names:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -51,3 +53,17 @@ def provenance() -> dict[str, object]:
         "git_commit": git_commit(),
         "dependencies": dependency_versions(),
     }
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of the file at `path`, in hex, read in blocks."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def describe_sources(paths: Iterable[Path]) -> str:
+    """``fig2.parquet (sha256 ...); fig5.parquet (sha256 ...)``: data files by name and hash."""
+    return "; ".join(f"{Path(p).name} (sha256 {file_sha256(p)})" for p in paths)

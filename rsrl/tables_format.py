@@ -12,12 +12,14 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import pandas as pd
 
 from rsrl.config import PARAMETERS
+from rsrl.store import atomic_write
 
 Kind = Literal["count", "return", "fraction", "parameter", "real", "text"]
 DECIMALS: Mapping[Kind, int] = {"count": 0, "return": 1, "fraction": 3, "real": 2}
@@ -71,10 +73,14 @@ def column_kinds(frame: pd.DataFrame) -> dict[str, Kind]:
 
 
 def round_value(value: float, kind: Kind) -> float:
-    """`value` rounded for `kind` (half to even); inf and NaN are kept as they are."""
-    if kind in ("parameter", "text") or not math.isfinite(value):
-        return value
-    return round(float(value), DECIMALS[kind]) + 0.0  # + 0.0 turns -0.0 into 0.0
+    """`value` rounded for `kind` (numpy's half to even); inf and NaN are kept as they are."""
+    return float(_rounded(np.asarray(value, dtype=float), kind))
+
+
+def _rounded(values: np.ndarray, kind: Kind) -> np.ndarray:
+    if kind in ("parameter", "text"):
+        return values
+    return np.round(values, DECIMALS[kind]) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
 def round_for_reading(frame: pd.DataFrame) -> pd.DataFrame:
@@ -87,9 +93,9 @@ def round_for_reading(frame: pd.DataFrame) -> pd.DataFrame:
     for name, kind in column_kinds(frame).items():
         if kind in ("parameter", "text"):
             continue
-        column = frame[name].astype(float).map(lambda v, kind=kind: round_value(v, kind))
-        if kind == "count" and np.isfinite(column.to_numpy()).all():
-            column = column.astype("int64")
+        column = _rounded(frame[name].to_numpy(dtype=float, na_value=np.nan), kind)
+        if kind == "count" and np.isfinite(column).all():
+            column = column.astype(np.int64)
         rounded[name] = column
     return rounded
 
@@ -101,11 +107,16 @@ def format_number(value: float) -> str:
     return str(int(value)) if float(value).is_integer() else repr(float(value))
 
 
-def csv_text(frame: pd.DataFrame, source: str | None = None) -> str:
-    """`frame` rounded for reading as CSV, first line ``# source: ...`` when `source` is given.
-
-    Read it back with ``pandas.read_csv(path, comment="#")``.
+def write_csv(frame: pd.DataFrame, path: Path, source: str | None = None) -> Path:
+    """Write `frame` rounded for reading as CSV at `path` (atomically), first line
+    ``# source: ...`` when `source` is given; read it back with ``read_csv(path, comment="#")``.
     """
-    header = f"# source: {source}\n" if source else ""
-    body = round_for_reading(frame).to_csv(index=False, float_format=format_number)
-    return header + body
+    rounded = round_for_reading(frame)
+
+    def write(temporary: Path) -> None:
+        with temporary.open("w", newline="") as handle:
+            if source:
+                handle.write(f"# source: {' '.join(source.split())}\n")
+            rounded.to_csv(handle, index=False, float_format=format_number)
+
+    return atomic_write(path, write)

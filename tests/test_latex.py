@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import re
 import shutil
 import subprocess
@@ -77,15 +76,18 @@ def test_round_for_reading_rounds_by_kind_and_keeps_infinity():
     assert str(tables_format.round_value(-0.04, "return")) == "0.0"
 
 
-def test_csv_text_has_a_source_line_and_reads_back_rounded():
-    text = tables_format.csv_text(convergence_frame(), source="fig2.parquet (sha256 ab12)")
-    assert text.splitlines()[0] == "# source: fig2.parquet (sha256 ab12)"
+def test_csv_has_a_source_line_and_reads_back_rounded(tmp_path: Path):
+    path = tables_format.write_csv(convergence_frame(), tmp_path / "c.csv", "fig2.parquet (ab12)")
+    text = path.read_text()
+    assert text.splitlines()[0] == "# source: fig2.parquet (ab12)"
     assert "962.5554" not in text
     assert text.splitlines()[1].startswith("experiment,config_id,")
     assert text.splitlines()[2].endswith(",100,0.95,58,50,60,962.6")
-    back = pd.read_csv(io.StringIO(text), comment="#")
+    back = pd.read_csv(path, comment="#")
     assert back["median_convergence_episode"].tolist() == [58.0, np.inf]
     assert back.shape == convergence_frame().shape
+    plain = tables_format.write_csv(convergence_frame(), tmp_path / "p.csv")
+    assert plain.read_text().startswith("experiment,")
 
 
 def test_latex_table_is_booktabs_with_rounded_cells_and_one_ci_column():
@@ -109,12 +111,16 @@ def test_latex_table_is_booktabs_with_rounded_cells_and_one_ci_column():
 
 def test_named_index_becomes_the_first_column_with_symbols():
     table = pd.DataFrame(
-        {"map_a": ["0.6", "40"], "map_b": ["0.12", "150"]},
-        index=pd.Index(["α", "Ep_rule"], name="parameter"),
+        {"map_a": ["0.6", "40", "-1"], "map_b": ["0.12", "150", "-1"]},
+        index=pd.Index(["α", "Ep_rule", "R_learning-step"], name="parameter"),
     )
     heading, body = rows_of(latex.latex_table(table, "table1", title="Table I"))
     assert heading == ["parameter", r"map\_a", r"map\_b"]
-    assert body == [[r"$\alpha$", "0.6", "0.12"], [r"$Ep_{\textrm{rule}}$", "40", "150"]]
+    assert body == [
+        [r"$\alpha$", "0.6", "0.12"],
+        [r"$Ep_{\textrm{rule}}$", "40", "150"],
+        [r"$R_{\textrm{learning-step}}$", "$-1$", "$-1$"],
+    ]
 
 
 def test_escape_special_and_non_ascii_characters():

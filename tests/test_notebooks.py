@@ -96,7 +96,7 @@ def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path
     assert (
         main(["export", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]) == 0
     )
-    exported = pd.read_csv(tmp_path / "fig5.csv")
+    exported = pd.read_csv(tmp_path / "fig5.csv", comment="#")
     pd.testing.assert_frame_equal(
         exported, pd.read_parquet(tiny_data / "fig5.parquet"), check_dtype=False
     )

@@ -1,0 +1,178 @@
+"""Exports and the paper bundle on tiny data: every format, sources named, provenance that holds."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pandas as pd
+import pytest
+from test_latex import TEX_ENGINES, rows_of
+from test_style import media_box, pdf_fonts
+
+from rsrl import bundle, provenance
+from rsrl.cli import main
+from rsrl.experiments.registry import load_registry, select
+from rsrl.runner import Settings, run_experiments
+from rsrl.store import read_metadata, read_table
+
+EXPERIMENTS = ["fig2", "fig5"]
+SEEDS, EPISODES, N_BOOT = 3, 20, 50
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory) -> Path:
+    data = tmp_path_factory.mktemp("data")
+    settings = Settings(seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=data)
+    run_experiments(select(load_registry(), EXPERIMENTS), settings)
+    return data
+
+
+@pytest.fixture(scope="module")
+def paper(tiny_data: Path, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("paper")
+    bundle.write_bundle(
+        tiny_data, out, EXPERIMENTS, load_registry(), n_boot=N_BOOT, command=["rsrl", "test"]
+    )
+    plt.close("all")
+    return out
+
+
+def source_of(data: Path, name: str) -> str:
+    return f"{name}.parquet (sha256 {provenance.file_sha256(data / f'{name}.parquet')})"
+
+
+def test_export_writes_every_format_each_naming_its_data(tiny_data: Path, tmp_path: Path):
+    written = bundle.export(
+        tiny_data, tmp_path, EXPERIMENTS, bundle.FORMATS, load_registry(), n_boot=N_BOOT
+    )
+    assert len(written) == len(set(written)) and all(p.exists() for p in written)
+    names = {p.name for p in tmp_path.iterdir()}
+    for name in EXPERIMENTS:
+        assert {
+            f"{name}.csv",
+            f"{name}.parquet",
+            f"{name}_runs.csv",
+            f"{name}_runs.parquet",
+        } <= names
+        assert {f"{name}_convergence.{ext}" for ext in ("csv", "parquet", "tex")} <= names
+        assert f"{name}.tex" not in names and f"{name}_runs.tex" not in names  # too long
+    assert {"claims.tex", "claims_sensitivity.tex", "table1.tex", "table1.csv"} <= names
+
+    source = source_of(tiny_data, "fig5")
+    original = read_table(tiny_data / "fig5.parquet")
+    episodes_csv = tmp_path / "fig5.csv"
+    assert episodes_csv.read_text().splitlines()[0] == f"# source: {source}"
+    pd.testing.assert_frame_equal(
+        pd.read_csv(episodes_csv, comment="#"), original, check_dtype=False
+    )
+    pd.testing.assert_frame_equal(read_table(tmp_path / "fig5.parquet"), original)
+    assert read_metadata(tmp_path / "fig5.parquet")["source"] == source
+
+    runs = pd.read_csv(tmp_path / "fig5_runs.csv", comment="#")
+    assert len(runs) == SEEDS * 4  # two maps, two methods
+    assert {"converged", "convergence_episode", "steps_to_convergence"} <= set(runs.columns)
+
+    tex = (tmp_path / "fig5_convergence.tex").read_text()
+    assert tex.splitlines()[0] == f"% source: {source}"
+    heading, body = rows_of(tex)
+    assert len(body) == 4
+    assert heading[:2] == ["map", "method"]
+    assert all(len(row) == len(heading) for row in body)
+    _, parameters = rows_of((tmp_path / "table1.tex").read_text())
+    assert [row[0] for row in parameters][:2] == [r"$\alpha$", r"$\varepsilon$"]
+    assert len(parameters) == 7
+
+
+def test_bundle_provenance_matches_the_data_and_every_file(tiny_data: Path, paper: Path):
+    record = json.loads((paper / "PROVENANCE.json").read_text())
+    assert [d["file"] for d in record["data"]] == [f"{n}.parquet" for n in EXPERIMENTS]
+    for entry in record["data"]:
+        assert entry["sha256"] == provenance.file_sha256(tiny_data / entry["file"])
+        assert (entry["root_seed"], entry["seeds"], entry["episodes"]) == (0, SEEDS, EPISODES)
+    assert record["git_commit"] + ("+dirty" if record["git_dirty"] else "") == (
+        provenance.git_commit()
+    )
+    assert record["package_version"] == provenance.package_version()
+    assert record["command"] == ["rsrl", "test"]
+    assert set(record["dependencies"]) >= {"numpy", "numba", "pandas", "matplotlib"}
+    listed = {entry["path"]: entry for entry in record["files"]}
+    on_disk = {
+        p.relative_to(paper).as_posix()
+        for p in paper.rglob("*")
+        if p.is_file() and not p.name.startswith("PROVENANCE")
+    }
+    assert set(listed) == on_disk
+    for path, entry in listed.items():
+        assert entry["sha256"] == provenance.file_sha256(paper / path)
+    assert listed["figures/fig5.pdf"]["source"] == ["fig5.parquet"]
+    assert listed["tables/claims.tex"]["source"] == ["fig2.parquet", "fig5.parquet"]
+    text = (paper / "PROVENANCE.md").read_text()
+    assert all(entry["sha256"] in text for entry in record["data"])
+
+
+def test_bundle_figures_are_column_wide_truetype_and_name_their_data(tiny_data, paper):
+    stems = {p.stem for p in (paper / "figures").iterdir()}
+    assert stems == {"fig1_maps", *EXPERIMENTS, *(f"{n}_{k}" for n in EXPERIMENTS
+                                                    for k in ("convergence", "steps"))}  # fmt: skip
+    for pdf in (paper / "figures").glob("*.pdf"):
+        data = pdf.read_bytes()
+        assert "Type3" not in pdf_fonts(data), pdf.name
+        assert media_box(data)[2] == pytest.approx(252.0, abs=0.01), pdf.name
+    source = source_of(tiny_data, "fig2")
+    escaped = re.sub(r"([()])", r"\\\1", source).encode()
+    assert escaped in (paper / "figures" / "fig2_convergence.pdf").read_bytes()
+    assert f"<dc:source>{source}</dc:source>" in (paper / "figures" / "fig2.svg").read_text()
+
+
+def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
+    tables = {p.name for p in (paper / "tables").iterdir()}
+    expected = {"claims", "claims_sensitivity", "table1", "fig2_convergence", "fig5_convergence"}
+    assert tables == {f"{n}.{e}" for n in expected for e in ("csv", "tex")} | {"preview.tex"}
+    claims = pd.read_csv(paper / "tables" / "claims.csv", comment="#")
+    assert set(claims["claim"]) == {"C2", "C5"}
+    assert set(claims["verdict"]) <= {"reproduced", "not reproduced", "contradicted",
+                                      "inconclusive"}  # fmt: skip
+    text = (paper / "claims.md").read_text()
+    assert all(f"**{r.claim} on {r.map}: {r.verdict}.**" in text for r in claims.itertuples())
+    preview = (paper / "tables" / "preview.tex").read_text()
+    assert preview.count(r"\begin{table}") == len(expected)
+
+
+@pytest.mark.skipif(
+    not any(shutil.which(e) for e in TEX_ENGINES), reason="no TeX engine (pdflatex, lualatex)"
+)
+def test_bundle_tables_compile(paper: Path, tmp_path: Path):
+    engine = next(e for e in TEX_ENGINES if shutil.which(e))
+    shutil.copy(paper / "tables" / "preview.tex", tmp_path)
+    command = [engine, "preview.tex"] if engine == "tectonic" else [
+        engine, "-interaction=nonstopmode", "-halt-on-error", "preview.tex"
+    ]  # fmt: skip
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout[-2000:]
+
+
+def test_cli_export_latex_only_and_refusals(tiny_data: Path, tmp_path: Path, capsys):
+    out = tmp_path / "tex"
+    args = ["export", "fig5", "--format", "latex", "--data", str(tiny_data), "--out", str(out)]
+    assert main(args) == 0
+    expected = ["claims.tex", "claims_sensitivity.tex", "fig5_convergence.tex", "table1.tex"]
+    assert sorted(p.name for p in out.iterdir()) == expected
+    printed = capsys.readouterr().out.splitlines()
+    assert sorted(printed) == [f"wrote {out / name}" for name in expected]
+
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["export", "--bundle", str(blocker / "paper"), "--data", str(tiny_data)]) == 2
+    assert f"--bundle = {blocker / 'paper'}: {blocker} is not a folder" in capsys.readouterr().err
+    bundle_and_format = ["export", "--bundle", str(tmp_path / "b"), "--format", "csv"]
+    assert main([*bundle_and_format, "--data", str(tiny_data)]) == 2
+    assert "--format applies to tables" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["export", "--bundle", str(tmp_path / "b"), "--figure-width", "poster"])
+    assert exit_.value.code == 2
+    assert not (tmp_path / "b").exists()
