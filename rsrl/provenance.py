@@ -62,8 +62,3 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def describe_sources(paths: Iterable[Path]) -> str:
-    """``fig2.parquet (sha256 ...); fig5.parquet (sha256 ...)``: data files by name and hash."""
-    return "; ".join(f"{Path(p).name} (sha256 {file_sha256(p)})" for p in paths)
