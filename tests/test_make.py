@@ -1,0 +1,38 @@
+"""What the Makefile runs (dry runs, nothing executed): the lock file, JupyterLab as root."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+
+
+def dry_run(*arguments: str) -> str:
+    """The commands `make -n -B ARGUMENTS` would run, in the repository."""
+    result = subprocess.run(
+        ["make", "-n", "-B", *arguments], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    return result.stdout
+
+
+def test_install_uses_the_lock_file():
+    commands = dry_run("install")
+    assert "pip install --quiet -c requirements/lock.txt -e '.[dev,dask]'" in commands
+
+
+def test_lab_allows_root_only_as_root_and_passes_lab_args():
+    commands = dry_run("lab", "LAB_ARGS=--no-browser")
+    launch = next(line for line in commands.splitlines() if "jupyter lab" in line)
+    assert launch.endswith("--no-browser")
+    assert ("--allow-root" in launch) == (os.geteuid() == 0)
+
+
+def test_paper_writes_the_bundle_into_reports_paper():
+    commands = dry_run("paper", "FIGURE_WIDTH=page")
+    assert "rsrl export --bundle reports/paper --figure-width page" in commands
