@@ -144,7 +144,8 @@ def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
 
 
 @pytest.mark.skipif(
-    not any(shutil.which(e) for e in TEX_ENGINES), reason="no TeX engine (pdflatex, lualatex)"
+    not any(shutil.which(e) for e in TEX_ENGINES),
+    reason="no TeX engine (pdflatex, lualatex, tectonic)",
 )
 def test_bundle_tables_compile(paper: Path, tmp_path: Path):
     engine = next(e for e in TEX_ENGINES if shutil.which(e))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import nbformat
@@ -70,3 +72,18 @@ def test_rsrl_report_ends_a_failing_notebook_with_one_line(tmp_path, monkeypatch
     assert code == 1
     err = capsys.readouterr().err
     assert err == "rsrl: error: fig1_maps.ipynb: cell 3 failed (KeyError: 'x'); kept at /k\n"
+
+
+def test_rsrl_run_and_report_print_no_warnings(tmp_path):
+    """The commands `make report` runs, as a user sees them: nothing on stderr."""
+    rsrl = Path(sys.executable).with_name("rsrl")
+    commands = [
+        [rsrl, "run", "fig5", "--seeds", "3", "--episodes", "20", "--jobs", "1"],
+        [rsrl, "report", "table1"],
+    ]
+    for command in commands:
+        done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        assert done.stderr == ""
+        assert "warning" not in done.stdout.lower()
+    assert (tmp_path / "reports" / "table1.html").is_file()
