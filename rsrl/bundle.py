@@ -30,6 +30,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from rsrl import analysis, claims, figures, latex, plots, provenance, style
+from rsrl.claims import ClaimSpec
 from rsrl.experiments.registry import Experiment
 from rsrl.grid import parse_map
 from rsrl.paper import table1
@@ -85,7 +86,7 @@ def data_files(data: Path, names: Iterable[str]) -> list[DataFile]:
     return files
 
 
-def _claim_specs(registry: Mapping[str, Experiment], names: Iterable[str]) -> list:
+def _claim_specs(registry: Mapping[str, Experiment], names: Iterable[str]) -> list[ClaimSpec]:
     return [spec for name in names if name in registry for spec in registry[name].claims]
 
 
@@ -134,8 +135,8 @@ def report_tables(
 ) -> dict[str, Table]:
     """The claims decided on `episodes`, their sensitivity to the tolerance, and Table I.
 
-    Table I comes from the metadata of the first file that holds an RSRL configuration of every
-    map it names (the paper's fig5); it is left out when none does.
+    Table I (the parameters, and the outcomes measured at them) comes from the first file that
+    holds both methods (the paper's fig5); it is left out when none does.
     """
     sources = tuple(files)
     specs = _claim_specs(registry, [f.name for f in files])
@@ -156,6 +157,13 @@ def report_tables(
             parameters = table1.parameter_table(dict(file.metadata)).reset_index()
             tables["table1"] = Table(
                 parameters, "Table I: parameters of the runs", (file,), parameters
+            )
+            own = episodes[episodes["experiment"] == file.metadata.get("experiment", file.name)]
+            outcomes = table1.outcome_table(
+                own, analysis.run_convergence(own), n_boot=n_boot, seed=seed
+            )
+            tables["table1_outcomes"] = Table(
+                outcomes, "Outcomes at Table I's parameters, per map and method", (file,), outcomes
             )
             break
     return tables

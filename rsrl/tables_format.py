@@ -1,7 +1,8 @@
 """Numbers rounded to what they mean, for tables people read (CSV for reading, LaTeX).
 
 One rule per kind of column, decided from its name, so every exported table rounds alike:
-episodes, steps, runs and other counts are whole numbers; returns have one decimal; fractions
+episodes, steps, runs and other counts are whole numbers, their means keep one decimal (a mean
+of 47.6 steps is not 48); returns have one decimal; fractions
 and probabilities three; parameters are shown exactly as configured; other reals two decimals.
 A confidence bound (``ci_low``/``ci_high``, "CI low"/"CI high") is rounded like the estimate in
 the column just before it. Full precision stays in the parquet files.
@@ -21,8 +22,8 @@ import pandas as pd
 from rsrl.config import PARAMETERS
 from rsrl.store import atomic_write
 
-Kind = Literal["count", "return", "fraction", "parameter", "real", "text"]
-DECIMALS: Mapping[Kind, int] = {"count": 0, "return": 1, "fraction": 3, "real": 2}
+Kind = Literal["count", "mean_count", "return", "fraction", "parameter", "real", "text"]
+DECIMALS: Mapping[Kind, int] = {"count": 0, "mean_count": 1, "return": 1, "fraction": 3, "real": 2}
 """Decimals kept per kind; a parameter keeps all its digits, text is left alone."""
 PARAMETER_COLUMNS = (*PARAMETERS, "value", "tolerance")
 """Columns holding parameter values, shown exactly, never rounded (``value`` is the swept one of
@@ -30,6 +31,7 @@ a convergence table)."""
 
 _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
     ("fraction", re.compile(r"fraction|probabilit|share|rate\b|p[ _-]?value")),
+    ("mean_count", re.compile(r"\bmean\b.*(episode|steps?\b)")),
     ("count", re.compile(r"episode|steps?\b|runs\b|seeds?\b|pairs|censored|count|shortest|^l\*$")),
     ("return", re.compile(r"return|reward")),
 )
@@ -52,8 +54,9 @@ def column_kind(name: object, values: pd.Series) -> Kind:
     key = _normalised(name)
     if key in PARAMETER_COLUMNS:
         return "parameter"
+    words = key.replace("_", " ")
     for kind, pattern in _KIND_PATTERNS:
-        if pattern.search(key):
+        if pattern.search(words):
             return kind
     return "real"
 

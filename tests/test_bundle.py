@@ -131,7 +131,8 @@ def test_bundle_figures_are_column_wide_truetype_and_name_their_data(tiny_data, 
 
 def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
     tables = {p.name for p in (paper / "tables").iterdir()}
-    expected = {"claims", "claims_sensitivity", "table1", "fig2_convergence", "fig5_convergence"}
+    expected = {"claims", "claims_sensitivity", "table1", "table1_outcomes", "fig2_convergence",
+                "fig5_convergence"}  # fmt: skip
     assert tables == {f"{n}.{e}" for n in expected for e in ("csv", "tex")} | {"preview.tex"}
     claims = pd.read_csv(paper / "tables" / "claims.csv", comment="#")
     assert set(claims["claim"]) == {"C2", "C5"}
@@ -161,7 +162,8 @@ def test_cli_export_latex_only_and_refusals(tiny_data: Path, tmp_path: Path, cap
     out = tmp_path / "tex"
     args = ["export", "fig5", "--format", "latex", "--data", str(tiny_data), "--out", str(out)]
     assert main(args) == 0
-    expected = ["claims.tex", "claims_sensitivity.tex", "fig5_convergence.tex", "table1.tex"]
+    expected = ["claims.tex", "claims_sensitivity.tex", "fig5_convergence.tex", "table1.tex",
+                "table1_outcomes.tex"]  # fmt: skip
     assert sorted(p.name for p in out.iterdir()) == expected
     printed = capsys.readouterr().out.splitlines()
     assert sorted(printed) == [f"wrote {out / name}" for name in expected]

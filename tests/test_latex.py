@@ -59,6 +59,9 @@ def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
     }  # fmt: skip
     other = pd.DataFrame({"mean_return": [1.0], "CI low": [0.5], "CI high": [1.5], "x": [2.0]})
     assert list(tables_format.column_kinds(other).values()) == ["return"] * 3 + ["real"]
+    means = pd.DataFrame({"mean steps, last 50": [47.64], "mean_rule_steps": [1.0], "steps": [3]})
+    assert list(tables_format.column_kinds(means).values()) == ["mean_count"] * 2 + ["count"]
+    assert tables_format.round_for_reading(means).iloc[0].tolist() == [47.6, 1.0, 3]
     flags = pd.DataFrame({"converged": [True], "steps": ["many"]})
     assert set(tables_format.column_kinds(flags).values()) == {"text"}
 
