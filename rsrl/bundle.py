@@ -39,8 +39,9 @@ from rsrl.tables_format import write_csv
 
 FORMATS = ("csv", "parquet", "latex")
 """What `export` can write; ``all`` on the command line means every one."""
-BUNDLE_DEPENDENCIES = (*provenance.DEPENDENCIES, "matplotlib", "seaborn")
-"""Packages whose versions the bundle's provenance lists: those that shape numbers or figures."""
+BUNDLE_DEPENDENCIES = (*provenance.DEPENDENCIES, "scipy", "matplotlib", "seaborn")
+"""Packages whose versions the bundle's provenance lists: those that shape numbers, verdicts or
+figures."""
 PANEL_HEIGHT = {"column": 2.6, "page": 2.7}
 """Height in inches of one panel: panels are stacked in a column figure, side by side in a page
 figure."""
