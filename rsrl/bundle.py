@@ -29,7 +29,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from rsrl import analysis, claims, figures, latex, plots, provenance, style
+from rsrl import analysis, claims, endpoints, figures, latex, plots, provenance, style
 from rsrl.claims import ClaimSpec
 from rsrl.experiments.registry import Experiment
 from rsrl.grid import parse_map
@@ -98,6 +98,7 @@ def experiment_tables(
     runs = analysis.run_convergence(episodes)
     summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
     convergence = analysis.convergence_table(summary)
+    runs = with_settling(runs, episodes)
     title = file.metadata.get("title", file.name)
     return {
         file.name: Table(episodes, f"{title}: episodes", (file,), typeset=None),
@@ -109,6 +110,29 @@ def experiment_tables(
             typeset=readable_convergence(convergence),
         ),
     }
+
+
+def with_settling(runs: pd.DataFrame, episodes: pd.DataFrame) -> pd.DataFrame:
+    """The run table with the second endpoint beside the near-optimal one: `final_plateau`
+    and `settling_episode` (NaN when censored) per run, as `rsrl.endpoints` defines them."""
+    learning = episodes[episodes["phase"] == "learn"].sort_values(["config_id", "seed", "episode"])
+    parts = []
+    for config_id, group in learning.groupby("config_id", sort=False):
+        seeds = group["seed"].unique()
+        shape = (len(seeds), len(group) // len(seeds))
+        steps = group["steps"].to_numpy().reshape(shape)
+        reached = group["reached_goal"].to_numpy(dtype=bool).reshape(shape)
+        parts.append(
+            pd.DataFrame(
+                {
+                    "config_id": config_id,
+                    "seed": seeds,
+                    "final_plateau": endpoints.final_plateau(steps, reached),
+                    "settling_episode": endpoints.settling_episode(steps, reached),
+                }
+            )
+        )
+    return runs.merge(pd.concat(parts), on=["config_id", "seed"], how="left", validate="1:1")
 
 
 def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:

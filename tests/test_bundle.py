@@ -14,7 +14,7 @@ import pytest
 from test_latex import TEX_ENGINES, rows_of
 from test_style import media_box, pdf_fonts
 
-from rsrl import bundle, provenance
+from rsrl import bundle, endpoints, provenance
 from rsrl.cli import main
 from rsrl.experiments.registry import load_registry, select
 from rsrl.runner import Settings, run_experiments
@@ -76,6 +76,16 @@ def test_export_writes_every_format_each_naming_its_data(tiny_data: Path, tmp_pa
     runs = pd.read_csv(tmp_path / "fig5_runs.csv", comment="#")
     assert len(runs) == SEEDS * 4  # two maps, two methods
     assert {"converged", "convergence_episode", "steps_to_convergence"} <= set(runs.columns)
+    assert {"final_plateau", "settling_episode"} <= set(runs.columns)
+    # settling is the near-optimal test against the run's own plateau P >= L*: never later
+    converged = runs[runs["converged"] & runs["final_plateau"].notna()]
+    assert not converged.empty
+    assert (converged["settling_episode"] <= converged["convergence_episode"]).all()
+    for row in runs.head(4).itertuples():  # each run's row holds that run's own endpoint
+        own = original[(original["config_id"] == row.config_id) & (original["seed"] == row.seed)]
+        learning = own[own["phase"] == "learn"]
+        expected = endpoints.settling_episode(learning["steps"], learning["reached_goal"])
+        assert row.settling_episode == pytest.approx(expected, nan_ok=True)
 
     tex = (tmp_path / "fig5_convergence.tex").read_text()
     assert tex.splitlines()[0] == f"% source: {source}"
