@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import platform
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -292,35 +292,40 @@ def _figures(
     width: str,
     n_boot: int,
     seed: int,
-) -> dict[str, tuple[Figure, tuple[DataFile, ...]]]:
-    """The figures of the reports, by file stem, with the data each shows."""
-    drawn = {}
+) -> Iterator[tuple[str, Figure, tuple[DataFile, ...]]]:
+    """(file stem, figure, the data it shows) of every figure of the reports, one at a time,
+    drawn in the journal style."""
     with style.journal_style():
         maps = _maps_figure(files, width)
         if maps is not None:
-            drawn["fig1_maps"] = (maps, tuple(files))
+            yield "fig1_maps", maps, tuple(files)
         for file in files:
             episodes = frames[file.name]
             curves = analysis.learning_curves(episodes, n_boot=n_boot, seed=seed)
             runs = analysis.run_convergence(episodes)
             summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
             label = figures.labels(curves)
-            drawn[file.name] = (
+            yield (
+                file.name,
                 panel_figure(curves, plots.plot_learning_curves, width, label=label),
                 (file,),
             )
-            drawn[f"{file.name}_convergence"] = (
+            yield (
+                f"{file.name}_convergence",
                 panel_figure(summary, plots.plot_convergence, width, label=figures.labels(summary)),
                 (file,),
             )
-            drawn[f"{file.name}_steps"] = (
+            yield (
+                f"{file.name}_steps",
                 panel_figure(
-                    curves, plots.plot_learning_curves, width, label=label,
+                    curves,
+                    plots.plot_learning_curves,
+                    width,
+                    label=label,
                     x="mean_cumulative_steps",
                 ),
                 (file,),
-            )  # fmt: skip
-    return drawn
+            )
 
 
 def write_bundle(
@@ -339,8 +344,9 @@ def write_bundle(
 
     Writes ``figures/`` (PDF, SVG, PNG at `width`), ``tables/`` (LaTeX and CSV, and
     ``tables/preview.tex``, a stand-alone document of all of them), ``claims.md`` and
-    ``PROVENANCE.md``/``.json``. Files of an earlier bundle that this one does not write are
-    left alone; a researcher's own files in `out` are never touched.
+    ``PROVENANCE.md``/``.json``. Files that an earlier bundle in `out` listed and this one does
+    not write are removed, so the provenance covers every bundle file; files the bundle never
+    wrote (a researcher's own) are not touched.
     """
     style.figure_size(width)  # refuse an unknown width before any work
     files = data_files(data, names)
@@ -360,7 +366,7 @@ def write_bundle(
     path = atomic_write(out / "tables" / "preview.tex", lambda t: t.write_text(preview))
     written[path] = tuple(files)
 
-    for stem, (fig, sources) in _figures(files, frames, width, n_boot, seed).items():
+    for stem, fig, sources in _figures(files, frames, width, n_boot, seed):
         source = "; ".join(s.describe() for s in sources)
         for path in plots.save_figure(fig, out / "figures", stem, width=width, source=source):
             written[path] = sources
@@ -373,6 +379,7 @@ def write_bundle(
         path = atomic_write(out / "claims.md", lambda t: t.write_text(text))
         written[path] = tables["claims"].sources
 
+    _remove_stale(out, written)
     record = bundle_provenance(files, written, out, width=width, n_boot=n_boot, seed=seed,
                                command=command)  # fmt: skip
     atomic_write(out / "PROVENANCE.md", lambda t: t.write_text(provenance_markdown(record)))
@@ -382,6 +389,22 @@ def write_bundle(
     if progress is not None:
         progress(path)
     return path
+
+
+def _remove_stale(out: Path, written: Mapping[Path, object]) -> None:
+    """Delete the files the previous bundle in `out` listed that this one did not write."""
+    previous = out / "PROVENANCE.json"
+    if not previous.is_file():
+        return
+    try:
+        listed = [entry["path"] for entry in json.loads(previous.read_text())["files"]]
+    except (ValueError, KeyError, TypeError):
+        return  # not a bundle's provenance: nothing is known to be ours
+    kept = {path.relative_to(out).as_posix() for path in written}
+    for name in listed:
+        target = (out / name).resolve()
+        if name not in kept and target.is_relative_to(out.resolve()):
+            target.unlink(missing_ok=True)
 
 
 def _claims_markdown(table: Table) -> str:

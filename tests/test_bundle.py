@@ -189,3 +189,20 @@ def test_cli_export_latex_only_and_refusals(tiny_data: Path, tmp_path: Path, cap
         main(["export", "--bundle", str(tmp_path / "b"), "--figure-width", "poster"])
     assert exit_.value.code == 2
     assert not (tmp_path / "b").exists()
+
+
+def test_a_new_bundle_removes_what_the_old_one_wrote_and_only_that(tiny_data, paper, tmp_path):
+    out = tmp_path / "paper"
+    shutil.copytree(paper, out)
+    (out / "notes.txt").write_text("the researcher's own")
+    (out / "figures" / "mine.pdf").write_bytes(b"%PDF mine")
+    bundle.write_bundle(tiny_data, out, ["fig5"], load_registry(), n_boot=N_BOOT)
+    plt.close("all")
+    assert not (out / "figures" / "fig2.pdf").exists()
+    assert not (out / "tables" / "fig2_convergence.tex").exists()
+    assert (out / "figures" / "fig5.pdf").is_file()
+    assert (out / "notes.txt").read_text() == "the researcher's own"
+    assert (out / "figures" / "mine.pdf").read_bytes() == b"%PDF mine"
+    listed = {e["path"] for e in json.loads((out / "PROVENANCE.json").read_text())["files"]}
+    assert "figures/mine.pdf" not in listed and "figures/fig5.pdf" in listed
+    assert all((out / name).is_file() for name in listed)
