@@ -7,8 +7,8 @@ naming the experiment whose runs decide it. The built-in file is the paper's
 (`rsrl/paper/paper.toml`: Table I, the sweeps of Figs. 2–5 and the claims C2–C5).
 A panel names a `map` (a bundled name, or a file relative to the registry file), may `set`
 parameters on top of the map's base and `vary` parameters over lists of values (their Cartesian
-product). A method without a rule phase (``method = "qlearning"``) implies ``ep_rule = 0``
-unless ep_rule is set or varied.
+product). A method without a trial phase (``qlearning``, ``heuristic-init``,
+``optimistic-init``) implies ``ep_rule = 0`` unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
 (``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
