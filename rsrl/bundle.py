@@ -111,6 +111,20 @@ def experiment_tables(
     }
 
 
+CLAIM_COLUMNS = {
+    "claim": "claim", "map": "map", "endpoint": "endpoint", "count": "counted in",
+    "verdict": "verdict", "p_supports_holm": "p (Holm)", "wins": "wins", "losses": "losses",
+}  # fmt: skip
+"""The claims table's columns that its LaTeX shows, and their headings; the CSV has them all
+(test, statistics, criterion and evidence)."""
+
+
+def readable_claims(table: pd.DataFrame) -> pd.DataFrame:
+    """The claims for a page: the columns of `CLAIM_COLUMNS` that `table` has, renamed."""
+    shown = [name for name in CLAIM_COLUMNS if name in table.columns]
+    return table[shown].rename(columns=CLAIM_COLUMNS)
+
+
 def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:
     """A convergence table for a page: no id columns, the swept values under their symbol.
 
@@ -147,7 +161,7 @@ def report_tables(
         verdicts = claims.claims_table(runs, specs, n_boot=n_boot, seed=seed)
         sensitivity = claims.claims_sensitivity(episodes, specs, n_boot=n_boot, seed=seed)
         tables["claims"] = Table(
-            verdicts, "The paper's claims: verdict, criterion and evidence", sources, verdicts
+            verdicts, "The paper's claims and their verdicts", sources, readable_claims(verdicts)
         )
         tables["claims_sensitivity"] = Table(
             sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity

@@ -52,6 +52,8 @@ _CHARACTERS = {
 }  # fmt: skip
 """Characters LaTeX treats specially, and the non-ASCII ones our tables use."""
 _NEGATIVE = re.compile(r"-\d+(\.\d+)?(e[-+]?\d+)?")
+SMALLEST_FRACTION = 10.0 ** -DECIMALS["fraction"]
+"""A fraction or probability below this (but not 0) reads ``<0.001``."""
 NOT_CONVERGED = "not converged"
 """How an infinite episode or step count (a run that never converged) reads in a table."""
 MISSING = "--"
@@ -92,13 +94,15 @@ def _number(value: float, kind: Kind) -> str:
         return MISSING
     if math.isinf(value):
         return r"$\infty$" if value > 0 else r"$-\infty$"
+    if kind == "fraction" and 0 < abs(value) < SMALLEST_FRACTION:
+        return rf"$<{SMALLEST_FRACTION:g}$"  # a p-value of 2e-9 is not 0.000
     text = f"{value:g}" if kind == "parameter" else f"{round_value(value, kind):.{DECIMALS[kind]}f}"
     return f"${text}$" if text.startswith("-") else text
 
 
 def cell(value: object, kind: Kind) -> str:
     """One table entry: text escaped (a parameter label as its symbol), a number rounded."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+    if value is None or value is pd.NA or (isinstance(value, float) and math.isnan(value)):
         return MISSING
     if kind == "text":
         text = f"{value:g}" if isinstance(value, float) else str(value)

@@ -30,9 +30,14 @@ PARAMETER_COLUMNS = (*PARAMETERS, "value", "tolerance")
 a convergence table)."""
 
 _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
-    ("fraction", re.compile(r"fraction|probabilit|share|rate\b|p[ _-]?value")),
+    ("fraction", re.compile(r"fraction|probabilit|share|rate\b|p[ _-]?value|^p\b")),
     ("mean_count", re.compile(r"\bmean\b.*(episode|steps?\b)")),
-    ("count", re.compile(r"episode|steps?\b|runs\b|seeds?\b|pairs|censored|count|shortest|^l\*$")),
+    (
+        "count",
+        re.compile(
+            r"episode|steps?\b|runs\b|seeds?\b|pairs|censored|count|shortest|^l\*$|wins|losses|undecid"
+        ),
+    ),
     ("return", re.compile(r"return|reward")),
 )
 _CI_BOUND = re.compile(r"^ci[ _](low|high)$")

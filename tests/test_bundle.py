@@ -136,11 +136,14 @@ def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
                 "fig5_convergence"}  # fmt: skip
     assert tables == {f"{n}.{e}" for n in expected for e in ("csv", "tex")} | {"preview.tex"}
     claims = pd.read_csv(paper / "tables" / "claims.csv", comment="#")
-    assert set(claims["claim"]) == {"C2", "C5"}
+    assert {claim.split()[0] for claim in claims["claim"]} == {"C2", "C5"}
     assert set(claims["verdict"]) <= {"reproduced", "not reproduced", "contradicted",
                                       "inconclusive"}  # fmt: skip
     text = (paper / "claims.md").read_text()
     assert all(f"**{r.claim} on {r.map}: {r.verdict}.**" in text for r in claims.itertuples())
+    heading, body = rows_of((paper / "tables" / "claims.tex").read_text())
+    assert heading[:5] == ["claim", "map", "endpoint", "counted in", "verdict"]
+    assert len(body) == len(claims)
     preview = (paper / "tables" / "preview.tex").read_text()
     assert preview.count(r"\begin{table}") == len(expected)
 

@@ -62,6 +62,13 @@ def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
     means = pd.DataFrame({"mean steps, last 50": [47.64], "mean_rule_steps": [1.0], "steps": [3]})
     assert list(tables_format.column_kinds(means).values()) == ["mean_count"] * 2 + ["count"]
     assert tables_format.round_for_reading(means).iloc[0].tolist() == [47.6, 1.0, 3]
+    tests = pd.DataFrame({"p_supports_holm": [2e-9], "p (Holm)": [0.5], "wins": [3], "x": [1.0]})
+    assert list(tables_format.column_kinds(tests).values()) == ["fraction"] * 2 + ["count", "real"]
+    assert [latex.cell(v, "fraction") for v in (2e-9, 0.0, 0.0456)] == [
+        "$<0.001$",
+        "0.000",
+        "0.046",
+    ]
     flags = pd.DataFrame({"converged": [True], "steps": ["many"]})
     assert set(tables_format.column_kinds(flags).values()) == {"text"}
 
@@ -143,12 +150,13 @@ def test_escape_special_and_non_ascii_characters():
 
 def test_missing_values_and_long_text_columns():
     frame = pd.DataFrame(
-        {"claim": ["C2", "C3"], "evidence": ["x" * 40, None], "estimate": [np.nan, -np.inf]}
-    )
+        {"claim": ["C2", "C3"], "evidence": ["x" * 40, None], "estimate": [np.nan, -np.inf],
+         "pairs": pd.array([pd.NA, 7], dtype="Int64")}
+    )  # fmt: skip
     tex = latex.latex_table(frame, "claims")
-    assert r"\begin{tabular}{lp{0.60\linewidth}r}" in tex
+    assert r"\begin{tabular}{lp{0.60\linewidth}rr}" in tex
     _, body = rows_of(tex)
-    assert body == [["C2", "x" * 40, "--"], ["C3", "--", r"$-\infty$"]]
+    assert body == [["C2", "x" * 40, "--", "--"], ["C3", "--", r"$-\infty$", "7"]]
 
 
 def test_write_latex_table_writes_one_whole_file(tmp_path: Path):
