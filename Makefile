@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 INSTALLED := $(VENV)/.installed
 LAB := $(VENV)/.lab
 
-EXPERIMENTS := fig2 fig3 fig4 fig5
+EXPERIMENTS := fig2 fig3 fig4 fig5 c4grid baselines rules heat families family_rules
 TABLES := $(EXPERIMENTS:%=data/%.parquet)
 NOTEBOOKS := $(wildcard notebooks/*.ipynb)
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')

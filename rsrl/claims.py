@@ -92,6 +92,7 @@ ClaimSpec = TrendClaim | NeedsMoreClaim
 class Row:
     """One decided claim row: what was tested, how, the numbers and the verdict."""
 
+    experiment: str
     claim: str
     map: str
     endpoint: str
@@ -561,6 +562,7 @@ def claims_table(
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame([asdict(row) for _, row in tested])
     family = np.array([experiment for experiment, _ in tested])
+    frame["experiment"] = family
     for name in dict.fromkeys(family):
         rows = family == name
         corrected = stats.verdicts(frame["p_supports"][rows], frame["p_opposes"][rows], alpha)
@@ -586,12 +588,24 @@ def claims_sensitivity(
 ) -> pd.DataFrame:
     """The verdict of each claim row under each tolerance of both endpoints' window tests."""
     columns = {}
-    key = ["claim", "map", "endpoint", "count"]
+    key = ["experiment", "claim", "map", "endpoint", "count"]
     for tolerance in tolerances:
         runs = analysis.run_convergence(episodes, tolerance=tolerance)
         table = claims_table(runs, claims, n_boot=n_boot, seed=seed)
         columns[f"tolerance {tolerance:g}"] = table.set_index(key)["verdict"]
     return pd.DataFrame(columns).reset_index()
+
+
+def claim_texts(claims: Iterable[ClaimSpec]) -> dict[str, str]:
+    """What each claim row's `claim` says, in words (including the "all converge" rows)."""
+    texts = {}
+    for claim in claims:
+        texts[claim.id] = claim.text or claim.id
+        if isinstance(claim, TrendClaim) and claim.all_converge is not None:
+            texts[f"{claim.id} (all converge)"] = (
+                f"every {claim.parameter} converges in more than {claim.all_converge:.0%} of runs"
+            )
+    return texts
 
 
 def claims_markdown(rows: pd.DataFrame) -> str:
@@ -612,7 +626,11 @@ def verdict_summary(rows: pd.DataFrame) -> pd.DataFrame:
     if rows.empty:
         return rows
     table = rows.pivot_table(
-        index=["claim", "map"], columns=["endpoint", "count"], values="verdict", aggfunc="first"
+        index=["claim", "map"],
+        columns=["endpoint", "count"],
+        values="verdict",
+        aggfunc="first",
+        sort=False,
     )
     return table.reset_index()
 

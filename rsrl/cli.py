@@ -129,7 +129,8 @@ def build_parser() -> Parser:
 
     report = commands.add_parser("report", help="execute notebooks into reports/*.html")
     report.description = (
-        "With no names or options: the CSV tables, every page and the index. NAME... renders "
+        "With no names or options: the CSV tables, the paper's pages (beyond.html included), a "
+        "page per experiment of your --experiments files, and the index. NAME... renders "
         "those pages only: a paper report (fig1_maps, table1, fig2_learning_rate, ...) or any "
         "experiment (its sweep report, REPORTS/NAME.html). --tables and --index write only "
         "the tables or the index."
@@ -329,7 +330,7 @@ def _generate_maps(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from rsrl import paths, report
     from rsrl.api import default_jobs
-    from rsrl.experiments.registry import load_registry
+    from rsrl.experiments.registry import BUILTIN_REGISTRIES, load_registry
     from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
 
     registry = load_registry(args.experiments)
@@ -338,7 +339,7 @@ def _report(args: argparse.Namespace) -> int:
         if args.name:
             chosen = report.resolve(args.name, PAPER_REPORTS, registry, args.data)
         elif everything:
-            user = [n for n in registry if n not in PAPER_EXPERIMENTS]
+            user = [n for n, e in registry.items() if e.source not in BUILTIN_REGISTRIES]
             found = [n for n in user if (args.data / f"{n}.parquet").is_file()]
             chosen = report.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
         else:
@@ -390,7 +391,9 @@ def _report(args: argparse.Namespace) -> int:
     )  # fmt: skip
     if everything or args.index:
         files = [args.data / f"{e.name}.parquet" for e in tabled]
-        print(f"wrote {report.write_index(args.reports, tables, list(PAPER_REPORTS), files)}")
+        families = {c.grid.name: c.family for e in tabled for c in e.configurations if c.family}
+        index = report.write_index(args.reports, tables, list(PAPER_REPORTS), files, families)
+        print(f"wrote {index}")
     return 0
 
 

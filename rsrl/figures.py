@@ -7,7 +7,7 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -17,6 +17,10 @@ from pandas.io.formats.style import Styler
 
 from rsrl import analysis, claims, plots, stats
 from rsrl.config import PARAMETERS
+
+
+MAX_PANELS = 8
+"""The most maps a sweep report draws panels for (its tables show every map)."""
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -102,6 +106,35 @@ def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figur
     """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
     frame = survival_frame(runs, endpoint)
     return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+
+
+def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
+    """Each claim row's verdict (rows) at each convergence tolerance (columns)."""
+    columns = [c for c in sensitivity.columns if c.startswith("tolerance")]
+    height = 1.0 + 0.22 * len(sensitivity)
+    fig, ax = plt.subplots(figsize=(9.0, height), layout="constrained")
+    plots.plot_verdicts(sensitivity, rows=["claim", "map", "endpoint", "count"], columns=columns,
+                        ax=ax)  # fmt: skip
+    ax.set_xlabel("convergence tolerance (a window's episodes within ⌈tolerance·reference⌉ steps)")
+    return fig
+
+
+def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Figure:
+    """A histogram per comparison of its per-map differences (`comparisons.per_map_differences`).
+
+    Negative: the first configuration reaches the endpoint sooner on that map.
+    """
+    fig, axes = plt.subplots(
+        1, len(differences), figsize=(4.0 * len(differences), 3.4), layout="constrained",
+        squeeze=False,
+    )  # fmt: skip
+    for ax, (name, frame) in zip(axes[0], differences.items(), strict=True):
+        ax.hist(frame["difference"], bins=20, color="#0072b2", alpha=0.8)
+        ax.axvline(0, color="0.3", linestyle="--", linewidth=1)
+        ax.set_title(name, fontsize="medium")
+        ax.set_xlabel(f"restricted mean difference ({unit})")
+        ax.set_ylabel("maps")
+    return fig
 
 
 def heatmap_figure(

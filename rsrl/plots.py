@@ -161,6 +161,32 @@ def plot_survival(
     return ax
 
 
+VERDICT_COLOURS = {"reproduced": "#0072b2", "inconclusive": "#bbbbbb", "contradicted": "#d55e00"}
+"""Colours of the three verdicts (colour-blind safe: blue, grey, vermilion)."""
+
+
+def plot_verdicts(
+    table: pd.DataFrame, *, rows: Sequence[str], columns: Sequence[str], ax: Axes | None = None
+) -> Axes:
+    """A grid of verdicts: a row per claim row (`rows` columns joined), a column per `columns`.
+
+    `table` holds verdict texts in `columns` (e.g. the tolerance columns of a sensitivity
+    table); each cell is coloured by its verdict and named in the legend.
+    """
+    ax = _axes(ax)
+    names = list(VERDICT_COLOURS)
+    codes = table[list(columns)].apply(lambda column: column.map(names.index)).to_numpy(float)
+    ax.imshow(codes, cmap=ListedColormap(list(VERDICT_COLOURS.values())), vmin=0, vmax=2,
+              aspect="auto", interpolation="nearest")  # fmt: skip
+    labels = table[list(rows)].astype(str).agg(" · ".join, axis=1)
+    ax.set_yticks(range(len(table)), list(labels), fontsize="small")
+    ax.set_xticks(range(len(columns)), list(columns))
+    for name, colour in VERDICT_COLOURS.items():
+        ax.plot([], [], "s", color=colour, label=name)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    return ax
+
+
 def plot_map(
     blocked: np.ndarray,
     start: Point,

@@ -33,7 +33,7 @@ from nbclient import NotebookClient
 from nbconvert import HTMLExporter
 from nbconvert.preprocessors import TagRemovePreprocessor
 
-from rsrl import analysis, claims
+from rsrl import analysis, claims, comparisons
 from rsrl.experiments.registry import Experiment
 from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.store import atomic_write, read_metadata, read_table
@@ -305,14 +305,6 @@ def render_all(
     return [done[report.name] for report in chosen]
 
 
-def experiment_tables(data: Path, experiments: Iterable[str]) -> pd.DataFrame:
-    """The episode tables of `experiments` under `data`, as one table."""
-    frames = [read_table(data / f"{e}.parquet") for e in experiments]
-    if not frames:
-        raise FileNotFoundError(f"no experiment tables under {data}; run `rsrl run` first")
-    return pd.concat(frames, ignore_index=True)
-
-
 def write_tables(
     data: Path,
     tables: Path,
@@ -323,7 +315,9 @@ def write_tables(
     """`convergence.csv`, `claims.csv` and `claims_sensitivity.csv` over `experiments`.
 
     Convergence rows for every configuration, and every claim the experiments declare,
-    decided on their tables under `data`. Nothing is written (and nothing returned) when the
+    decided on their tables under `data` (Holm within each experiment); the tolerance
+    sensitivity for the experiments on named maps (a map-family study would need its claims
+    recomputed four times). Nothing is written (and nothing returned) when the
     tables exist and their inputs' fingerprint, kept in `tables/.inputs`, is unchanged.
     """
     files = [data / f"{e.name}.parquet" for e in experiments]
@@ -335,15 +329,22 @@ def write_tables(
     outputs = tuple(tables / name for name in TABLE_FILES)
     if all(p.is_file() for p in outputs) and _read_stamp(stamp_path) == stamp:
         return ()
-    episodes = experiment_tables(data, [e.name for e in experiments])
-    runs = analysis.run_convergence(episodes)
-    summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
+    summaries, decided, sensitivities = [], [], []
+    for experiment in experiments:  # one at a time: a family study's table is large
+        episodes = read_table(data / f"{experiment.name}.parquet")
+        runs = analysis.run_convergence(episodes)
+        summaries.append(analysis.config_summary(runs, n_boot=n_boot, seed=seed))
+        decided.append(claims.claims_table(runs, experiment.claims, n_boot=n_boot, seed=seed))
+        if experiment.claims and not any(c.family for c in experiment.configurations):
+            sensitivities.append(
+                claims.claims_sensitivity(episodes, experiment.claims, n_boot=n_boot, seed=seed)
+            )
     frames = {
-        "convergence": analysis.convergence_table(summary),
-        "claims": claims.claims_table(runs, declared, n_boot=n_boot, seed=seed),
-        "claims_sensitivity": claims.claims_sensitivity(
-            episodes, declared, n_boot=n_boot, seed=seed
-        ),
+        "convergence": analysis.convergence_table(pd.concat(summaries, ignore_index=True)),
+        "claims": pd.concat(decided, ignore_index=True),
+        "claims_sensitivity": pd.concat(sensitivities, ignore_index=True)
+        if sensitivities
+        else pd.DataFrame(columns=["experiment", "claim", "map", "endpoint", "count"]),
     }
     paths = []
     for stem, frame in frames.items():
@@ -373,14 +374,34 @@ def rendered_pages(reports: Path, order: Sequence[str]) -> list[tuple[str, str]]
 
 
 def write_index(
-    reports: Path, tables: Path, order: Sequence[str], data_files: Sequence[Path]
+    reports: Path,
+    tables: Path,
+    order: Sequence[str],
+    data_files: Sequence[Path],
+    families: Mapping[str, str] | None = None,
 ) -> Path:
     """`reports/index.html`: the verdicts by endpoint and count, every claim row, the
-    verdicts' sensitivity to the convergence tolerance, then a link to every page."""
-    rows = pd.read_csv(tables / "claims.csv")
+    verdicts' sensitivity to the convergence tolerance, then a link to every page.
+
+    Claims tested map by map on a family of maps (`families`: map name -> family) are shown
+    as the share of maps with each verdict; their rows are in claims.csv.
+    """
+    families = dict(families or {})
+    all_rows = pd.read_csv(tables / "claims.csv")
+    on_family = all_rows["map"].isin(list(families))
+    rows = all_rows[~on_family]
+    shares = (
+        comparisons.verdict_shares(all_rows[on_family], families.get) if on_family.any() else None
+    )
     sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
     page = INDEX_TEMPLATE.format(
-        summary=_verdict_html(claims.verdict_summary(rows)),
+        summary=_verdict_html(claims.verdict_summary(rows))
+        + (
+            ""
+            if shares is None
+            else "<h3>On map families: share of maps by verdict</h3>"
+            + shares.to_html(index=False, border=0, float_format=lambda v: f"{v:.2f}")
+        ),
         rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
         links="\n".join(
             f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"

@@ -16,8 +16,8 @@ PAPER_CLAIMS = [c for e in load_registry().values() for c in e.claims]
 
 
 def decide(claim_id: str, runs: pd.DataFrame, **options) -> pd.DataFrame:
-    """The paper's claim `claim_id` (every declaration with that id) decided on `runs`."""
-    chosen = [spec for spec in PAPER_CLAIMS if spec.id == claim_id]
+    """The paper's claim `claim_id` (every declaration whose id starts so) decided on `runs`."""
+    chosen = [spec for spec in PAPER_CLAIMS if spec.id.split()[0] == claim_id]
     return claims.claims_table(runs, chosen, n_boot=200, **options)
 
 
@@ -125,6 +125,7 @@ def test_a_value_claim_on_the_mean_return_and_on_the_route():
 
     decided = decide("C3", table([950, 900, 850], [0, 2, 6]))
     assert list(decided.endpoint) == ["mean-return", "route-excess"]
+    assert list(decided.claim) == ["C3", "C3 route"]
     assert set(decided.verdict) == {"reproduced"}
     opposite = decide("C3", table([850, 900, 950], [6, 2, 0]))
     assert set(opposite.verdict) == {"contradicted"}

@@ -43,7 +43,7 @@ def tiny_data(tmp_path_factory) -> Path:
     if report.KERNEL not in KernelSpecManager().find_kernel_specs():
         pytest.fail(f"kernel {report.KERNEL!r} is not installed: run `make install`")
     data = tmp_path_factory.mktemp("data")
-    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=1, out=data)
+    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
     run_experiments(select(load_registry(), ["all"]), settings)
     return data
 
@@ -85,7 +85,9 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
-    assert set(claims["claim"]) == {"C2", "C2 (all converge)", "C3", "C4", "C5"}
+    paper = {"C2", "C2 (all converge)", "C3", "C3 route", "C4", "C4 maps", "C5"}
+    beyond = {"B1", "B2", "B3", "R1", "R2", "F1", "F2", "F3", "F4", "F5", "F6"}
+    assert set(claims["claim"]) == paper | beyond
     assert set(claims["verdict"]) <= {"reproduced", "contradicted", "inconclusive"}
     assert set(claims["endpoint"]) >= {"near-optimal", "settling", "mean-return", "route-excess"}
     sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")

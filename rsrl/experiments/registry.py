@@ -49,7 +49,9 @@ from rsrl.mapgen import (
 )
 
 BUILTIN_REGISTRY = "paper.toml"
-"""The built-in registry file, in the package `rsrl.paper`."""
+"""The built-in registry file with the base parameters, in the package `rsrl.paper`."""
+BUILTIN_REGISTRIES = (BUILTIN_REGISTRY, "beyond.toml")
+"""Every built-in registry file, read in this order before a user's."""
 PARAMETERS = FIELD_NAMES
 EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
 PANEL_KEYS = ("map", "family", "set", "vary")
@@ -73,6 +75,8 @@ class Configuration:
     swept: tuple[tuple[str, Any], ...]
     seeds: int | None = None
     """The experiment's own number of runs (``seeds = N`` in its entry); None: the run's."""
+    family: str | None = None
+    """The map family the map was drawn from, when the panel named one."""
 
 
 @dataclass(frozen=True)
@@ -93,8 +97,8 @@ def format_value(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def _builtin_text() -> str:
-    return resources.files("rsrl.paper").joinpath(BUILTIN_REGISTRY).read_text(encoding="utf-8")
+def _builtin_text(name: str = BUILTIN_REGISTRY) -> str:
+    return resources.files("rsrl.paper").joinpath(name).read_text(encoding="utf-8")
 
 
 def builtin_bases() -> dict[str, LearnerConfig]:
@@ -113,7 +117,10 @@ def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
 
 def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
     """The built-in experiments plus those of each user registry file in `extra`."""
-    experiments = read_registry(_builtin_text(), BUILTIN_REGISTRY, base_dir=None)
+    folder = Path(str(resources.files("rsrl.paper")))
+    experiments: dict[str, Experiment] = {}
+    for name in BUILTIN_REGISTRIES:
+        experiments |= read_registry(_builtin_text(name), name, base_dir=folder)
     for path in extra:
         path = Path(path)
         try:
@@ -281,6 +288,7 @@ def _panel(
                     grid=grid,
                     learner=learner,
                     swept=swept,
+                    family=panel.get("family"),
                 )
             )
     return configurations

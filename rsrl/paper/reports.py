@@ -7,6 +7,8 @@ from rsrl.report import Report, sweep_report
 
 PAPER_EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
 """The experiments of the paper's registry, whose tables its claims and Table I read."""
+BEYOND_EXPERIMENTS = ("c4grid", "baselines", "rules", "heat", "families", "family_rules")
+"""The experiments of `beyond.toml`, the study that goes past the paper."""
 
 PAPER_REPORTS: dict[str, Report] = {
     "fig1_maps": Report("fig1_maps", "Fig. 1: the two maps", "fig1_maps", ("fig5",)),
@@ -18,5 +20,11 @@ PAPER_REPORTS: dict[str, Report] = {
     ),
     "fig5_rsrl_vs_qlearning": sweep_report(
         "fig5", "Fig. 5: RSRL vs Q-learning", "fig5_rsrl_vs_qlearning"
+    ),
+    "beyond": Report(
+        "beyond",
+        "Beyond the paper: does RSRL's advantage hold?",
+        "beyond",
+        (*PAPER_EXPERIMENTS, *BEYOND_EXPERIMENTS),
     ),
 }
