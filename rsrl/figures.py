@@ -18,7 +18,6 @@ from pandas.io.formats.style import Styler
 from rsrl import analysis, claims, plots, stats
 from rsrl.config import PARAMETERS
 
-
 MAX_PANELS = 8
 """The most maps a sweep report draws panels for (its tables show every map)."""
 
