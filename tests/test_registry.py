@@ -20,7 +20,10 @@ USER_MAP = "S....\n.#.#.\n....G\n"
 
 def test_the_paper_registry_has_table_i_and_the_four_sweeps():
     experiments = load_registry()
-    assert list(experiments) == ["fig2", "fig3", "fig4", "fig5"]
+    assert list(experiments) == [
+        "fig2", "fig3", "fig4", "fig5",
+        "c4grid", "baselines", "rules", "heat", "families", "family_rules",
+    ]  # fmt: skip
     ids = [c.config_id for c in experiments["fig2"].configurations]
     assert ids == [
         "fig2/map_a/alpha=0.4", "fig2/map_a/alpha=0.5", "fig2/map_a/alpha=0.6",
@@ -49,7 +52,8 @@ def test_table_i_values_and_qlearning_without_rule_phase():
 
 
 def test_identical_configurations_across_figures_are_planned_once():
-    configurations = [c for e in load_registry().values() for c in e.configurations]
+    paper = ("fig2", "fig3", "fig4", "fig5")
+    configurations = [c for n, e in load_registry().items() if n in paper for c in e.configurations]
     assert len(configurations) == 28
     units = plan(configurations, Settings(seeds=100, episodes=600, root_seed=0, jobs=2, out=Path()))
     # Per map: Table I (in all four figures) + 3 alphas + 3 epsilons + 3 ep_rules + Q-learning.
@@ -104,7 +108,7 @@ def test_a_user_map_without_a_base_starts_from_map_a(tmp_path: Path):
         ("[[experiment]]\npanels = [{ map = 'map_a' }]", "experiment 1 needs a name"),
         ("[[experiment]]\nname = 'all'\npanels = [{ map = 'map_a' }]", "not 'all'"),
         ("[[experiment]]\nname = 'x'\nfigure = 2\npanels = [{ map = 'map_a' }]",
-         "experiment 1: unknown key 'figure'; allowed: name, title, description, panels"),
+         "experiment 1: unknown key 'figure'; allowed: name, title, description, seeds, panels"),
         ("[[experiment]]\nname = 'x'\npanels = [{ map = 'map_a', sweep = {} }]",
          "unknown key 'sweep'; allowed: map, family, set, vary"),
         ("[base.map_a]\nep_rule = 2.5\n", "[base.map_a]: ep_rule = 2.5 is not a whole number"),
@@ -179,3 +183,54 @@ def test_a_sweep_over_the_baselines_and_the_memory_rules(tmp_path: Path):
     )
     with pytest.raises(RegistryError, match="q_init = 20 with method rsrl"):
         load_registry([sweep])
+
+
+FAMILY_FILE = """
+[[map_family]]
+name = "tiny"
+family = "blocks"
+count = 3
+seed = 5
+walks = 50
+folder = "maps/tiny"
+
+[[experiment]]
+name = "onfamily"
+seeds = 7
+panels = [{ family = "tiny", vary = { method = ["rsrl", "qlearning"] } }]
+"""
+
+
+def test_a_map_family_is_generated_once_into_its_folder_and_read_back(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(FAMILY_FILE)
+    experiment = load_registry([path])["onfamily"]
+    names = sorted({c.grid.name for c in experiment.configurations})
+    assert names == ["blocks-s5-000", "blocks-s5-001", "blocks-s5-002"]
+    assert len(experiment.configurations) == 3 * 2
+    assert {c.seeds for c in experiment.configurations} == {7}
+    assert {c.family for c in experiment.configurations} == {"tiny"}
+    assert (tmp_path / "maps" / "tiny" / "MANIFEST.json").is_file()
+    again = load_registry([path])["onfamily"]
+    assert [c.grid.text for c in again.configurations] == [
+        c.grid.text for c in experiment.configurations
+    ]
+    path.write_text(FAMILY_FILE.replace("seed = 5", "seed = 6"))
+    with pytest.raises(RegistryError, match="holds another family"):
+        load_registry([path])
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (('family = "tiny"', 'family = "huge"'), "family 'huge' is not declared"),
+        (('{ family = "tiny",', '{ map = "map_a", family = "tiny",'), "not both"),
+        (("count = 3", "count = 0"), "count"),
+        (("seeds = 7", "seeds = 0"), "seeds = 0 is out of range"),
+    ],
+)
+def test_bad_family_declarations_are_refused(tmp_path, change, message):
+    path = tmp_path / "study.toml"
+    path.write_text(FAMILY_FILE.replace(*change))
+    with pytest.raises(RegistryError, match=message):
+        load_registry([path])
