@@ -12,7 +12,7 @@ LOCK_VENV := .venv-lock
 LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
 LAB_ARGS ?=
 
-EXPERIMENTS := fig2 fig3 fig4 fig5
+EXPERIMENTS := fig2 fig3 fig4 fig5 c4grid baselines rules heat families family_rules
 TABLES := $(EXPERIMENTS:%=data/%.parquet)
 NOTEBOOKS := $(wildcard notebooks/*.ipynb)
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
