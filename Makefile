@@ -76,8 +76,11 @@ reports/index.html: $(TABLES) $(NOTEBOOKS) $(SOURCES)
 report: reports/index.html ## run what is not cached, execute the notebooks, write reports/*.html
 	@echo "open reports/index.html"
 
-paper: $(TABLES) ## write reports/paper/: figures, LaTeX and CSV tables, claims, provenance
-	$(BIN)/rsrl export --bundle reports/paper $(if $(FIGURE_WIDTH),--figure-width $(FIGURE_WIDTH))
+PAPER_EXPERIMENTS := fig2 fig3 fig4 fig5
+
+paper: $(PAPER_EXPERIMENTS:%=data/%.parquet) ## write reports/paper/: the paper's figures, tables, claims, provenance
+	$(BIN)/rsrl export --bundle reports/paper $(PAPER_EXPERIMENTS) \
+		$(if $(FIGURE_WIDTH),--figure-width $(FIGURE_WIDTH))
 	@echo "reports/paper/ is ready to copy into a paper (see its PROVENANCE.md)"
 
 $(LAB): $(INSTALLED)

@@ -42,6 +42,9 @@ FORMATS = ("csv", "parquet", "latex")
 BUNDLE_DEPENDENCIES = (*provenance.DEPENDENCIES, "scipy", "matplotlib", "seaborn")
 """Packages whose versions the bundle's provenance lists: those that shape numbers, verdicts or
 figures."""
+MAX_PANELS = 4
+"""Experiments on more maps than this (a study over a map family) get tables but no per-map
+figures: a panel per map would not fit a page."""
 PANEL_HEIGHT = {"column": 2.6, "page": 2.7}
 """Height in inches of one panel: panels are stacked in a column figure, side by side in a page
 figure."""
@@ -261,7 +264,7 @@ def _maps_figure(files: Sequence[DataFile], width: str) -> Figure | None:
     texts = {}
     for file in files:
         texts.update(file.metadata.get("maps", {}))
-    if not texts:
+    if not texts or len(texts) > MAX_PANELS:
         return None
     grids = [parse_map(text, source=name, name=name) for name, text in texts.items()]
     inches, _ = style.figure_size(width)
@@ -284,7 +287,8 @@ def _figures(
     seed: int,
 ) -> Iterator[tuple[str, Figure, tuple[DataFile, ...]]]:
     """(file stem, figure, the data it shows) of every figure of the reports, one at a time,
-    drawn in the journal style."""
+    drawn in the journal style; experiments on more than `MAX_PANELS` maps are left out."""
+    files = [f for f in files if len(set(frames[f.name]["map"])) <= MAX_PANELS]
     with style.journal_style():
         maps = _maps_figure(files, width)
         if maps is not None:

@@ -18,7 +18,7 @@ from rsrl import bundle, provenance
 from rsrl.cli import main
 from rsrl.experiments.registry import load_registry, select
 from rsrl.runner import Settings, run_experiments
-from rsrl.store import read_metadata, read_table
+from rsrl.store import read_metadata, read_table, write_table
 
 EXPERIMENTS = ["fig2", "fig5"]
 SEEDS, EPISODES, N_BOOT = 3, 20, 50
@@ -200,3 +200,21 @@ def test_a_new_bundle_removes_what_the_old_one_wrote_and_only_that(tiny_data, pa
     listed = {e["path"] for e in json.loads((out / "PROVENANCE.json").read_text())["files"]}
     assert "figures/mine.pdf" not in listed and "figures/fig5.pdf" in listed
     assert all((out / name).is_file() for name in listed)
+
+
+def test_an_experiment_on_many_maps_gets_tables_but_no_per_map_figures(tiny_data, tmp_path):
+    episodes = read_table(tiny_data / "fig5.parquet")
+    metadata = read_metadata(tiny_data / "fig5.parquet")
+    first = episodes[episodes["map"] == "map_a"]
+    names = [f"m{k}" for k in range(bundle.MAX_PANELS + 1)]
+    many = pd.concat(
+        [first.assign(map=n, config_id=first["config_id"].str.replace("map_a", n)) for n in names]
+    ).assign(experiment="many")
+    maps = {n: metadata["maps"]["map_a"] for n in names}
+    write_table(many, tmp_path / "data" / "many.parquet", {**metadata, "experiment": "many",
+                                                           "maps": maps})  # fmt: skip
+    out = tmp_path / "paper"
+    bundle.write_bundle(tmp_path / "data", out, ["many"], load_registry(), n_boot=N_BOOT)
+    assert not (out / "figures").exists()
+    _, body = rows_of((out / "tables" / "many_convergence.tex").read_text())
+    assert len(body) == len(names) * 2  # each map with RSRL and Q-learning

@@ -35,4 +35,5 @@ def test_lab_allows_root_only_as_root_and_passes_lab_args():
 
 def test_paper_writes_the_bundle_into_reports_paper():
     commands = dry_run("paper", "FIGURE_WIDTH=page")
-    assert "rsrl export --bundle reports/paper --figure-width page" in commands
+    assert "rsrl export --bundle reports/paper fig2 fig3 fig4 fig5" in commands
+    assert "--figure-width page" in commands
