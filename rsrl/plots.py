@@ -289,13 +289,16 @@ def plot_heatmap(
     finite = np.where(np.isfinite(values), values, np.nan)
     image = ax.imshow(finite, origin="lower", cmap="viridis_r", aspect="auto")
     ax.figure.colorbar(image, ax=ax, label=value.replace("_", " "))
+    low, high = np.nanmin(finite, initial=np.inf), np.nanmax(finite, initial=-np.inf)
     for (row, column), number in np.ndenumerate(values):
         text = "not conv." if np.isinf(number) else "–" if np.isnan(number) else f"{number:g}"
+        dark = np.isfinite(number) and high > low and (number - low) / (high - low) > 0.6
         if np.isinf(number):
             ax.add_patch(
                 plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="//", lw=0)
             )
-        ax.text(column, row, text, ha="center", va="center", fontsize="small", color="0.1")
+        colour = "white" if dark else "0.1"
+        ax.text(column, row, text, ha="center", va="center", fontsize="small", color=colour)
     ax.set_xticks(range(grid.shape[1]), [_text(v) for v in grid.columns])
     ax.set_yticks(range(grid.shape[0]), [_text(v) for v in grid.index])
     ax.set_xlabel(x_label or x)
