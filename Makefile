@@ -44,6 +44,7 @@ bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (p
 	$(BIN)/python benchmarks/bench_runner.py
 	$(BIN)/python benchmarks/bench_report.py
 	$(BIN)/python benchmarks/bench_mapgen.py
+	$(BIN)/python benchmarks/bench_study.py
 
 # rsrl run computes only what its cache lacks and leaves fresh tables alone; touching them
 # tells Make they are fresh for these sources.

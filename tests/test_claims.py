@@ -194,7 +194,7 @@ def test_sensitivity_has_a_column_per_tolerance():
         for s in range(3)
     )
     table = claims.claims_sensitivity(episodes, PAPER_CLAIMS, n_boot=50)
-    assert list(table.columns[:4]) == ["claim", "map", "endpoint", "count"]
+    assert list(table.columns[:5]) == ["experiment", "claim", "map", "endpoint", "count"]
     assert [c for c in table.columns if c.startswith("tolerance")] == [
         "tolerance 1", "tolerance 1.1", "tolerance 1.2", "tolerance 1.5",
     ]  # fmt: skip

@@ -91,13 +91,18 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
     assert set(claims["verdict"]) <= {"reproduced", "contradicted", "inconclusive"}
     assert set(claims["endpoint"]) >= {"near-optimal", "settling", "mean-return", "route-excess"}
     sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")
-    assert list(sensitivity.columns[:4]) == ["claim", "map", "endpoint", "count"]
-    assert len(sensitivity) == len(claims)
-    assert (sensitivity["tolerance 1.1"].to_numpy() == claims["verdict"].to_numpy()).all()
+    assert list(sensitivity.columns[:5]) == ["experiment", "claim", "map", "endpoint", "count"]
+    named_maps = claims[~claims["experiment"].isin(["families", "family_rules"])]
+    assert len(sensitivity) == len(named_maps)
+    assert (sensitivity["tolerance 1.1"].to_numpy() == named_maps["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")
-    assert len(convergence) == 28 and {"ci_low", "ci_high", "parameter", "value"} <= set(
-        convergence.columns
-    )
+    configurations = sum(len(e.configurations) for e in load_registry().values())
+    assert len(convergence) == configurations and {
+        "ci_low",
+        "ci_high",
+        "parameter",
+        "value",
+    } <= set(convergence.columns)
 
 
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
@@ -107,6 +112,8 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
+    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # shown as shares
+    assert "On map families: share of maps by verdict" in index
     shown = sum(index.count(f"<td class='{v}'>") for v in rows["verdict"].unique())
     summary_cells = rows.groupby(["claim", "map"]).size().sum()
     assert shown >= len(rows) + summary_cells - 1  # every row, and the summary's cells
@@ -152,7 +159,7 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
 ):
     data = tmp_path / "data"
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
-    experiments = select(load_registry(), ["all"])
+    experiments = select(load_registry(), ["fig2", "fig3", "fig4", "fig5"])
     run_experiments(experiments, settings)
     report.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
     new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
