@@ -53,5 +53,10 @@ def outcome_table(
         "final_steps": f"mean steps, last {analysis.FINAL_EPISODES}",
         "shortest_path": "L*",
         "mean_total_steps": "env steps per run (incl. shallow trials)",
+        "settled_fraction": "settled fraction",
+        "median_settling_episode": "median settling episode",
+        "median_route_excess": "final route: median excess over L*",
+        "optimal_route_fraction": "final route: share of runs on a shortest path",
     }  # fmt: skip
+    columns = {key: name for key, name in columns.items() if key in table}
     return table[list(columns)].rename(columns=columns).round(3)
