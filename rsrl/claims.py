@@ -88,28 +88,12 @@ class NeedsMoreClaim:
 ClaimSpec = TrendClaim | NeedsMoreClaim
 
 
-@dataclass(frozen=True)
-class Row:
-    """One decided claim row: what was tested, how, the numbers and the verdict."""
-
-    experiment: str
-    claim: str
-    map: str
-    endpoint: str
-    count: str
-    verdict: str
-    test: str
-    statistic: float
-    p_supports: float
-    p_opposes: float
-    p_supports_holm: float
-    p_opposes_holm: float
-    wins: int | None
-    losses: int | None
-    undecidable: int | None
-    effect: str
-    criterion: str
-    evidence: str
+ROW_COLUMNS = (
+    "experiment", "claim", "map", "endpoint", "count", "verdict", "test", "statistic",
+    "p_supports", "p_opposes", "p_supports_holm", "p_opposes_holm", "wins", "losses",
+    "undecidable", "effect", "criterion", "evidence",
+)  # fmt: skip
+"""The columns of a decided claim table: what was tested, how, the numbers, the verdict."""
 
 
 @dataclass(frozen=True)
@@ -549,7 +533,7 @@ def claims_table(
     seed: int = 0,
     alpha: float = ALPHA,
 ) -> pd.DataFrame:
-    """Every claim decided on `runs`, one row per claim, map, endpoint and count (`Row`).
+    """Every claim decided on `runs`, one row per claim, map, endpoint and count (`ROW_COLUMNS`).
 
     The rows' one-sided p-values are Holm-corrected together within each experiment (the
     family is an experiment's claim rows, so a sweep's report and this table agree); a claim
@@ -557,7 +541,7 @@ def claims_table(
     """
     boot = {"n_boot": n_boot, "seed": seed}
     tested = [(claim.experiment, row) for claim in claims for row in check(runs, claim, boot)]
-    columns = [f.name for f in fields(Row)]
+    columns = list(ROW_COLUMNS)
     if not tested:
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame([asdict(row) for _, row in tested])

@@ -9,7 +9,7 @@ of claim rows (`plain_summary`). Pure functions; nothing here reads files or run
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 import pandas as pd
@@ -66,33 +66,37 @@ def verdict_shares(
     return table
 
 
-def _pair_outcomes(
+def _paired_times(
     runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
     count: str,
-) -> pd.DataFrame:  # fmt: skip
-    """Per map and seed: whether treatment reaches `endpoint` first (+1), later (−1), tie or
-    undecidable (0, with `decidable` False for the undecidable)."""
-    parts = []
+) -> Iterator[tuple[str, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]]:  # fmt: skip
+    """Per map with both configurations: (map, treatment's (times, censored), control's)."""
     for map_name, group in runs.groupby("map", sort=True):
         arms = [
             group[group[parameter] == value].sort_values("seed") for value in (treatment, control)
         ]
-        if any(arm.empty for arm in arms):
-            continue
-        (t_a, c_a), (t_b, c_b) = (survival_times(arm, endpoint, count) for arm in arms)
+        if not any(arm.empty for arm in arms):
+            first, second = (survival_times(arm, endpoint, count) for arm in arms)
+            yield str(map_name), first, second
+
+
+def _pair_outcomes(
+    runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
+    count: str,
+) -> pd.DataFrame:  # fmt: skip
+    """Per map and seed, the pair's score for treatment: 1 first, 0 later, ½ tie, NaN
+    undecidable."""
+    parts = []
+    for map_name, (t_a, c_a), (t_b, c_b) in _paired_times(
+        runs, parameter, treatment, control, endpoint, count
+    ):
         outcome = stats.paired_outcomes(t_a, c_a, t_b, c_b)
-        parts.append(
-            pd.DataFrame(
-                {
-                    "map": map_name,
-                    "score": np.select(
-                        [outcome == stats.WIN, outcome == stats.LOSS, outcome == stats.TIE],
-                        [1.0, 0.0, 0.5],
-                        np.nan,
-                    ),
-                }
-            )
+        score = np.select(
+            [outcome == stats.WIN, outcome == stats.LOSS, outcome == stats.TIE],
+            [1.0, 0.0, 0.5],
+            np.nan,
         )
+        parts.append(pd.DataFrame({"map": map_name, "score": score}))
     return pd.concat(parts, ignore_index=True)
 
 
@@ -152,11 +156,9 @@ def per_map_differences(
     horizon.
     """
     rows = []
-    for map_name, group in runs.groupby("map", sort=True):
-        arms = [group[group[parameter] == value] for value in (treatment, control)]
-        if any(arm.empty for arm in arms):
-            continue
-        (t_a, c_a), (t_b, c_b) = (survival_times(arm, endpoint, count) for arm in arms)
+    for map_name, (t_a, c_a), (t_b, c_b) in _paired_times(
+        runs, parameter, treatment, control, endpoint, count
+    ):
         ends = np.concatenate([t_a[c_a], t_b[c_b]])
         horizon = float(ends.min()) if len(ends) else float(max(t_a.max(), t_b.max()))
         difference = stats.restricted_mean(t_a, c_a, horizon) - stats.restricted_mean(
