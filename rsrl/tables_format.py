@@ -35,7 +35,7 @@ _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
     (
         "count",
         re.compile(
-            r"episode|steps?\b|runs\b|seeds?\b|pairs|censored|count|shortest|^l\*$|wins|losses|undecid"
+            r"episode|steps?\b|runs\b|seeds?\b|pairs|censored|count|shortest|^l\*$|wins|losses|undecid|excess"
         ),
     ),
     ("return", re.compile(r"return|reward")),

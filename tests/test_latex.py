@@ -62,8 +62,17 @@ def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
     means = pd.DataFrame({"mean steps, last 50": [47.64], "mean_rule_steps": [1.0], "steps": [3]})
     assert list(tables_format.column_kinds(means).values()) == ["mean_count"] * 2 + ["count"]
     assert tables_format.round_for_reading(means).iloc[0].tolist() == [47.6, 1.0, 3]
-    tests = pd.DataFrame({"p_supports_holm": [2e-9], "p (Holm)": [0.5], "wins": [3], "x": [1.0]})
-    assert list(tables_format.column_kinds(tests).values()) == ["fraction"] * 2 + ["count", "real"]
+    tests = pd.DataFrame(
+        {
+            "p_supports_holm": [2e-9],
+            "p (Holm)": [0.5],
+            "wins": [3],
+            "route_excess": [6.0],
+            "x": [1.0],
+        }
+    )
+    kinds = ["fraction", "fraction", "count", "count", "real"]
+    assert list(tables_format.column_kinds(tests).values()) == kinds
     assert [latex.cell(v, "fraction") for v in (2e-9, 0.0, 0.0456)] == [
         "$<0.001$",
         "0.000",
