@@ -2,10 +2,11 @@
 
 A unit's key is a hash of everything that determines its result: the map's cells, start and
 goal, the learner parameters (with the source hash of user rules), the root seed, the number of
-learning episodes and the engine version. The seeds of a chunk are part of its file name. Files
-are written atomically and carry a digest of their arrays (per episode, and the per-run route
-lengths) and a label of what they hold, so a damaged or misplaced file is detected, reported
-and recomputed.
+learning episodes, the engine version and the versions of numpy (the random streams) and numba
+(the compiled loop), so a cache is never reused across a change that could alter the numbers.
+The seeds of a chunk are part of its file name. Files are written atomically and carry a digest
+of their arrays (per episode, and the per-run route lengths) and a label of what they hold, so
+a damaged or misplaced file is detected, reported and recomputed.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from rsrl.config import LearnerConfig
@@ -38,6 +40,8 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "root_seed": root_seed,
         "episodes": episodes,
         "engine": ENGINE_VERSION,
+        "numpy": np.__version__,
+        "numba": numba.__version__,
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 

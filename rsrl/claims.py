@@ -88,27 +88,12 @@ class NeedsMoreClaim:
 ClaimSpec = TrendClaim | NeedsMoreClaim
 
 
-@dataclass(frozen=True)
-class Row:
-    """One decided claim row: what was tested, how, the numbers and the verdict."""
-
-    claim: str
-    map: str
-    endpoint: str
-    count: str
-    verdict: str
-    test: str
-    statistic: float
-    p_supports: float
-    p_opposes: float
-    p_supports_holm: float
-    p_opposes_holm: float
-    wins: int | None
-    losses: int | None
-    undecidable: int | None
-    effect: str
-    criterion: str
-    evidence: str
+ROW_COLUMNS = (
+    "experiment", "claim", "map", "endpoint", "count", "verdict", "test", "statistic",
+    "p_supports", "p_opposes", "p_supports_holm", "p_opposes_holm", "wins", "losses",
+    "undecidable", "effect", "criterion", "evidence",
+)  # fmt: skip
+"""The columns of a decided claim table: what was tested, how, the numbers, the verdict."""
 
 
 @dataclass(frozen=True)
@@ -548,7 +533,7 @@ def claims_table(
     seed: int = 0,
     alpha: float = ALPHA,
 ) -> pd.DataFrame:
-    """Every claim decided on `runs`, one row per claim, map, endpoint and count (`Row`).
+    """Every claim decided on `runs`, one row per claim, map, endpoint and count (`ROW_COLUMNS`).
 
     The rows' one-sided p-values are Holm-corrected together within each experiment (the
     family is an experiment's claim rows, so a sweep's report and this table agree); a claim
@@ -556,11 +541,12 @@ def claims_table(
     """
     boot = {"n_boot": n_boot, "seed": seed}
     tested = [(claim.experiment, row) for claim in claims for row in check(runs, claim, boot)]
-    columns = [f.name for f in fields(Row)]
+    columns = list(ROW_COLUMNS)
     if not tested:
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame([asdict(row) for _, row in tested])
     family = np.array([experiment for experiment, _ in tested])
+    frame["experiment"] = family
     for name in dict.fromkeys(family):
         rows = family == name
         corrected = stats.verdicts(frame["p_supports"][rows], frame["p_opposes"][rows], alpha)
@@ -586,12 +572,24 @@ def claims_sensitivity(
 ) -> pd.DataFrame:
     """The verdict of each claim row under each tolerance of both endpoints' window tests."""
     columns = {}
-    key = ["claim", "map", "endpoint", "count"]
+    key = ["experiment", "claim", "map", "endpoint", "count"]
     for tolerance in tolerances:
         runs = analysis.run_convergence(episodes, tolerance=tolerance)
         table = claims_table(runs, claims, n_boot=n_boot, seed=seed)
         columns[f"tolerance {tolerance:g}"] = table.set_index(key)["verdict"]
     return pd.DataFrame(columns).reset_index()
+
+
+def claim_texts(claims: Iterable[ClaimSpec]) -> dict[str, str]:
+    """What each claim row's `claim` says, in words (including the "all converge" rows)."""
+    texts = {}
+    for claim in claims:
+        texts[claim.id] = claim.text or claim.id
+        if isinstance(claim, TrendClaim) and claim.all_converge is not None:
+            texts[f"{claim.id} (all converge)"] = (
+                f"every {claim.parameter} converges in more than {claim.all_converge:.0%} of runs"
+            )
+    return texts
 
 
 def claims_markdown(rows: pd.DataFrame) -> str:
@@ -612,7 +610,11 @@ def verdict_summary(rows: pd.DataFrame) -> pd.DataFrame:
     if rows.empty:
         return rows
     table = rows.pivot_table(
-        index=["claim", "map"], columns=["endpoint", "count"], values="verdict", aggfunc="first"
+        index=["claim", "map"],
+        columns=["endpoint", "count"],
+        values="verdict",
+        aggfunc="first",
+        sort=False,
     )
     return table.reset_index()
 

@@ -30,10 +30,11 @@ from rsrl.reference import NumericError, RuleError
 from rsrl.rulespec import RuleSpecError
 from rsrl.verify import VerifyError, check_report_inputs
 
-EXIT_BAD_INPUT = 2
-EXIT_FAULT = 1
+EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
+EXPORT_FORMATS = ("csv", "parquet", "latex", "all")
+FIGURE_WIDTHS = ("column", "page")
 NEGATIVE_NUMBER = re.compile(
     r"^-((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
 )
@@ -149,7 +150,8 @@ def build_parser() -> Parser:
 
     report = commands.add_parser("report", help="execute notebooks into reports/*.html")
     report.description = (
-        "With no names or options: the CSV tables, every page and the index. NAME... renders "
+        "With no names or options: the CSV tables, the paper's pages (beyond.html included), a "
+        "page per experiment of your --experiments files, and the index. NAME... renders "
         "those pages only: a paper report (fig1_maps, table1, fig2_learning_rate, ...) or any "
         "experiment (its sweep report, REPORTS/NAME.html). --tables and --index write only "
         "the tables or the index."
@@ -163,12 +165,25 @@ def build_parser() -> Parser:
     report.add_argument("--force", action="store_true", help="render even pages that are fresh")
     _add_folders(report, reports=True)
 
-    export = commands.add_parser("export", help="write episode tables in another format")
+    export = commands.add_parser("export", help="tables as CSV, parquet or LaTeX; a paper bundle")
+    export.description = (
+        "rsrl export [EXPERIMENT...] --format F: per experiment its episode rows, run table and "
+        "convergence table, and the report tables (claims, their sensitivity, Table I), into "
+        "OUT (LaTeX: the summary tables only). rsrl export --bundle DIR: every figure, table, "
+        "the claims and PROVENANCE.md/.json, ready for a paper."
+    )
     export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
-    export.add_argument("--format", choices=("csv",), default="csv")
+    export.add_argument("--format", choices=EXPORT_FORMATS, default=None,
+                        help="csv (default), parquet, latex or all")  # fmt: skip
+    export.add_argument("--bundle", type=Path, default=None, metavar="DIR",
+                        help="write the paper bundle into DIR instead")  # fmt: skip
+    export.add_argument("--figure-width", choices=FIGURE_WIDTHS, default="column",
+                        help="bundle figures 3.5 in (column) or 7.2 in (page) wide")  # fmt: skip
+    export.add_argument("--experiments", type=Path, action="append", default=[], metavar="FILE",
+                        help="a TOML file of experiments and claims (repeatable)")  # fmt: skip
     _add_folders(export, reports=False)
     export.add_argument(
-        "--out", type=Path, default=REPORTS / "episodes", help="CSV folder (./reports/episodes)"
+        "--out", type=Path, default=REPORTS / "export", help="output folder (./reports/export)"
     )
 
     info = commands.add_parser("info", help="print the provenance of a results file")
@@ -185,6 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rsrl: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     args = build_parser().parse_args(arguments)
+    args.command_line = ["rsrl", *arguments]
     from rsrl.claims import ClaimError
     from rsrl.experiments.registry import RegistryError
 
@@ -216,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except MemoryError:
         print(f"rsrl: error: out of memory; {STOPPED}", file=sys.stderr)
-        return EXIT_FAULT
+        return EXIT_FAILURE
     except OSError as error:  # a file or folder the system refused, or an unreachable cluster
         where = f"{error.filename}: " if error.filename else ""
         print(f"rsrl: error: {where}{error.strerror or error}", file=sys.stderr)
@@ -230,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"rsrl: {stopped}; {STOPPED}", file=sys.stderr)
             return EXIT_TERMINATED if signal.SIGTERM in received else EXIT_INTERRUPTED
         print(f"rsrl: error: {death}; {STOPPED}", file=sys.stderr)
-        return EXIT_FAULT
+        return EXIT_FAILURE
     return EXIT_BAD_INPUT
 
 
@@ -393,7 +409,7 @@ def _generate_maps(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from rsrl import paths, report
     from rsrl.api import default_jobs
-    from rsrl.experiments.registry import load_registry
+    from rsrl.experiments.registry import BUILTIN_REGISTRIES, load_registry
     from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
 
     registry = load_registry(args.experiments)
@@ -402,7 +418,7 @@ def _report(args: argparse.Namespace) -> int:
         if args.name:
             chosen = report.resolve(args.name, PAPER_REPORTS, registry, args.data)
         elif everything:
-            user = [n for n in registry if n not in PAPER_EXPERIMENTS]
+            user = [n for n, e in registry.items() if e.source not in BUILTIN_REGISTRIES]
             found = [n for n in user if (args.data / f"{n}.parquet").is_file()]
             chosen = report.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
         else:
@@ -451,23 +467,34 @@ def _report(args: argparse.Namespace) -> int:
 
     if chosen:
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
-    report.render_all(
-        chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
-        registries=args.experiments, force=args.force,
-    )  # fmt: skip
+    try:
+        report.render_all(
+            chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
+            registries=args.experiments, force=args.force,
+        )  # fmt: skip
+    except report.NotebookError as error:  # the input was fine; the notebook's code failed
+        print(f"rsrl: error: {error}", file=sys.stderr)
+        return EXIT_FAILURE
     if everything or args.index:
         files = [args.data / f"{e.name}.parquet" for e in tabled]
-        print(f"wrote {report.write_index(args.reports, tables, list(PAPER_REPORTS), files)}")
+        families = {c.grid.name: c.family for e in tabled for c in e.configurations if c.family}
+        index = report.write_index(args.reports, tables, list(PAPER_REPORTS), files, families)
+        print(f"wrote {index}")
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rsrl.store import atomic_write, read_table
+    from rsrl import bundle
+    from rsrl.experiments.registry import load_registry
+    from rsrl.store import read_metadata
 
     names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
     for name in names:
         _check_plain_name("experiment", name)
-    _check_output_folder("--out", args.out)
+    if args.bundle is not None and args.format is not None:
+        raise UsageError("--format applies to tables; --bundle writes every format it needs")
+    out = args.out if args.bundle is None else args.bundle
+    _check_output_folder("--out" if args.bundle is None else "--bundle", out)
     if not names:
         raise UsageError(f"--data = {args.data}: no parquet tables to export")
     missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
@@ -475,15 +502,25 @@ def _export(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.data}: no {missing[0]}.parquet to export")
     for name in names:
         try:
-            table = read_table(args.data / f"{name}.parquet")
+            read_metadata(args.data / f"{name}.parquet")
         except pa.ArrowException as error:
             raise UsageError(
                 f"{args.data / name}.parquet: not readable parquet ({error})"
             ) from None
-        path = atomic_write(
-            args.out / f"{name}.csv", lambda t, table=table: table.to_csv(t, index=False)
-        )
-        print(f"wrote {path} ({len(table):,} rows)")
+    registry = load_registry(args.experiments)
+
+    def progress(path: Path) -> None:
+        print(f"wrote {path}", flush=True)
+
+    if args.bundle is not None:
+        bundle.write_bundle(
+            args.data, args.bundle, names, registry, width=args.figure_width,
+            command=args.command_line, progress=progress,
+        )  # fmt: skip
+        return 0
+    fmt = args.format or "csv"
+    formats = bundle.FORMATS if fmt == "all" else (fmt,)
+    bundle.export(args.data, out, names, formats, registry, progress=progress)
     return 0
 
 

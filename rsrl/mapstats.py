@@ -60,7 +60,7 @@ def walk_lengths(
 def walk_statistics(
     grid: Grid, n_walks: int = 1000, root_seed: int = 0, rules: Rule = PAPER_RULES
 ) -> WalkStatistics:
-    """SPEC §1's map statistics. Unfinished walks count as longer than the cap."""
+    """The map statistics of docs/semantics.md. Unfinished walks count as longer than the cap."""
     lengths = walk_lengths(grid, n_walks, root_seed, rules)
     l_star = grid.shortest_path
     return WalkStatistics(

@@ -22,10 +22,11 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from rsrl import style
 from rsrl.analysis import optimal_return
 from rsrl.store import atomic_write
 
-PALETTE = "colorblind"
+PALETTE = style.PALETTE
 """Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
 BAND_ALPHA = 0.25
 """Opacity of confidence bands."""
@@ -33,13 +34,8 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 """Formats `save_figure` writes, in the order of the paths it returns."""
 PNG_DPI = 200
 """Resolution of saved PNG files."""
-SVG_HASH_SALT = "rsrl"
-"""Fixed salt for the ids in SVG output, so that files do not change between runs."""
-_SAVE_METADATA: Mapping[str, dict[str, None]] = {
-    "png": {},
-    "svg": {"Date": None},
-    "pdf": {"CreationDate": None},
-}
+_SOURCE_KEY = {"png": "Source", "svg": "Source", "pdf": "Subject"}
+"""The metadata entry that names a figure's data, per format."""
 _X_LABELS = {
     "learn_episode": "learning episode",
     "mean_cumulative_steps": "environment steps, incl. shallow trials (mean over runs)",
@@ -161,6 +157,32 @@ def plot_survival(
     return ax
 
 
+VERDICT_COLOURS = {"reproduced": "#0072b2", "inconclusive": "#bbbbbb", "contradicted": "#d55e00"}
+"""Colours of the three verdicts (colour-blind safe: blue, grey, vermilion)."""
+
+
+def plot_verdicts(
+    table: pd.DataFrame, *, rows: Sequence[str], columns: Sequence[str], ax: Axes | None = None
+) -> Axes:
+    """A grid of verdicts: a row per claim row (`rows` columns joined), a column per `columns`.
+
+    `table` holds verdict texts in `columns` (e.g. the tolerance columns of a sensitivity
+    table); each cell is coloured by its verdict and named in the legend.
+    """
+    ax = _axes(ax)
+    names = list(VERDICT_COLOURS)
+    codes = table[list(columns)].apply(lambda column: column.map(names.index)).to_numpy(float)
+    ax.imshow(codes, cmap=ListedColormap(list(VERDICT_COLOURS.values())), vmin=0, vmax=2,
+              aspect="auto", interpolation="nearest")  # fmt: skip
+    labels = table[list(rows)].astype(str).agg(" · ".join, axis=1)
+    ax.set_yticks(range(len(table)), list(labels), fontsize="small")
+    ax.set_xticks(range(len(columns)), list(columns))
+    for name, colour in VERDICT_COLOURS.items():
+        ax.plot([], [], "s", color=colour, label=name)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    return ax
+
+
 def plot_map(
     blocked: np.ndarray,
     start: Point,
@@ -263,13 +285,16 @@ def plot_heatmap(
     finite = np.where(np.isfinite(values), values, np.nan)
     image = ax.imshow(finite, origin="lower", cmap="viridis_r", aspect="auto")
     ax.figure.colorbar(image, ax=ax, label=value.replace("_", " "))
+    low, high = np.nanmin(finite, initial=np.inf), np.nanmax(finite, initial=-np.inf)
     for (row, column), number in np.ndenumerate(values):
         text = "not conv." if np.isinf(number) else "–" if np.isnan(number) else f"{number:g}"
+        dark = np.isfinite(number) and high > low and (number - low) / (high - low) > 0.6
         if np.isinf(number):
             ax.add_patch(
                 plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="//", lw=0)
             )
-        ax.text(column, row, text, ha="center", va="center", fontsize="small", color="0.1")
+        colour = "white" if dark else "0.1"
+        ax.text(column, row, text, ha="center", va="center", fontsize="small", color=colour)
     ax.set_xticks(range(grid.shape[1]), [_text(v) for v in grid.columns])
     ax.set_yticks(range(grid.shape[0]), [_text(v) for v in grid.index])
     ax.set_xlabel(x_label or x)
@@ -277,22 +302,40 @@ def plot_heatmap(
     return ax
 
 
-def save_figure(fig: Figure, directory: Path | str, stem: str) -> tuple[Path, ...]:
+def save_figure(
+    fig: Figure,
+    directory: Path | str,
+    stem: str,
+    *,
+    width: str | float | None = None,
+    source: str | None = None,
+) -> tuple[Path, ...]:
     """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
 
-    Output is deterministic (no dates in SVG/PDF, a fixed SVG id salt), SVG keeps text as text,
-    and each file is written
-    atomically with mode 0644, so an interrupted save never leaves a partial figure.
+    Saved in the journal style's settings (`rsrl.style`: TrueType fonts in PDF, text as text in
+    SVG). With `width` (``"column"``, ``"page"`` or inches) the figure is resized to it, aspect
+    kept, and the page is exactly that wide; without, the page is cropped to what is drawn.
+    `source` (the data the figure shows) goes into each file's metadata. Output is
+    deterministic (no dates, a fixed SVG id salt) and each file is written atomically with mode
+    0644, so an interrupted save never leaves a partial figure.
     """
+    if width is not None:
+        inches, height = fig.get_size_inches()
+        fig.set_size_inches(style.figure_size(width, height / inches))
+        if fig.get_layout_engine() is None:
+            fig.set_layout_engine("constrained")
     paths = []
-    with mpl.rc_context({"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none"}):
+    with mpl.rc_context(dict(style.SAVE_RC)):
         for fmt in FIGURE_FORMATS:
+            metadata = dict(style.SAVE_METADATA[fmt])
+            if source:
+                metadata[_SOURCE_KEY[fmt]] = source
             write = partial(
                 fig.savefig,
                 format=fmt,
                 dpi=PNG_DPI,
-                metadata=_SAVE_METADATA[fmt],
-                bbox_inches="tight",
+                metadata=metadata,
+                bbox_inches="tight" if width is None else None,
             )
             paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
     return tuple(paths)

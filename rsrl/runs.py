@@ -1,4 +1,4 @@
-"""Runs of one configuration over many seeds, as a tidy episode table (SPEC §3).
+"""Runs of one configuration over many seeds, as a tidy episode table (docs/semantics.md).
 
 Run ``i`` draws from ``SeedSequence(root_seed, spawn_key=(i,))``: the same stream whichever
 configuration, process or backend computes it (common random numbers across configurations).

@@ -43,7 +43,7 @@ def tiny_data(tmp_path_factory) -> Path:
     if report.KERNEL not in KernelSpecManager().find_kernel_specs():
         pytest.fail(f"kernel {report.KERNEL!r} is not installed: run `make install`")
     data = tmp_path_factory.mktemp("data")
-    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=1, out=data)
+    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
     run_experiments(select(load_registry(), ["all"]), settings)
     return data
 
@@ -85,17 +85,24 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
-    assert set(claims["claim"]) == {"C2", "C2 (all converge)", "C3", "C4", "C5"}
+    paper = {"C2", "C2 (all converge)", "C3", "C3 route", "C4", "C4 maps", "C5"}
+    beyond = {"B1", "B2", "B3", "R1", "R2", "F1", "F2", "F3", "F4", "F5", "F6"}
+    assert set(claims["claim"]) == paper | beyond
     assert set(claims["verdict"]) <= {"reproduced", "contradicted", "inconclusive"}
     assert set(claims["endpoint"]) >= {"near-optimal", "settling", "mean-return", "route-excess"}
     sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")
-    assert list(sensitivity.columns[:4]) == ["claim", "map", "endpoint", "count"]
-    assert len(sensitivity) == len(claims)
-    assert (sensitivity["tolerance 1.1"].to_numpy() == claims["verdict"].to_numpy()).all()
+    assert list(sensitivity.columns[:5]) == ["experiment", "claim", "map", "endpoint", "count"]
+    named_maps = claims[~claims["experiment"].isin(["families", "family_rules"])]
+    assert len(sensitivity) == len(named_maps)
+    assert (sensitivity["tolerance 1.1"].to_numpy() == named_maps["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")
-    assert len(convergence) == 28 and {"ci_low", "ci_high", "parameter", "value"} <= set(
-        convergence.columns
-    )
+    configurations = sum(len(e.configurations) for e in load_registry().values())
+    assert len(convergence) == configurations and {
+        "ci_low",
+        "ci_high",
+        "parameter",
+        "value",
+    } <= set(convergence.columns)
 
 
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
@@ -105,6 +112,8 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
+    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # shown as shares
+    assert "On map families: share of maps by verdict" in index
     shown = sum(index.count(f"<td class='{v}'>") for v in rows["verdict"].unique())
     summary_cells = rows.groupby(["claim", "map"]).size().sum()
     assert shown >= len(rows) + summary_cells - 1  # every row, and the summary's cells
@@ -114,7 +123,7 @@ def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path
     assert (
         main(["export", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]) == 0
     )
-    exported = pd.read_csv(tmp_path / "fig5.csv")
+    exported = pd.read_csv(tmp_path / "fig5.csv", comment="#")
     pd.testing.assert_frame_equal(
         exported, pd.read_parquet(tiny_data / "fig5.parquet"), check_dtype=False
     )
@@ -150,7 +159,7 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
 ):
     data = tmp_path / "data"
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
-    experiments = select(load_registry(), ["all"])
+    experiments = select(load_registry(), ["fig2", "fig3", "fig4", "fig5"])
     run_experiments(experiments, settings)
     report.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
     new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
@@ -285,5 +294,5 @@ def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, t
     assert made.returncode == 0, made.stderr
     assert (elsewhere / "reports" / "mine.html").is_file()
     assert _run_in(elsewhere, "export", "mine").returncode == 0
-    assert (elsewhere / "reports" / "episodes" / "mine.csv").is_file()
+    assert (elsewhere / "reports" / "export" / "mine.csv").is_file()
     assert not (paths.PROJECT_ROOT / "reports" / "mine.html").exists()
