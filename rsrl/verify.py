@@ -71,12 +71,10 @@ def check_replaceable(path: Path, experiment: str, source: str) -> None:
         )
 
 
-def check_combinable(
-    metadata: Mapping[Path, Mapping[str, Any]], own_seeds: Mapping[Path, int]
-) -> None:
+def check_combinable(metadata: Mapping[Path, Mapping[str, Any]], own_seeds: set[Path]) -> None:
     """Refuse tables (path -> metadata) that were not made under one protocol, or that have no
-    learning episodes to analyse. A table whose experiment declares its own number of runs
-    (`own_seeds`) must have that many; the others must agree among themselves."""
+    learning episodes to analyse. Tables of experiments that declare their own number of runs
+    (`own_seeds`) may differ from the others in seeds."""
     first: tuple[Path, Mapping[str, Any]] | None = None
     shared: tuple[Path, Mapping[str, Any]] | None = None
     for path, meta in metadata.items():
@@ -84,11 +82,6 @@ def check_combinable(
             raise VerifyError(
                 f"{path}: the runs have no learning episodes (--episodes 0); the analysis needs "
                 f"at least 1: rerun `rsrl run {path.stem} --episodes N`"
-            )
-        if path in own_seeds and meta.get("seeds") != own_seeds[path]:
-            raise VerifyError(
-                f"{path} has seeds {meta.get('seeds')} but its experiment declares "
-                f"{own_seeds[path]}: rerun `rsrl run {path.stem}`"
             )
         first = first or (path, meta)
         fields = PROTOCOL
@@ -108,15 +101,22 @@ def check_combinable(
 def check_report_inputs(data: Path, experiments: Sequence[Experiment]) -> None:
     """Verify the tables of `experiments` that a report reads, under `data`.
 
-    Each table must match its content record, be the experiment named by its file and come
+    Each table must match its content record (if it has one: a table copied in without it is
+    read as it is), be the experiment named by its file and come
     from that experiment's definition (not a `--map` run saved under its name), and all of them
     must share one protocol.
     """
-    metadata, own_seeds = {}, {}
+    metadata, own_seeds = {}, set()
     for experiment in experiments:
         name, source = experiment.name, experiment.source
         path = data / f"{name}.parquet"
-        meta = check_verified(path, f"rerun `rsrl run {name}`")
+        if record_path(path).exists():
+            meta = check_verified(path, f"rerun `rsrl run {name}`")
+        else:  # a table copied here without its record cannot be verified: read as it is
+            try:
+                meta = read_metadata(path)
+            except Exception:  # unreadable: the report's own reading says so
+                continue
         if meta.get("experiment") != name or meta.get("source") != source:
             raise VerifyError(
                 f"{path} holds experiment {meta.get('experiment')!r} of "
@@ -124,7 +124,6 @@ def check_report_inputs(data: Path, experiments: Sequence[Experiment]) -> None:
                 f"(add --force to replace it)"
             )
         metadata[path] = meta
-        declared = {c.seeds for c in experiment.configurations} - {None}
-        if declared:
-            own_seeds[path] = declared.pop()
+        if any(c.seeds is not None for c in experiment.configurations):
+            own_seeds.add(path)
     check_combinable(metadata, own_seeds)

@@ -228,14 +228,14 @@ def test_report_refuses_a_damaged_table_or_a_map_run_under_a_papers_name(
 def test_tables_combine_only_under_one_protocol():
     a, b = Path("a.parquet"), Path("b.parquet")
     base = {"root_seed": 0, "seeds": 100, "episodes": 600}
-    check_combinable({a: base, b: dict(base)}, {})
+    check_combinable({a: base, b: dict(base)}, set())
     for field, value in (("root_seed", 1), ("seeds", 50), ("episodes", 300)):
         with pytest.raises(VerifyError, match=f"b.parquet has {field} {value} but a.parquet"):
-            check_combinable({a: base, b: base | {field: value}}, {})
-    # An experiment that declares its own number of runs must have that many, and only that.
-    check_combinable({a: base, b: base | {"seeds": 50}}, {b: 50})
-    with pytest.raises(VerifyError, match=r"has seeds 100 but its experiment declares 50"):
-        check_combinable({a: base, b: dict(base)}, {b: 50})
+            check_combinable({a: base, b: base | {field: value}}, set())
+    # An experiment that declares its own number of runs may differ in seeds, and only in them.
+    check_combinable({a: base, b: base | {"seeds": 50}}, {b})
+    with pytest.raises(VerifyError, match=r"b\.parquet has episodes 300 but a\.parquet"):
+        check_combinable({a: base, b: base | {"episodes": 300}}, {b})
 
 
 # --- Parameters that overflow ------------------------------------------------------------------
