@@ -132,14 +132,18 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
     sweep, clean = workload
     out = tmp_path / "data"
     delay = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(signum,))).random()
-    process, err = start(sweep, out, "--jobs", "2", "--backend", backend, group=group)
-    processes = busy(process, out, workers=2)
-    time.sleep(0.5 * delay)
-    if group:
-        os.killpg(process.pid, signum)
-    else:
-        process.send_signal(signum)
-    assert process.wait(timeout=60) == status, err.read_text()
+    for _ in range(3):  # on a loaded machine the run may end before the signal lands: again
+        process, err = start(sweep, out, "--jobs", "2", "--backend", backend, group=group)
+        processes = busy(process, out, workers=2)
+        time.sleep(0.5 * delay)
+        if group:
+            os.killpg(process.pid, signum)
+        else:
+            process.send_signal(signum)
+        if process.wait(timeout=60) != 0:
+            break
+        shutil.rmtree(out)
+    assert process.returncode == status, err.read_text()
     assert_all_gone(processes)
     if signum != signal.SIGKILL:
         assert err.read_text().count("\n") == 1 and "rerun to resume" in err.read_text(), (
