@@ -34,7 +34,7 @@ from rsrl.claims import ClaimSpec
 from rsrl.experiments.registry import Experiment
 from rsrl.grid import parse_map
 from rsrl.paper import table1
-from rsrl.store import atomic_write, read_metadata, read_table, write_table
+from rsrl.store import atomic_write, file_digest, read_metadata, read_table, write_table
 from rsrl.tables_format import write_csv
 
 FORMATS = ("csv", "parquet", "latex")
@@ -86,7 +86,7 @@ def data_files(data: Path, names: Iterable[str]) -> list[DataFile]:
     files = []
     for name in names:
         path = Path(data) / f"{name}.parquet"
-        files.append(DataFile(path, provenance.file_sha256(path), read_metadata(path)))
+        files.append(DataFile(path, file_digest(path), read_metadata(path)))
     return files
 
 
@@ -452,7 +452,7 @@ def bundle_provenance(
         "files": [
             {
                 "path": path.relative_to(out).as_posix(),
-                "sha256": provenance.file_sha256(path),
+                "sha256": file_digest(path),
                 "source": [s.path.name for s in sources],
             }
             for path, sources in sorted(written.items())

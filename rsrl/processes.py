@@ -79,12 +79,13 @@ def _kill_me_with_parent() -> bool:
 
 
 def _watch(parent: int) -> None:
-    while _alive(parent):
+    while alive(parent):
         time.sleep(WATCH_INTERVAL)
     os._exit(ORPHAN_EXIT)
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
+    """Whether process `pid` exists (one owned by another user counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import subprocess
 from collections.abc import Iterable
 from importlib import metadata
@@ -57,12 +56,3 @@ def provenance() -> dict[str, object]:
         "git_commit": git_commit(),
         "dependencies": dependency_versions(),
     }
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of the file at `path`, in hex, read in blocks."""
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()

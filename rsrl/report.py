@@ -40,7 +40,7 @@ from traitlets.config import Config
 from rsrl import analysis, claims, comparisons
 from rsrl.experiments.registry import Experiment
 from rsrl.provenance import dependency_versions, git_commit, package_version
-from rsrl.store import atomic_write, read_metadata, read_table
+from rsrl.store import atomic_write, file_digest, read_metadata, read_table
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
@@ -205,15 +205,6 @@ def source_digest() -> str:
         if path.suffix in (".py", ".toml", ".txt") and "__pycache__" not in path.parts:
             digest.update(str(path.relative_to(PACKAGE)).encode())
             digest.update(path.read_bytes())
-    return digest.hexdigest()
-
-
-def file_digest(path: Path) -> str:
-    """The sha256 of a file's content."""
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
     return digest.hexdigest()
 
 

@@ -21,6 +21,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from rsrl.processes import alive
+
 METADATA_KEY = b"rsrl"
 TEMPORARY_PREFIX, TEMPORARY_SUFFIX = ".rsrl-", ".tmp"
 """Temporary files are `.rsrl-PID-NAME.XXXX.tmp`: recognisable, and owned by a process."""
@@ -68,18 +70,8 @@ def remove_stale_temporaries(folder: Path) -> None:
         return
     for temporary in Path(folder).glob(f"{TEMPORARY_PREFIX}*{TEMPORARY_SUFFIX}"):
         pid = temporary.name[len(TEMPORARY_PREFIX) :].split("-", 1)[0]
-        if pid.isdigit() and not _alive(int(pid)):
+        if pid.isdigit() and not alive(int(pid)):
             temporary.unlink(missing_ok=True)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def write_table(frame: pd.DataFrame | pa.Table, path: Path, metadata: dict[str, Any]) -> Path:

@@ -18,7 +18,7 @@ from rsrl import bundle, provenance
 from rsrl.cli import main
 from rsrl.experiments.registry import load_registry, select
 from rsrl.runner import Settings, run_experiments
-from rsrl.store import read_metadata, read_table, write_table
+from rsrl.store import file_digest, read_metadata, read_table, write_table
 
 EXPERIMENTS = ["fig2", "fig5"]
 SEEDS, EPISODES, N_BOOT = 3, 20, 50
@@ -43,7 +43,7 @@ def paper(tiny_data: Path, tmp_path_factory) -> Path:
 
 
 def source_of(data: Path, name: str) -> str:
-    return f"{name}.parquet (sha256 {provenance.file_sha256(data / f'{name}.parquet')})"
+    return f"{name}.parquet (sha256 {file_digest(data / f'{name}.parquet')})"
 
 
 def test_export_writes_every_format_each_naming_its_data(tiny_data: Path, tmp_path: Path):
@@ -93,7 +93,7 @@ def test_bundle_provenance_matches_the_data_and_every_file(tiny_data: Path, pape
     record = json.loads((paper / "PROVENANCE.json").read_text())
     assert [d["file"] for d in record["data"]] == [f"{n}.parquet" for n in EXPERIMENTS]
     for entry in record["data"]:
-        assert entry["sha256"] == provenance.file_sha256(tiny_data / entry["file"])
+        assert entry["sha256"] == file_digest(tiny_data / entry["file"])
         assert (entry["root_seed"], entry["seeds"], entry["episodes"]) == (0, SEEDS, EPISODES)
     assert record["git_commit"] + ("+dirty" if record["git_dirty"] else "") == (
         provenance.git_commit()
@@ -109,7 +109,7 @@ def test_bundle_provenance_matches_the_data_and_every_file(tiny_data: Path, pape
     }
     assert set(listed) == on_disk
     for path, entry in listed.items():
-        assert entry["sha256"] == provenance.file_sha256(paper / path)
+        assert entry["sha256"] == file_digest(paper / path)
     assert listed["figures/fig5.pdf"]["source"] == ["fig5.parquet"]
     assert listed["tables/claims.tex"]["source"] == ["fig2.parquet", "fig5.parquet"]
     text = (paper / "PROVENANCE.md").read_text()
