@@ -45,7 +45,7 @@ def marginal_rate(engine, grid, config, small: int, large: int, episodes: int) -
 def whole_process(seeds: int, episodes: int) -> tuple[float, float]:
     """Wall seconds and peak RSS (MB) of one `rsrl run` process."""
     with tempfile.TemporaryDirectory() as out:
-        command = [sys.executable, "-m", "rsrl.cli", "run", "--map", "map_a", "--method",
+        command = [sys.executable, "-m", "rsrl", "run", "--map", "map_a", "--method",
                    "qlearning", "--seeds", str(seeds), "--episodes", str(episodes),
                    "--out", out]  # fmt: skip
         subprocess.run(command, check=True, capture_output=True)  # warm-up: compile cache

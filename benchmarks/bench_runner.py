@@ -66,7 +66,7 @@ def timed(command: list[str]) -> tuple[float, float]:
 
 
 def rsrl(*args: str) -> list[str]:
-    return [sys.executable, "-m", "rsrl.cli", "run", "all", *args]
+    return [sys.executable, "-m", "rsrl", "run", "all", *args]
 
 
 def main() -> None:

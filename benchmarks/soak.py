@@ -41,7 +41,7 @@ MAIN_SIGNALS = {"SIGKILL main": signal.SIGKILL, "SIGTERM main": signal.SIGTERM,
 
 
 def command(out: Path, seeds: int, episodes: int, jobs: int) -> list[str]:
-    return [sys.executable, "-m", "rsrl.cli", "run", "all", "--seeds", str(seeds),
+    return [sys.executable, "-m", "rsrl", "run", "all", "--seeds", str(seeds),
             "--episodes", str(episodes), "--jobs", str(jobs), "--out", str(out)]  # fmt: skip
 
 

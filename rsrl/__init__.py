@@ -12,13 +12,8 @@ The model (`grid`, `rules`, `config`, `reference`, `engine`) imports nothing fro
 
 from __future__ import annotations
 
-from importlib import import_module, metadata
+from importlib import import_module
 from typing import Any
-
-try:
-    __version__ = metadata.version("rsrl")
-except metadata.PackageNotFoundError:  # run from a source tree that is not installed
-    __version__ = "unknown"
 
 _EXPORTS = {
     "run": "rsrl.api",
@@ -41,6 +36,10 @@ __all__ = ["__version__", *_EXPORTS]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        value = _installed_version()
+        globals()[name] = value
+        return value
     if name not in _EXPORTS:
         raise AttributeError(f"module 'rsrl' has no attribute {name!r}")
     value = getattr(import_module(_EXPORTS[name]), name)
@@ -50,3 +49,14 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(__all__)
+
+
+def _installed_version() -> str:
+    """The installed distribution's version, read on first use: reading the package metadata
+    is a good part of ``import rsrl``'s time, and the command line starts with that import."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("rsrl")
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return "unknown"

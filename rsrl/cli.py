@@ -537,7 +537,3 @@ def _info(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.file}: a parquet file without rsrl metadata")
     print(json.dumps(metadata, indent=2, sort_keys=True))
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

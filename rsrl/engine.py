@@ -20,6 +20,7 @@ import numpy as np
 from rsrl.config import LearnerConfig
 from rsrl.grid import Grid
 from rsrl.jitcache import can_cache
+from rsrl.processes import signals_deferred
 from rsrl.reference import (
     RuleError,
     RunResult,
@@ -366,17 +367,18 @@ def run_fast(
         for index in range(config.ep_rule):
             result.record(index, run_episode(grid, config, result.q, rng, rules))
         first, codes = config.ep_rule, ()
-    failed_state = _run_episodes(
-        grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-        np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
-        config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
-        config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
-        result.q, result.steps, result.returns, result.reached_goal, result.truncated,
-    )  # fmt: skip
+    with signals_deferred():  # the first call compiles: see `signals_deferred`
+        failed_state = _run_episodes(
+            grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
+            np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
+            config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
+            config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
+            result.q, result.steps, result.returns, result.reached_goal, result.truncated,
+        )  # fmt: skip
+        route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     check_finite(result)
-    route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
     return replace(result, route_length=int(route))
 
 
@@ -396,10 +398,12 @@ def rule_walk_lengths(
     codes = as_chain(rules).codes()
     if codes is None:
         return _python_walks(grid, rng, n_walks, cap, rules)
-    lengths, failed_state = _rule_walks(
-        grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-        np.asarray(codes, dtype=np.int64), n_walks, cap, rng, new_memory(len(codes), grid.n_states),
-    )  # fmt: skip
+    with signals_deferred():  # the first call compiles: see `signals_deferred`
+        lengths, failed_state = _rule_walks(
+            grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
+            np.asarray(codes, dtype=np.int64), n_walks, cap, rng,
+            new_memory(len(codes), grid.n_states),
+        )  # fmt: skip
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     return lengths

@@ -122,6 +122,38 @@ def stopping_signals() -> Iterator[set[int]]:
             signal.signal(signum, handler_before)
 
 
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM until the block ends, then hand them to the handlers they would
+    have met; for work that an exception raised halfway would leave broken.
+
+    numba compiles on a function's first call, and calls back into Python from C while it does;
+    an exception a signal handler raises there is reported as "ignored" and the compiler goes on
+    from a half-built state (a traceback later, or a crash). Only signals that raise in Python
+    are held: one ignored or left to the system (as in a worker) keeps its disposition.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        held.append(signum)
+
+    previous = {
+        signum: signal.signal(signum, hold)
+        for signum in (signal.SIGINT, signal.SIGTERM)
+        if callable(signal.getsignal(signum))
+    }
+    try:
+        yield
+    finally:
+        for signum, handler_before in previous.items():
+            signal.signal(signum, handler_before)
+        for signum in dict.fromkeys(held):
+            signal.raise_signal(signum)
+
+
 def stop_workers() -> None:
     """SIGKILL this process's worker processes that are still running.
 

@@ -72,7 +72,7 @@ def test_version_and_exports():
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         rsrl.nothing  # noqa: B018
     version = subprocess.run(
-        [sys.executable, "-m", "rsrl.cli", "--version"], capture_output=True, text=True
+        [sys.executable, "-m", "rsrl", "--version"], capture_output=True, text=True
     )
     assert version.stdout.strip() == f"rsrl {rsrl.__version__}"
 

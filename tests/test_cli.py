@@ -160,7 +160,7 @@ def test_an_existing_table_survives_a_refused_run(user_map: Path, tmp_path: Path
 
 def test_console_script_runs_without_a_traceback(user_map: Path, tmp_path: Path):
     done = subprocess.run(
-        [sys.executable, "-m", "rsrl.cli", "run", "--map", str(user_map), "--gamma", "2"],
+        [sys.executable, "-m", "rsrl", "run", "--map", str(user_map), "--gamma", "2"],
         capture_output=True, text=True, cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 2

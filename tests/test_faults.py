@@ -91,7 +91,7 @@ def start(
     err = out.parent / f"{out.name}.err"
     with err.open("w") as handle:
         process = subprocess.Popen(
-            [sys.executable, "-m", "rsrl.cli", "run", *NAMES, "--experiments", str(sweep),
+            [sys.executable, "-m", "rsrl", "run", *NAMES, "--experiments", str(sweep),
              "--seeds", str(SEEDS), "--episodes", str(EPISODES), "--out", str(out), *extra],
             stdout=subprocess.DEVNULL, stderr=handle, start_new_session=group,
         )  # fmt: skip
@@ -149,17 +149,7 @@ def finish(sweep: Path, out: Path) -> str:
     [
         (signal.SIGKILL, "loky", -signal.SIGKILL, False),
         (signal.SIGTERM, "loky", 143, False),
-        pytest.param(
-            signal.SIGINT,
-            "loky",
-            130,
-            True,
-            marks=pytest.mark.xfail(
-                reason="open: under load the group Ctrl-C can land while loky joins its pool at "
-                "exit: 'Exception ignored ... KeyboardInterrupt', exit 0",
-                strict=False,
-            ),
-        ),
+        (signal.SIGINT, "loky", 130, True),
         (signal.SIGKILL, "dask", -signal.SIGKILL, False),
         (signal.SIGTERM, "dask", 143, False),
         (signal.SIGINT, "dask", 130, True),

@@ -226,7 +226,7 @@ parameter = "gamma"
 
 def _run_in(folder: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "rsrl.cli", *args], cwd=folder, capture_output=True, text=True
+        [sys.executable, "-m", "rsrl", *args], cwd=folder, capture_output=True, text=True
     )
 
 

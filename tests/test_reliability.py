@@ -416,7 +416,7 @@ def test_a_read_only_compile_cache_falls_back_with_a_notice(tmp_path):
     # numba then finds no place to cache: as in a read-only installation with a read-only home.
     environment = os.environ | {"NUMBA_CACHE_LOCATOR_CLASSES": "ZipCacheLocator"}
     done = subprocess.run(
-        [sys.executable, "-m", "rsrl.cli", "run", "--map", "map_a", "--seeds", "1",
+        [sys.executable, "-m", "rsrl", "run", "--map", "map_a", "--seeds", "1",
          "--episodes", "1", "--out", str(tmp_path)],
         capture_output=True, text=True, env=environment, timeout=300,
     )  # fmt: skip

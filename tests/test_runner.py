@@ -134,7 +134,7 @@ def test_dask_on_a_local_cluster_gives_the_same_tables(sweep, tmp_path):
 
 def _cli(*args: str, cwd: Path) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "rsrl.cli", "run", *args], cwd=cwd,
+        [sys.executable, "-m", "rsrl", "run", *args], cwd=cwd,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
