@@ -3,10 +3,13 @@ run. Prints figures, asserts nothing (run on demand; minutes to hours).
 
 1. A clean `rsrl run all --seeds S` into its own folder: the reference tables.
 2. `--faults N` rounds in one folder: start `rsrl run all --seeds S --jobs J`, wait until it
-   has workers and then a random time, then kill the main process (SIGKILL, SIGTERM or SIGINT)
-   or one worker (SIGKILL, as the OOM killer would); check that every process of the run is
-   gone within 5 s; then damage the folder (flip a bit of a cache unit or a table, truncate a
-   unit, copy one unit over another, move a unit away, delete a table's content record).
+   has workers and then a random time (or, one round in six, at a random moment of its first
+   two seconds, while it imports and compiles), then kill the main process (SIGKILL, SIGTERM or
+   SIGINT), send Ctrl-C to its whole process group as a terminal does, or kill one worker
+   (SIGKILL, as the OOM killer would); check that every process of the run is gone within 5 s
+   and that what it printed is rsrl's one line, not a traceback; then damage the folder (flip
+   a bit of a cache unit or a table, truncate a unit, copy one unit over another, move a unit
+   away, delete a table's content record).
 3. A last, undisturbed run; every table compared with the clean one, and the folder searched
    for temporaries.
 
@@ -38,6 +41,9 @@ from faults import descendants, flip_bit, running
 GONE_WITHIN = 5.0
 MAIN_SIGNALS = {"SIGKILL main": signal.SIGKILL, "SIGTERM main": signal.SIGTERM,
                 "SIGINT main": signal.SIGINT}  # fmt: skip
+EARLY = 1 / 6
+"""Share of rounds whose fault lands in the run's first seconds (imports, compiling)."""
+EARLY_WITHIN = 2.0
 
 
 def command(out: Path, seeds: int, episodes: int, jobs: int) -> list[str]:
@@ -46,21 +52,25 @@ def command(out: Path, seeds: int, episodes: int, jobs: int) -> list[str]:
 
 
 def start(argv: list[str], log: Path) -> subprocess.Popen:
+    """The run in a process group of its own, as a shell starts a command."""
     with log.open("a") as handle:
-        return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=handle)
+        return subprocess.Popen(
+            argv, stdout=subprocess.DEVNULL, stderr=handle, start_new_session=True
+        )
 
 
 def kill(rng: np.random.Generator, process: subprocess.Popen, max_wait: float) -> tuple[str, list]:
-    """Once the run has workers, wait a random time, then kill the main process or a worker;
-    (what was done, every process of the run seen)."""
+    """Once the run has workers (or early on), wait a random time, then kill the main process,
+    its process group or a worker; (what was done, every process of the run seen)."""
     seen: set[int] = set()
     started = time.monotonic()
-    while process.poll() is None and time.monotonic() - started < 60:
+    early = rng.random() < EARLY
+    while not early and process.poll() is None and time.monotonic() - started < 60:
         seen.update(descendants(process.pid))
         if any(_is_worker(p) for p in seen):
             break
         time.sleep(0.02)
-    deadline = time.monotonic() + rng.random() * max_wait
+    deadline = time.monotonic() + rng.random() * (EARLY_WITHIN if early else max_wait)
     while time.monotonic() < deadline and process.poll() is None:
         seen.update(descendants(process.pid))
         time.sleep(0.02)
@@ -68,13 +78,15 @@ def kill(rng: np.random.Generator, process: subprocess.Popen, max_wait: float) -
         return "finished first", sorted(seen)
     seen.update(descendants(process.pid))
     workers = [p for p in running(sorted(seen)) if _is_worker(p)]
-    kinds = [*MAIN_SIGNALS, *(["SIGKILL worker"] if workers else [])]
+    kinds = [*MAIN_SIGNALS, "SIGINT group", *(["SIGKILL worker"] if workers else [])]
     kind = kinds[rng.integers(len(kinds))]
     if kind == "SIGKILL worker":
         os.kill(workers[rng.integers(len(workers))], signal.SIGKILL)
+    elif kind == "SIGINT group":
+        os.killpg(process.pid, signal.SIGINT)
     else:
         process.send_signal(MAIN_SIGNALS[kind])
-    return kind, sorted(seen)
+    return f"{kind}{' (early)' if early else ''}", sorted(seen)
 
 
 def _command(pid: int) -> str:
@@ -151,11 +163,18 @@ def main() -> None:
 
     kills, damage = Counter(), Counter()
     orphans: Counter = Counter()
+    noisy: list[str] = []
     argv = command(soak, args.seeds, args.episodes, args.jobs)
     for _ in range(args.faults):
+        printed = log.stat().st_size if log.exists() else 0
         process = start(argv, log)
         kind, seen = kill(rng, process, max_wait=min(clean_seconds / 2, 5.0))
         kills[kind, process.wait()] += 1
+        with log.open() as handle:
+            handle.seek(printed)
+            said = handle.read().splitlines()
+        if len(said) > 1 or any(not line.startswith("rsrl: ") for line in said):
+            noisy.append(f"{kind}, exit {process.returncode}: {said[-1][:80]} ({len(said)} lines)")
         deadline = time.monotonic() + GONE_WITHIN
         while running(seen) and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -190,6 +209,9 @@ def main() -> None:
     for (kind, what), count in sorted(orphans.items()):
         print(f"  after {kind}: {count} x {what}")
     print(f"temporaries left: {len(temporaries)}")
+    print(f"rounds whose stderr was not one rsrl line: {len(noisy)}")
+    for line in noisy:
+        print(f"  {line}")
     print(f"rsrl messages on stderr: {len(lines)} (e.g. {sorted(set(lines))[:1]})")
     if args.keep is None:
         shutil.rmtree(folder)

@@ -109,7 +109,8 @@ def wait_for_work(process: subprocess.Popen, out: Path, workers: int) -> list[in
         time.sleep(0.05)
     if process.poll() == 0:
         return None
-    pytest.fail("the run failed or stalled before it could be interrupted")
+    said = (out.parent / f"{out.name}.err").read_text()  # where `start` sends stderr
+    pytest.fail(f"the run failed or stalled before it could be interrupted:\n{said[-3000:]}")
 
 
 def busy(process: subprocess.Popen, out: Path, workers: int) -> list[int]:
