@@ -9,6 +9,8 @@ and the exit status stays the command's.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import sys
 
@@ -23,7 +25,12 @@ def main() -> int:
         return command()
     except KeyboardInterrupt:  # one that came before (or after) the command's own handling
         print("rsrl: interrupted; no file is half-written: rerun to resume", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):  # a closed pipe has nothing to lose
+                stream.flush()
+        # Not a return: an interrupt that passed through code run by exec() (a dataclass being
+        # made, at import) would make the interpreter end itself by SIGINT after this line.
+        os._exit(EXIT_INTERRUPTED)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
