@@ -6,8 +6,9 @@ dispatch. Identical configurations (Table I appears in several figures) share th
 are cached as they finish (`rsrl.cache`), so an interrupted run resumes where it stopped; each
 experiment's table is written whole once all its units exist, and left alone if it is fresh.
 
-Backends: ``loky`` (local processes, the default) or ``dask`` (joblib's dask backend, on a
-`distributed` cluster at ``scheduler``, or a LocalCluster on 127.0.0.1 when none is given).
+Backends: ``loky`` (local processes through joblib, the default) or ``dask`` (a task per unit
+on the `distributed` cluster at ``scheduler``, or on a LocalCluster on 127.0.0.1 when none is
+given).
 Results do not depend on the backend or the number of jobs: run i always draws from
 ``SeedSequence(root_seed, spawn_key=(i,))``.
 """
@@ -131,14 +132,22 @@ def _key(configuration: Configuration, settings: Settings) -> str:
 
 
 def _compute(
-    unit: Unit, episodes: int, root_seed: int, cache_root: Path | None, parent: int | None
+    unit: Unit,
+    episodes: int,
+    root_seed: int,
+    cache_root: Path | None,
+    parent: int | None,
+    import_path: Sequence[str] = (),
 ) -> tuple[Unit, Chunk]:
     """Compute a unit; a worker that shares the disk stores it too (`cache_root`).
 
-    A local worker first binds itself to the main process `parent`, so that it dies with it.
+    A local worker first binds itself to the main process `parent`, so that it dies with it,
+    and takes the main process's `import_path`: a worker started by an earlier run (loky keeps
+    its pool) would not see a folder of rules added to ``sys.path`` since.
     """
     if parent is not None:
         bind_to_parent(parent)
+        sys.path[:] = [*import_path, *(entry for entry in sys.path if entry not in import_path)]
     chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
     if cache_root is not None:
         Cache(cache_root).save(unit.key, chunk, unit.learner)
@@ -217,29 +226,36 @@ def _execute(
     units: Sequence[Unit], settings: Settings, cache_root: Path | None
 ) -> Iterator[tuple[Unit, Chunk]]:
     local = settings.backend == "loky" or settings.scheduler is None
-    arguments = (settings.episodes, settings.root_seed, cache_root, os.getpid() if local else None)
-    tasks = (delayed(_compute)(u, *arguments) for u in units)
+    common = {"episodes": settings.episodes, "root_seed": settings.root_seed,
+              "cache_root": cache_root, "parent": os.getpid() if local else None,
+              "import_path": tuple(sys.path) if local else ()}  # fmt: skip
     workers = min(settings.jobs, len(units))
-    if settings.backend == "loky" and workers <= 1:
-        yield from (_compute(u, *arguments) for u in units)
-        return
-    with _backend(settings, workers), warnings.catch_warnings():
-        # A stopped run abandons its queue of units; joblib's warning about them is not news.
-        warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
-        yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
+    if settings.backend == "dask":
+        yield from _on_dask(units, common, settings.scheduler, workers)
+    elif workers <= 1:
+        yield from (_compute(u, **common) for u in units)
+    else:
+        tasks = (delayed(_compute)(u, **common) for u in units)
+        with parallel_config(backend="loky", n_jobs=workers), warnings.catch_warnings():
+            # A stopped run abandons its queue of units; joblib's warning about them is not news.
+            warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
+            yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
 
 
-@contextlib.contextmanager
-def _backend(settings: Settings, workers: int) -> Iterator[None]:
-    """The joblib backend of `settings` with `workers` processes (at most one per unit)."""
-    if settings.backend == "loky":
-        with parallel_config(backend="loky", n_jobs=workers):
-            yield
-        return
-    from dask.distributed import Client, LocalCluster
+def _on_dask(
+    units: Sequence[Unit], common: dict, scheduler: str | None, workers: int
+) -> Iterator[tuple[Unit, Chunk]]:
+    """The units computed on the Dask cluster at `scheduler`, or on a LocalCluster of `workers`
+    processes (on 127.0.0.1) when none is given; in the order they finish.
+
+    Each unit is a task of its own, submitted by this process's client: a worker runs
+    `_compute` and nothing else, so it never opens a client of its own (whose clean-up, when a
+    stopped run closes the cluster under it, would print a traceback).
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
 
     with contextlib.ExitStack() as stack:
-        if settings.scheduler is None:
+        if scheduler is None:
             cluster = stack.enter_context(
                 LocalCluster(
                     n_workers=max(workers, 1),
@@ -252,12 +268,13 @@ def _backend(settings: Settings, workers: int) -> Iterator[None]:
             )
             address = cluster.scheduler_address
         else:
-            address = settings.scheduler
+            address = scheduler
         client = stack.enter_context(Client(address))
-        if settings.scheduler is None:  # bind the local workers now, before their first unit
+        if scheduler is None:  # bind the local workers now, before their first unit
             client.run(bind_to_parent, os.getpid())
-        with parallel_config(backend="dask"):
-            yield
+        finished = as_completed(client.map(_compute, list(units), pure=False, **common))
+        for future in finished:
+            yield future.result()
 
 
 def _load_chunks(

@@ -113,6 +113,19 @@ def test_a_user_rule_by_import_path_is_cached_and_equal_across_job_counts(
     assert not one["steps"].equals(paper["steps"])  # the rule really ran
 
 
+def test_a_rule_folder_put_on_the_path_after_the_workers_started_reaches_them(
+    user_map, tmp_path, monkeypatch
+):
+    rsrl.run(user_map, seeds=30, episodes=5, jobs=2, data=tmp_path / "first")  # starts the pool
+    folder = tmp_path / "later"
+    folder.mkdir()
+    (folder / "laterrules.py").write_text(RULE)
+    monkeypatch.syspath_prepend(str(folder))  # in this process only, as a notebook would
+    table = rsrl.run(user_map, rules="laterrules:right_first", seeds=30, episodes=5, jobs=2,
+                     data=tmp_path / "second")  # fmt: skip
+    assert set(table["rules"]) == {"laterrules:right_first"}
+
+
 def test_changing_the_rules_source_invalidates_the_cache(user_map, rule_module, tmp_path):
     options = {"rules": "myrules:right_first", "seeds": 2, "episodes": 5, "data": tmp_path}
     before = rsrl.run(user_map, **options)
