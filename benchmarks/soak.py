@@ -33,12 +33,14 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
+import pyarrow.parquet as pq
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from faults import descendants, flip_bit, running
 
 GONE_WITHIN = 5.0
+MAX_WAIT = 5.0
+"""Longest wait (s) between a run's workers appearing and its fault."""
 MAIN_SIGNALS = {"SIGKILL main": signal.SIGKILL, "SIGTERM main": signal.SIGTERM,
                 "SIGINT main": signal.SIGINT}  # fmt: skip
 EARLY = 1 / 6
@@ -140,6 +142,23 @@ def corrupt(rng: np.random.Generator, out: Path) -> str:
     return kind
 
 
+def table_difference(path: Path, expected: Path) -> str | None:
+    """None if the two tables hold the same columns and rows, else what differs. Read one column
+    at a time: the family tables at 200 seeds are tens of GB as pandas frames (a first soak's
+    whole-table comparison was ended by the OOM killer at 24 GB)."""
+    have, want = pq.ParquetFile(path), pq.ParquetFile(expected)
+    if have.schema_arrow.remove_metadata() != want.schema_arrow.remove_metadata():
+        return "the columns differ"
+    if have.metadata.num_rows != want.metadata.num_rows:
+        return f"{have.metadata.num_rows} rows, not {want.metadata.num_rows}"
+    for column in want.schema_arrow.names:
+        if not pq.read_table(path, columns=[column]).equals(
+            pq.read_table(expected, columns=[column])
+        ):
+            return f"column {column} differs"
+    return None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--faults", type=int, default=300, help="kill rounds (300)")
@@ -148,6 +167,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
     parser.add_argument("--seed", type=int, default=0, help="root of the random choices (0)")
     parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
+    parser.add_argument(
+        "--reuse-clean", action="store_true", help="take the clean tables already in --keep"
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(np.random.SeedSequence(args.seed))
     folder = args.keep or Path(tempfile.mkdtemp(prefix="rsrl-soak-"))
@@ -159,6 +181,9 @@ def main() -> None:
     subprocess.run(command(clean, args.seeds, args.episodes, args.jobs), check=True,
                    stdout=subprocess.DEVNULL)  # fmt: skip
     clean_seconds = time.perf_counter() - started
+    if args.reuse_clean:  # the run above only verified the kept tables: no timing to learn
+        clean_seconds = 2 * MAX_WAIT
+        shutil.rmtree(soak, ignore_errors=True)
     print(f"clean run: {clean_seconds:.1f} s, {len(list(clean.glob('*.parquet')))} tables")
 
     kills, damage = Counter(), Counter()
@@ -168,7 +193,7 @@ def main() -> None:
     for _ in range(args.faults):
         printed = log.stat().st_size if log.exists() else 0
         process = start(argv, log)
-        kind, seen = kill(rng, process, max_wait=min(clean_seconds / 2, 5.0))
+        kind, seen = kill(rng, process, max_wait=min(clean_seconds / 2, MAX_WAIT))
         kills[kind, process.wait()] += 1
         with log.open() as handle:
             handle.seek(printed)
@@ -189,11 +214,13 @@ def main() -> None:
     held = 0
     for name in tables:
         try:
-            expected = pd.read_parquet(clean / name)
-            pd.testing.assert_frame_equal(pd.read_parquet(soak / name), expected)
+            difference = table_difference(soak / name, clean / name)
+        except (OSError, ValueError) as error:  # missing or unreadable
+            difference = str(error).splitlines()[0]
+        if difference is None:
             held += 1
-        except (AssertionError, OSError, ValueError) as error:
-            print(f"  {name} differs from the clean run: {str(error).splitlines()[0]}")
+        else:
+            print(f"  {name} differs from the clean run: {difference}")
     temporaries = [p for p in soak.rglob("*") if p.name.endswith(".tmp")]
     lines = [line for line in log.read_text().splitlines() if line.startswith("rsrl:")]
 
