@@ -22,6 +22,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from types import FrameType
 
 PR_SET_PDEATHSIG = 1
@@ -93,6 +94,35 @@ def alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+START_SLACK = 1.0
+"""Seconds by which a start time read from /proc may be late (the boot time is whole seconds)."""
+
+
+def alive_since(pid: int, moment: float) -> bool:
+    """Whether a process `pid` runs that was running at `moment` (seconds since the epoch), not
+    a later one that was given the number of a process gone since (process numbers are reused,
+    within minutes on a busy machine). Where the start of a process is not known (no /proc),
+    any process `pid` counts."""
+    if not alive(pid):
+        return False
+    started = _start_time(pid)
+    return started is None or started <= moment + START_SLACK
+
+
+def _start_time(pid: int) -> float | None:
+    """When process `pid` started, in seconds since the epoch, from /proc; None where unknown."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        boot = next(
+            int(line.split()[1])
+            for line in Path("/proc/stat").read_text().splitlines()
+            if line.startswith("btime ")
+        )
+        return boot + int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: start, in ticks
+    except (OSError, IndexError, ValueError, StopIteration):
+        return None
 
 
 @contextlib.contextmanager

@@ -21,7 +21,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rsrl.processes import alive
+from rsrl.processes import alive_since
 
 METADATA_KEY = b"rsrl"
 TEMPORARY_PREFIX, TEMPORARY_SUFFIX = ".rsrl-", ".tmp"
@@ -65,12 +65,19 @@ def _naming(error: OSError, path: Path) -> OSError:
 
 
 def remove_stale_temporaries(folder: Path) -> None:
-    """Delete rsrl's temporary files in `folder` whose writing process is gone (a killed run)."""
+    """Delete rsrl's temporary files in `folder` whose writing process is gone (a killed run).
+
+    The writer is named by its process number; a process that took that number after the file
+    was last written is not the writer."""
     if not Path(folder).is_dir():
         return
     for temporary in Path(folder).glob(f"{TEMPORARY_PREFIX}*{TEMPORARY_SUFFIX}"):
         pid = temporary.name[len(TEMPORARY_PREFIX) :].split("-", 1)[0]
-        if pid.isdigit() and not alive(int(pid)):
+        try:
+            written = temporary.stat().st_mtime
+        except FileNotFoundError:  # its writer renamed or removed it meanwhile
+            continue
+        if pid.isdigit() and not alive_since(int(pid), written):
             temporary.unlink(missing_ok=True)
 
 

@@ -203,9 +203,13 @@ def test_only_rsrls_own_temporaries_of_dead_processes_are_removed(sweep, tmp_pat
     alive.write_text("a write in progress")
     dead = out / ".rsrl-999999999-fig2.parquet.abc.tmp"
     dead.write_text("left by a killed run")
+    # Left by a process whose number a later process (this one) was given: written in 2001.
+    reused = out / f".rsrl-{os.getpid()}-fig3.parquet.def.tmp"
+    reused.write_text("left by a killed run, long ago")
+    os.utime(reused, (1e9, 1e9))
     run_experiments(experiments(sweep, ["other"]), settings(out, seeds=2, episodes=2))
     assert all(path.read_text() == "keep" for path in mine)
-    assert alive.exists() and not dead.exists()
+    assert alive.exists() and not dead.exists() and not reused.exists()
 
 
 def test_the_cache_keeps_each_runs_route_length_and_checks_its_shape(tmp_path, capsys):
