@@ -194,6 +194,7 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `rsrl` console script."""
     arguments = sys.argv[1:] if argv is None else list(argv)
+    _quiet_resource_tracker()
     try:
         check_arguments(arguments)
     except InputError as error:
@@ -248,6 +249,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rsrl: error: {death}; {STOPPED}", file=sys.stderr)
         return EXIT_FAILURE
     return EXIT_BAD_INPUT
+
+
+RESOURCE_TRACKER_NOTICE = "ignore:resource_tracker:UserWarning"
+"""A warning filter, as PYTHONWARNINGS takes it, for loky's resource tracker."""
+
+
+def _quiet_resource_tracker() -> None:
+    """Keep loky's resource tracker from warning after a killed run.
+
+    The tracker is a process of its own that outlives a run killed outright (SIGKILL), frees
+    the semaphores and shared-memory folders the run held, and warns about each kind ("leaked
+    semlock objects"); after a kill on purpose that is noise, not news. Child processes take
+    their warning filters from PYTHONWARNINGS, which this extends (the user's own entries stay).
+    """
+    entries = [e for e in os.environ.get("PYTHONWARNINGS", "").split(",") if e]
+    if RESOURCE_TRACKER_NOTICE not in entries:
+        os.environ["PYTHONWARNINGS"] = ",".join([RESOURCE_TRACKER_NOTICE, *entries])
 
 
 def _check_output_folder(flag: str, folder: Path) -> None:

@@ -180,7 +180,9 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
         shutil.rmtree(out)
     assert process.returncode == status, err.read_text()
     assert_all_gone(processes)
-    if signum != signal.SIGKILL:
+    if signum == signal.SIGKILL:  # nothing to say, from the run or from what it leaves behind
+        assert err.read_text() == ""
+    else:
         assert err.read_text().count("\n") == 1 and "rerun to resume" in err.read_text(), (
             err.read_text()
         )

@@ -102,17 +102,21 @@ def test_ctrl_c_while_numba_compiles_leaves_an_engine_equal_to_the_reference(tmp
     assert done.stderr == ""
 
 
-def test_ctrl_c_while_python_imports_rsrl_is_one_line_exit_130(tmp_path):
+@pytest.mark.parametrize(
+    ("signum", "status", "said"),
+    [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "stopped by SIGTERM")],
+)
+def test_a_signal_while_python_imports_rsrl_is_one_line(tmp_path, signum, status, said):
     process = subprocess.Popen(
         [sys.executable, "-m", "rsrl", "run", "--map", "map_a", "--seeds", "1", "--out",
          str(tmp_path / "data")],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     time.sleep(0.3)  # Python itself starts in a few hundredths; importing numpy and the rest
-    process.send_signal(signal.SIGINT)  # takes the better part of a second
+    process.send_signal(signum)  # takes the better part of a second
     _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
-    assert stderr == "rsrl: interrupted; no file is half-written: rerun to resume\n"
+    assert process.returncode == status, stderr
+    assert stderr == f"rsrl: {said}; no file is half-written: rerun to resume\n"
     assert not (tmp_path / "data").exists()
 
 
