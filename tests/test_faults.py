@@ -33,8 +33,11 @@ SWEEP = (
     '[[experiment]]\nname = "second"\n'
     'panels = [{ map = "room.txt", set = { alpha = 0.6, epsilon = 0.1 } }]\n'
 )
-SEEDS, EPISODES = 150, 400
-"""4 distinct configurations x 6 units of 25 runs: a few seconds on two cores."""
+SEEDS, EPISODES = 150, 1500
+"""4 distinct configurations x 6 units of 25 runs: about a second of work on two cores, after
+the workers' start (two to four seconds). With 400 episodes the units all finished within a
+few tenths of a second of the first, and a signal meant for "while the run works" often landed
+after the work, while the command was finishing (where, by design, Ctrl-C no longer stops it)."""
 NAMES = ("faulty", "second")
 GONE_WITHIN = 5.0
 """Seconds within which every process of a killed run must have ended."""
@@ -170,7 +173,7 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
     for _ in range(3):  # on a loaded machine the run may end before the signal lands: again
         process, err = start(sweep, out, "--jobs", "2", "--backend", backend, group=group)
         processes = busy(process, out, workers=2)
-        time.sleep(0.5 * delay)
+        time.sleep(0.2 * delay)
         if group:
             os.killpg(process.pid, signum)
         else:
