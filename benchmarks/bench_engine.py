@@ -22,12 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rsrl.engine import rule_walk_lengths, run_fast
-from rsrl.experiments.registry import base_config
-from rsrl.grid import load_map
-from rsrl.reference import run_reference
-from rsrl.rules import BUILTIN_RULES
-from rsrl.runs import run_chunk, run_generator
+from rsrl.execution.registry import base_config
+from rsrl.execution.runs import run_chunk
+from rsrl.model.engine import rule_walk_lengths, run_fast
+from rsrl.model.grid import load_map
+from rsrl.model.learner import run_generator
+from rsrl.model.reference import run_reference
+from rsrl.model.rules import BUILTIN_RULES
 
 
 def timed_steps(engine, grid, config, seeds: int, episodes: int) -> tuple[int, float]:

@@ -25,10 +25,10 @@ MEASURE = """
 import resource, sys
 from pathlib import Path
 import numpy as np
-from rsrl.experiments.registry import load_registry, select
-from rsrl.runner import Settings, run_experiments, plan, CACHE_FOLDER
-from rsrl.cache import Cache
-from rsrl.runs import Chunk
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments, plan, CACHE_FOLDER
+from rsrl.execution.cache import Cache
+from rsrl.execution.runs import Chunk
 
 out, seeds, episodes, phase = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 experiments = select(load_registry([out / "one.toml"]), ["one"])
@@ -68,7 +68,7 @@ def peak_bytes(rows: int) -> tuple[int, int]:
 
 def sweep_seconds(n: int) -> float:
     """Seconds to read an experiments file of `n` configurations."""
-    from rsrl.experiments.registry import load_registry
+    from rsrl.execution.registry import load_registry
 
     alphas = [round(0.0001 * (i + 1), 6) for i in range(n // 4)]
     with tempfile.TemporaryDirectory() as folder:

@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from rsrl.grid import load_map
-from rsrl.mapgen import MapFamily, generate_maps
-from rsrl.mapstats import walk_statistics
+from rsrl.model.families import MapFamily, generate_maps
+from rsrl.model.grid import load_map
+from rsrl.model.mapstats import walk_statistics
 
 FAMILIES = {
     "blocks, L* 38..50": {"family": "blocks", "shortest_path": (38, 50)},

@@ -14,12 +14,12 @@ from typing import Any
 
 import pandas as pd
 
-from rsrl.config import check_run_size
-from rsrl.experiments.registry import base_config, single
-from rsrl.grid import Grid, load_map
-from rsrl.rulespec import spec_of
-from rsrl.runner import Settings, run_experiments
-from rsrl.store import read_table
+from rsrl.execution.registry import base_config, single
+from rsrl.execution.runner import Settings, run_experiments
+from rsrl.execution.store import read_table
+from rsrl.model.config import check_run_size
+from rsrl.model.grid import Grid, load_map
+from rsrl.model.rulespec import spec_of
 
 
 def run(

@@ -4,7 +4,7 @@ Every refusal of bad input is one line on stderr, ``rsrl: error: ...`` naming th
 is allowed, with exit status 2, before anything is written. Folders are resolved against the
 working directory: `data/` for results (``--data``) and `reports/` for pages (``--reports``).
 The learner flags, their types, ranges and help come from the parameter declarations
-(`rsrl.config.PARAMETERS`).
+(`rsrl.model.config.PARAMETERS`).
 """
 
 from __future__ import annotations
@@ -22,13 +22,20 @@ from typing import NoReturn
 import pyarrow as pa
 
 from rsrl import __version__
-from rsrl.config import METHODS, PARAMETERS, ConfigError, LearnerConfig, Parameter, check_run_size
-from rsrl.grid import BUNDLED_MAPS, MapError, load_map
+from rsrl.execution.verify import VerifyError, check_report_inputs
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
+from rsrl.model.config import (
+    METHODS,
+    PARAMETERS,
+    ConfigError,
+    LearnerConfig,
+    Parameter,
+    check_run_size,
+)
+from rsrl.model.grid import BUNDLED_MAPS, MapError, load_map
+from rsrl.model.learner import NumericError, RuleError
+from rsrl.model.rulespec import RuleSpecError
 from rsrl.processes import Terminated, stop_workers, stopping_signals, worker_death
-from rsrl.reference import NumericError, RuleError
-from rsrl.rulespec import RuleSpecError
-from rsrl.verify import VerifyError, check_report_inputs
 
 EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
 EXIT_INTERRUPTED = 130
@@ -202,8 +209,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     args = build_parser().parse_args(arguments)
     args.command_line = ["rsrl", *arguments]
-    from rsrl.claims import ClaimError
-    from rsrl.experiments.registry import RegistryError
+    from rsrl.execution.registry import RegistryError
+    from rsrl.statistics.claims import ClaimError
 
     handlers = {
         "run": _run, "experiments": _experiments, "maps": _maps, "report": _report,
@@ -299,8 +306,14 @@ def _given_parameters(args: argparse.Namespace) -> dict[str, object]:
 
 def _run(args: argparse.Namespace) -> int:
     from rsrl.api import default_jobs
-    from rsrl.experiments.registry import load_registry, select, single
-    from rsrl.runner import BACKENDS, Settings, backend_problem, run_experiments, total_steps
+    from rsrl.execution.registry import load_registry, select, single
+    from rsrl.execution.runner import (
+        BACKENDS,
+        Settings,
+        backend_problem,
+        run_experiments,
+        total_steps,
+    )
 
     seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
     check_run_size(seeds, args.episodes)
@@ -357,7 +370,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _config(map_name: str, args: argparse.Namespace) -> LearnerConfig:
-    from rsrl.experiments.registry import base_config
+    from rsrl.execution.registry import base_config
 
     given = _given_parameters(args)
     method = given.pop("method", METHODS[0])
@@ -365,7 +378,7 @@ def _config(map_name: str, args: argparse.Namespace) -> LearnerConfig:
 
 
 def _experiments(args: argparse.Namespace) -> int:
-    from rsrl.experiments.registry import format_value, load_registry
+    from rsrl.execution.registry import format_value, load_registry
 
     for experiment in load_registry(args.experiments).values():
         print(f"{experiment.name}: {experiment.title} ({experiment.source})")
@@ -380,7 +393,8 @@ def _experiments(args: argparse.Namespace) -> int:
 
 
 def _maps(args: argparse.Namespace) -> int:
-    from rsrl.mapstats import draw_map, walk_statistics
+    from rsrl.model.mapstats import walk_statistics
+    from rsrl.publish.figures import draw_map
 
     _check_whole("--walks", args.walks, 1)
     if args.walks > MAX_WALKS:
@@ -398,7 +412,7 @@ def _maps(args: argparse.Namespace) -> int:
 
 
 def _generate_maps(args: argparse.Namespace) -> int:
-    from rsrl.mapgen import MapFamily, MapGenerationError, generate_maps, write_family
+    from rsrl.model.families import MapFamily, MapGenerationError, generate_maps, write_family
 
     if args.map is not None:
         raise UsageError("--map belongs to `rsrl maps`, not to `rsrl maps generate`")
@@ -425,20 +439,21 @@ def _generate_maps(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from rsrl import paths, report
+    from rsrl import paths
     from rsrl.api import default_jobs
-    from rsrl.experiments.registry import BUILTIN_REGISTRIES, load_registry
+    from rsrl.execution.registry import BUILTIN_REGISTRIES, load_registry
     from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
+    from rsrl.publish import pages
 
     registry = load_registry(args.experiments)
     everything = not (args.name or args.tables or args.index)
     try:
         if args.name:
-            chosen = report.resolve(args.name, PAPER_REPORTS, registry, args.data)
+            chosen = pages.resolve(args.name, PAPER_REPORTS, registry, args.data)
         elif everything:
             user = [n for n, e in registry.items() if e.source not in BUILTIN_REGISTRIES]
             found = [n for n in user if (args.data / f"{n}.parquet").is_file()]
-            chosen = report.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
+            chosen = pages.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
         else:
             chosen = []
     except KeyError as error:
@@ -454,7 +469,7 @@ def _report(args: argparse.Namespace) -> int:
     read = {e.name: e for e in tabled} if (everything or args.tables) else {}
     for page in chosen:
         try:
-            files = report.data_files(page, args.data)
+            files = pages.data_files(page, args.data)
         except FileNotFoundError as error:
             raise UsageError(str(error)) from None
         read |= {f.stem: registry[f.stem] for f in files if f.stem in registry}
@@ -462,14 +477,14 @@ def _report(args: argparse.Namespace) -> int:
     _check_output_folder("--reports", args.reports)
     tables = args.reports / "tables"
     if args.index and not (everything or args.tables):
-        absent = [f for f in report.TABLE_FILES if not (tables / f).exists()]
+        absent = [f for f in pages.TABLE_FILES if not (tables / f).exists()]
         if absent:
             raise UsageError(f"{tables}: no {absent[0]}; run `rsrl report --tables` first")
     jobs = default_jobs() if args.jobs is None else args.jobs
     _check_whole("--jobs", jobs, 1)
     if everything or args.tables:
         try:
-            written = report.write_tables(args.data, tables, tabled)
+            written = pages.write_tables(args.data, tables, tabled)
         except pa.ArrowException as error:
             raise UsageError(
                 f"{args.data}: an experiment table is not readable parquet ({error})"
@@ -477,34 +492,34 @@ def _report(args: argparse.Namespace) -> int:
         for path in written:
             print(f"wrote {path}")
         if not written:
-            print(f"fresh (inputs unchanged) {tables}/{{{','.join(report.TABLE_FILES)}}}")
+            print(f"fresh (inputs unchanged) {tables}/{{{','.join(pages.TABLE_FILES)}}}")
 
-    def done(page: report.Report, rendered: report.Rendered) -> None:
+    def done(page: pages.Report, rendered: pages.Rendered) -> None:
         state = "fresh (inputs unchanged)" if rendered.fresh else "wrote"
         print(f"{state} {rendered.path} ({rendered.seconds:.1f} s)", flush=True)
 
     if chosen:
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
     try:
-        report.render_all(
+        pages.render_all(
             chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
             registries=args.experiments, force=args.force,
         )  # fmt: skip
-    except report.NotebookError as error:  # the input was fine; the notebook's code failed
+    except pages.NotebookError as error:  # the input was fine; the notebook's code failed
         print(f"rsrl: error: {error}", file=sys.stderr)
         return EXIT_FAILURE
     if everything or args.index:
         files = [args.data / f"{e.name}.parquet" for e in tabled]
         families = {c.grid.name: c.family for e in tabled for c in e.configurations if c.family}
-        index = report.write_index(args.reports, tables, list(PAPER_REPORTS), files, families)
+        index = pages.write_index(args.reports, tables, list(PAPER_REPORTS), files, families)
         print(f"wrote {index}")
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rsrl import bundle
-    from rsrl.experiments.registry import load_registry
-    from rsrl.store import read_metadata
+    from rsrl.execution.registry import load_registry
+    from rsrl.execution.store import read_metadata
+    from rsrl.publish import bundle
 
     names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
     for name in names:
@@ -543,7 +558,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from rsrl.store import read_metadata
+    from rsrl.execution.store import read_metadata
 
     if not args.file.is_file():
         raise UsageError(f"{args.file}: no such file")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rsrl.grid import Grid, parse_map
+from rsrl.model.grid import Grid, parse_map
 
 TINY_MAPS = {
     # A 1x2 strip: the start is a dead end whose only move enters the goal.

@@ -1,4 +1,4 @@
-"""Tests of rsrl.analysis on frames small enough to check by hand."""
+"""Tests of rsrl.statistics.summaries on frames small enough to check by hand."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rsrl import analysis
+from rsrl.statistics import summaries
 
 L_STAR = 10
 """Shortest path of the hand-made runs: an episode is near-optimal at ceil(1.1 * 10) = 11 steps."""
@@ -56,19 +56,19 @@ def run_frame(
 
 
 def test_threshold_is_the_ceiling_without_float_error():
-    assert analysis.convergence_threshold(10) == 11
-    assert analysis.convergence_threshold(30) == 33  # 1.1 * 30 = 33.000000000000004
-    assert analysis.convergence_threshold(38) == 42
-    assert list(analysis.convergence_threshold(np.array([20, 21]), tolerance=1.0)) == [20, 21]
+    assert summaries.convergence_threshold(10) == 11
+    assert summaries.convergence_threshold(30) == 33  # 1.1 * 30 = 33.000000000000004
+    assert summaries.convergence_threshold(38) == 42
+    assert list(summaries.convergence_threshold(np.array([20, 21]), tolerance=1.0)) == [20, 21]
 
 
 def test_optimal_return_is_goal_reward_plus_step_rewards():
-    assert analysis.optimal_return(38, 1000.0, -1.0) == 963.0
-    assert analysis.optimal_return(1, 1000.0, -1.0) == 1000.0
+    assert summaries.optimal_return(38, 1000.0, -1.0) == 963.0
+    assert summaries.optimal_return(1, 1000.0, -1.0) == 1000.0
 
 
 def test_run_converges_at_first_full_window():
-    runs = analysis.run_convergence(run_frame([30, 20, *[11] * 10]))
+    runs = summaries.run_convergence(run_frame([30, 20, *[11] * 10]))
     row = runs.iloc[0]
     assert bool(row.converged)
     assert row.convergence_episode == 3
@@ -80,7 +80,7 @@ def test_run_converges_at_first_full_window():
 
 
 def test_run_never_converging_is_censored_and_kept():
-    runs = analysis.run_convergence(run_frame([12] * 15))
+    runs = summaries.run_convergence(run_frame([12] * 15))
     assert len(runs) == 1
     assert not runs.converged.iloc[0]
     assert np.isnan(runs.convergence_episode.iloc[0])
@@ -89,29 +89,29 @@ def test_run_never_converging_is_censored_and_kept():
 
 def test_a_broken_window_does_not_count_and_a_later_loss_does_not_matter():
     broken = [*[11] * 9, 50, *[11] * 10]
-    assert analysis.run_convergence(run_frame(broken)).convergence_episode.iloc[0] == 11
+    assert summaries.run_convergence(run_frame(broken)).convergence_episode.iloc[0] == 11
     lost = [*[11] * 10, *[50] * 5]
-    assert analysis.run_convergence(run_frame(lost)).convergence_episode.iloc[0] == 1
+    assert summaries.run_convergence(run_frame(lost)).convergence_episode.iloc[0] == 1
     too_short = [11] * 9
-    assert not analysis.run_convergence(run_frame(too_short)).converged.iloc[0]
+    assert not summaries.run_convergence(run_frame(too_short)).converged.iloc[0]
 
 
 def test_short_but_unfinished_episodes_are_not_near_optimal():
     steps = [5] * 10
-    runs = analysis.run_convergence(run_frame(steps, reached=[True] * 9 + [False]))
+    runs = summaries.run_convergence(run_frame(steps, reached=[True] * 9 + [False]))
     assert not runs.converged.iloc[0]
 
 
 def test_window_and_tolerance_are_parameters():
     steps = [12, 12, 50, 11, 11, 11]
-    assert analysis.run_convergence(run_frame(steps), window=3).convergence_episode.iloc[0] == 4
-    relaxed = analysis.run_convergence(run_frame(steps), window=2, tolerance=1.2)
+    assert summaries.run_convergence(run_frame(steps), window=3).convergence_episode.iloc[0] == 4
+    relaxed = summaries.run_convergence(run_frame(steps), window=2, tolerance=1.2)
     assert relaxed.convergence_episode.iloc[0] == 1
 
 
 def test_windows_do_not_span_two_runs():
     frame = pd.concat([run_frame([50, *[11] * 5], seed=0), run_frame([11] * 5, seed=1)])
-    runs = analysis.run_convergence(frame, window=6)
+    runs = summaries.run_convergence(frame, window=6)
     assert not runs.converged.any()
 
 
@@ -123,8 +123,8 @@ def test_row_order_does_not_matter_and_runs_are_sorted():
             run_frame([12] * 10, config_id="a", seed=0, alpha=0.4),
         ]
     )
-    expected = analysis.run_convergence(frame)
-    shuffled = analysis.run_convergence(frame.sample(frac=1.0, random_state=1))
+    expected = summaries.run_convergence(frame)
+    shuffled = summaries.run_convergence(frame.sample(frac=1.0, random_state=1))
     pd.testing.assert_frame_equal(expected, shuffled)
     assert list(zip(expected.config_id, expected.seed, strict=True)) == [
         ("a", 0),
@@ -135,7 +135,7 @@ def test_row_order_does_not_matter_and_runs_are_sorted():
 
 
 def test_returns_of_the_run():
-    runs = analysis.run_convergence(run_frame([11, 21, 31, 41]), last=2)
+    runs = summaries.run_convergence(run_frame([11, 21, 31, 41]), last=2)
     # returns 1000 - (steps - 1): 990, 980, 970, 960
     assert runs.mean_return.iloc[0] == 975.0
     assert runs.final_return.iloc[0] == 965.0
@@ -144,19 +144,19 @@ def test_returns_of_the_run():
 def test_gaps_in_learning_episodes_are_refused():
     frame = run_frame([11] * 5)
     with pytest.raises(ValueError, match="without gaps"):
-        analysis.run_convergence(frame.drop(index=4))
+        summaries.run_convergence(frame.drop(index=4))
     with pytest.raises(ValueError, match="lacks the columns: shortest_path"):
-        analysis.run_convergence(frame.drop(columns="shortest_path"))
+        summaries.run_convergence(frame.drop(columns="shortest_path"))
 
 
 def test_bootstrap_of_constant_values_is_that_value():
-    estimate, low, high = analysis.bootstrap_ci(np.full(5, 3.0))
+    estimate, low, high = summaries.bootstrap_ci(np.full(5, 3.0))
     assert (estimate, low, high) == (3.0, 3.0, 3.0)
 
 
 def test_bootstrap_ci_covers_a_known_mean():
     values = np.linspace(3.0, 7.0, 41)  # mean 5, standard error sd / sqrt(41) = 0.19
-    estimate, low, high = analysis.bootstrap_ci(values, seed=3)
+    estimate, low, high = summaries.bootstrap_ci(values, seed=3)
     assert estimate == pytest.approx(5.0)
     assert low < 5.0 < high
     standard_error = values.std() / np.sqrt(len(values))
@@ -165,19 +165,19 @@ def test_bootstrap_ci_covers_a_known_mean():
 
 def test_bootstrap_is_seeded_and_resamples_whole_runs():
     values = np.arange(12.0).reshape(6, 2) ** 2
-    first = analysis.bootstrap_ci(values, seed=5)
-    assert np.array_equal(first[1], analysis.bootstrap_ci(values, seed=5)[1])
-    column = analysis.bootstrap_ci(values[:, 1], seed=5)
+    first = summaries.bootstrap_ci(values, seed=5)
+    assert np.array_equal(first[1], summaries.bootstrap_ci(values, seed=5)[1])
+    column = summaries.bootstrap_ci(values[:, 1], seed=5)
     assert np.allclose([first[1][1], first[2][1]], column[1:])
 
 
 def test_percentiles_are_order_statistics():
-    low, high = analysis._percentiles(np.arange(1.0, 41.0), 0.95)
+    low, high = summaries._percentiles(np.arange(1.0, 41.0), 0.95)
     assert (low, high) == (1.0, 39.0)  # ceil(40 * 0.025) = 1st and ceil(40 * 0.975) = 39th
 
 
 def test_bootstrap_median_keeps_infinity():
-    estimate, low, high = analysis.bootstrap_ci([1.0, 2.0, np.inf], statistic="median")
+    estimate, low, high = summaries.bootstrap_ci([1.0, 2.0, np.inf], statistic="median")
     assert estimate == 2.0
     assert low == 1.0
     assert high == np.inf
@@ -185,7 +185,7 @@ def test_bootstrap_median_keeps_infinity():
 
 def test_learning_curves_average_runs_per_episode():
     frame = pd.concat([run_frame([11, 21], seed=0), run_frame([31, 41], seed=1)])
-    curves = analysis.learning_curves(frame)
+    curves = summaries.learning_curves(frame)
     assert list(curves.learn_episode) == [1, 2]
     assert list(curves.runs) == [2, 2]
     # returns: run 0 990, 980; run 1 970, 960
@@ -206,7 +206,7 @@ def test_config_summary_counts_censored_runs_as_infinite():
             run_frame([50] * 14, seed=2),  # censored
         ]
     )
-    summary = analysis.config_summary(analysis.run_convergence(frame))
+    summary = summaries.config_summary(summaries.run_convergence(frame))
     row = summary.iloc[0]
     assert row.runs == 3
     assert row.converged_fraction == pytest.approx(2 / 3)
@@ -214,7 +214,7 @@ def test_config_summary_counts_censored_runs_as_infinite():
     assert row.ci_low == 3
     assert row.ci_high == np.inf
     assert row.optimal_return == 991.0
-    half = analysis.config_summary(analysis.run_convergence(frame[frame.seed != 1]))
+    half = summaries.config_summary(summaries.run_convergence(frame[frame.seed != 1]))
     assert half.median_convergence_episode.iloc[0] == np.inf
 
 
@@ -273,23 +273,23 @@ def test_paired_difference_on_hand_data():
         [runs_table("rsrl", [2, 3, 4], method="rsrl"), runs_table("q", [5, 7, np.nan])]
     )
     # differences 2 - 5, 3 - 7, 4 - (100 + 1): -3, -4, -97
-    median = analysis.paired_difference(runs, "rsrl", "q")
+    median = summaries.paired_difference(runs, "rsrl", "q")
     assert median.estimate == -4.0
     assert median.pairs == 3
     assert (median.treatment_censored, median.control_censored) == (0, 1)
     assert median.ci_low >= -97 and median.ci_high <= -3
-    mean = analysis.paired_difference(runs, "rsrl", "q", statistic="mean")
+    mean = summaries.paired_difference(runs, "rsrl", "q", statistic="mean")
     assert mean.estimate == pytest.approx(-104 / 3)
     # steps: 200 - 500, 300 - 700, 400 - 50_000 (censored: the run's total steps)
-    steps = analysis.paired_difference(runs, "rsrl", "q", metric="steps_to_convergence")
+    steps = summaries.paired_difference(runs, "rsrl", "q", metric="steps_to_convergence")
     assert steps.estimate == -400.0
 
 
 def test_paired_difference_uses_common_seeds_only():
     runs = pd.concat([runs_table("a", [1, 2, 3]), runs_table("b", [4, 6])])
-    assert analysis.paired_difference(runs, "a", "b").pairs == 2
+    assert summaries.paired_difference(runs, "a", "b").pairs == 2
     with pytest.raises(ValueError, match="no runs of configuration 'c'"):
-        analysis.paired_difference(runs, "a", "c")
+        summaries.paired_difference(runs, "a", "c")
 
 
 def test_method_comparison_pairs_methods_within_each_map():
@@ -301,7 +301,7 @@ def test_method_comparison_pairs_methods_within_each_map():
             runs_table("b/q", [9, 9], experiment="fig5", map_name="map_b", method="qlearning"),
         ]
     )
-    table = analysis.method_comparison(runs, metrics=("convergence_episode",))
+    table = summaries.method_comparison(runs, metrics=("convergence_episode",))
     assert list(table["map"]) == ["map_a", "map_b"]
     assert list(table.estimate) == [-3.5, 0.0]
     assert list(table.treatment) == ["a/rsrl", "b/rsrl"]
@@ -355,7 +355,7 @@ def test_convergence_table_columns_and_swept_parameter():
             ),
         ]
     )
-    table = analysis.convergence_table(analysis.config_summary(runs, n_boot=200))
+    table = summaries.convergence_table(summaries.config_summary(runs, n_boot=200))
     assert list(table.columns) == [
         "experiment",
         "config_id",

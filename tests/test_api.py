@@ -13,14 +13,14 @@ import pandas as pd
 import pytest
 
 import rsrl
-from rsrl import runner
 from rsrl.cli import build_parser, main
-from rsrl.config import PARAMETERS
-from rsrl.rulespec import RuleSpecError, resolve_rules, rules_identity, spec_of
+from rsrl.execution import runner
+from rsrl.model.config import PARAMETERS
+from rsrl.model.rulespec import RuleSpecError, resolve_rules, rules_identity, spec_of
 
 MAP = "S....#....\n..##.#.##.\n...#......\n.#...##.#.\n....#....G\n"
 RULE = '''
-from rsrl.rules import PAPER_RULES
+from rsrl.model.rules import PAPER_RULES
 
 
 def right_first(grid, state, prev, rng):
@@ -156,8 +156,8 @@ def test_a_rule_function_is_named_by_its_import_path(rule_module):
     [
         ("nowhere", "rules = 'nowhere' is unknown; allowed: paper"),
         ("no_such_module_x:rule", "cannot import 'no_such_module_x'"),
-        ("rsrl.rules:no_such_rule", "has no attribute 'no_such_rule'"),
-        ("rsrl.rules:UP", "is not callable"),
+        ("rsrl.model.rules:no_such_rule", "has no attribute 'no_such_rule'"),
+        ("rsrl.model.rules:UP", "is not callable"),
     ],
 )
 def test_bad_rule_specifications_are_refused(spec: str, message: str):

@@ -14,11 +14,13 @@ import pytest
 from test_latex import TEX_ENGINES, rows_of
 from test_style import media_box, pdf_fonts
 
-from rsrl import bundle, provenance
+from rsrl import provenance
 from rsrl.cli import main
-from rsrl.experiments.registry import load_registry, select
-from rsrl.runner import Settings, run_experiments
-from rsrl.store import file_digest, read_metadata, read_table, write_table
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments
+from rsrl.execution.store import read_metadata, read_table, write_table
+from rsrl.files import file_digest
+from rsrl.publish import bundle
 
 EXPERIMENTS = ["fig2", "fig5"]
 SEEDS, EPISODES, N_BOOT = 3, 20, 50

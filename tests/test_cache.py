@@ -5,9 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from rsrl.cache import unit_key
-from rsrl.config import LearnerConfig
-from rsrl.grid import load_map
+from rsrl.execution.cache import unit_key
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import load_map
 
 
 def key(**changes: object) -> str:

@@ -9,8 +9,8 @@ import pytest
 from scipy import stats as scipy_stats
 from test_analysis import NOISE, episodes_by, fig5, runs_table, sweep
 
-from rsrl import claims
-from rsrl.experiments.registry import RegistryError, load_registry, read_registry
+from rsrl.execution.registry import RegistryError, load_registry, read_registry
+from rsrl.statistics import claims
 
 PAPER_CLAIMS = [c for e in load_registry().values() for c in e.claims]
 

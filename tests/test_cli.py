@@ -12,12 +12,13 @@ import pandas as pd
 import pytest
 
 from rsrl.cli import main
-from rsrl.config import FIELD_NAMES, MAX_ROWS, LearnerConfig
-from rsrl.engine import run_fast
-from rsrl.grid import load_map
-from rsrl.rulespec import resolve_rules
-from rsrl.runs import EPISODE_COLUMNS, run_generator
-from rsrl.store import read_metadata
+from rsrl.execution.runs import EPISODE_COLUMNS
+from rsrl.execution.store import read_metadata
+from rsrl.model.config import FIELD_NAMES, MAX_ROWS, LearnerConfig
+from rsrl.model.engine import run_fast
+from rsrl.model.grid import load_map
+from rsrl.model.learner import run_generator
+from rsrl.model.rulespec import resolve_rules
 
 MAP = "S....#....\n..##.#.##.\n...#......\n.#...##.#.\n....#....G\n"
 

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 from test_analysis import runs_table
 
-from rsrl import comparisons
-from rsrl.claims import COUNTS
+from rsrl.statistics import comparisons
+from rsrl.statistics.claims import COUNTS
 
 
 def two_methods(map_name: str, rsrl: list[float], qlearning: list[float]) -> pd.DataFrame:

@@ -1,4 +1,5 @@
-"""Tests of rsrl.endpoints on scripted step sequences, and against the run table of real runs."""
+"""Tests of rsrl.statistics.endpoints on scripted step sequences, and against the run table of real
+runs."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ import numpy as np
 import pytest
 from conftest import TINY_MAPS
 
-from rsrl import analysis, endpoints
-from rsrl.config import LearnerConfig
-from rsrl.grid import parse_map
-from rsrl.runs import Labels, episode_table, run_chunk
+from rsrl.execution.runs import Labels, episode_table, run_chunk
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import parse_map
+from rsrl.statistics import endpoints, summaries
 
 L_STAR = 10
 """Shortest path of the scripted runs: near-optimal means at most ceil(1.1 * 10) = 11 steps."""
@@ -102,7 +103,7 @@ def test_near_optimal_agrees_with_the_run_table_of_real_runs(window, tolerance):
     config = LearnerConfig(alpha=0.3, epsilon=0.1, ep_rule=5)
     chunk = run_chunk(grid, config, range(12), 40)
     table = episode_table(grid, config, chunk, Labels("test", "test/detour"))
-    expected = analysis.run_convergence(table, window=window, tolerance=tolerance)
+    expected = summaries.run_convergence(table, window=window, tolerance=tolerance)
     found = endpoints.near_optimal_episode(
         chunk.steps[:, config.ep_rule :],
         chunk.reached_goal[:, config.ep_rule :],

@@ -9,15 +9,16 @@ from conftest import TINY_MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rsrl.config import RULE_PHASE_METHODS, LearnerConfig
-from rsrl.engine import rule_walk_lengths, run_fast
-from rsrl.experiments.registry import base_config
-from rsrl.grid import MapError, load_map, parse_map
-from rsrl.mapstats import walk_lengths
-from rsrl.reference import RuleError, run_reference
-from rsrl.rules import DOWN, PAPER_RULES, RuleChain
-from rsrl.rulespec import resolve_rules
-from rsrl.runs import greedy_path, run_generator
+from rsrl.execution.registry import base_config
+from rsrl.execution.runs import greedy_path
+from rsrl.model.config import RULE_PHASE_METHODS, LearnerConfig
+from rsrl.model.engine import rule_walk_lengths, run_fast
+from rsrl.model.grid import MapError, load_map, parse_map
+from rsrl.model.learner import RuleError, run_generator
+from rsrl.model.mapstats import walk_lengths
+from rsrl.model.reference import run_reference
+from rsrl.model.rules import DOWN, PAPER_RULES, RuleChain
+from rsrl.model.rulespec import resolve_rules
 
 FIELDS = ("steps", "returns", "reached_goal", "truncated", "q", "route_length")
 

@@ -10,20 +10,20 @@ import nbformat
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from rsrl import report
 from rsrl.cli import main
+from rsrl.publish import pages
 
 
 @pytest.fixture(scope="module", autouse=True)
 def kernel_installed():
-    if report.KERNEL not in KernelSpecManager().find_kernel_specs():
-        pytest.fail(f"kernel {report.KERNEL!r} is not installed: run `make install`")
+    if pages.KERNEL not in KernelSpecManager().find_kernel_specs():
+        pytest.fail(f"kernel {pages.KERNEL!r} is not installed: run `make install`")
 
 
 def write_notebook(path: Path, *sources: str) -> Path:
     """A notebook of a ``parameters`` cell (x = 1), a markdown cell, then `sources` as code."""
     notebook = nbformat.v4.new_notebook()
-    notebook.metadata["kernelspec"] = {"name": report.KERNEL, "display_name": "rsrl"}
+    notebook.metadata["kernelspec"] = {"name": pages.KERNEL, "display_name": "rsrl"}
     notebook.cells = [
         nbformat.v4.new_code_cell("x = 1", metadata={"tags": ["parameters"]}),
         nbformat.v4.new_markdown_cell("A report."),
@@ -35,7 +35,7 @@ def write_notebook(path: Path, *sources: str) -> Path:
 
 def test_execute_runs_the_cells_without_the_plain_tcp_warning(tmp_path, capfd):
     path = write_notebook(tmp_path / "good.ipynb", "print(x * 2)")
-    executed = report.execute(path, {"x": 21})
+    executed = pages.execute(path, {"x": 21})
     assert executed.cells[-1].outputs[0]["text"] == "42\n"
     captured = capfd.readouterr()
     assert "without encryption" not in captured.err + captured.out
@@ -43,10 +43,10 @@ def test_execute_runs_the_cells_without_the_plain_tcp_warning(tmp_path, capfd):
 
 
 def test_a_failing_cell_is_one_line_and_the_partial_notebook_is_kept(tmp_path, monkeypatch):
-    monkeypatch.setattr(report, "FAILED_DIR", tmp_path / "failed")
+    monkeypatch.setattr(pages, "FAILED_DIR", tmp_path / "failed")
     path = write_notebook(tmp_path / "bad.ipynb", "y = x + 1", "raise ValueError('no data')", "z")
-    with pytest.raises(report.NotebookError) as caught:
-        report.execute(path)
+    with pytest.raises(pages.NotebookError) as caught:
+        pages.execute(path)
     saved = tmp_path / "failed" / "bad.ipynb"
     assert str(caught.value) == (
         "bad.ipynb: cell 4 failed (ValueError: no data); "
@@ -60,11 +60,11 @@ def test_a_failing_cell_is_one_line_and_the_partial_notebook_is_kept(tmp_path, m
 
 def test_rsrl_report_ends_a_failing_notebook_with_one_line(tmp_path, monkeypatch, capsys):
     def failing(page, *args, **kwargs):
-        raise report.NotebookError(
+        raise pages.NotebookError(
             f"{page.notebook}.ipynb: cell 3 failed (KeyError: 'x'); kept at /k"
         )
 
-    monkeypatch.setattr(report, "render", failing)
+    monkeypatch.setattr(pages, "render", failing)
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "fig5.parquet").write_bytes(b"")
     code = main(["report", "fig1_maps", "--data", str(tmp_path / "data"),

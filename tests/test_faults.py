@@ -22,8 +22,8 @@ import pandas as pd
 import pytest
 from faults import descendants, flip_bit, running
 
-from rsrl.experiments.registry import load_registry, select
-from rsrl.runner import Settings, run_experiments
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rsrl.grid import MapError, load_map, parse_map, shortest_path
+from rsrl.model.grid import MapError, load_map, parse_map, shortest_path
 
 
 def test_file_top_row_is_the_highest_y():

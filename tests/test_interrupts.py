@@ -71,10 +71,10 @@ def test_ctrl_c_while_numba_compiles_leaves_an_engine_equal_to_the_reference(tmp
         """
         import os, signal, threading
         import numpy as np
-        from rsrl import engine
-        from rsrl.config import LearnerConfig
-        from rsrl.grid import load_map
-        from rsrl.reference import run_reference
+        from rsrl.model import engine
+        from rsrl.model.config import LearnerConfig
+        from rsrl.model.grid import load_map
+        from rsrl.model.reference import run_reference
 
         grid, config = load_map("map_b"), LearnerConfig(ep_rule=3)
         compiled_when_signalled = []

@@ -1,4 +1,5 @@
-"""Tests of rsrl.tables_format and rsrl.latex: rounding by meaning, booktabs read back, TeX."""
+"""Tests of rsrl.publish.tables and rsrl.publish.latex: rounding by meaning, booktabs read back,
+TeX."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rsrl import latex, tables_format
+from rsrl.publish import latex, tables
 
 TEX_ENGINES = ("pdflatex", "lualatex", "tectonic")
 
@@ -50,7 +51,7 @@ def rows_of(tex: str) -> tuple[list[str], list[list[str]]]:
 
 
 def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
-    kinds = tables_format.column_kinds(convergence_frame())
+    kinds = tables.column_kinds(convergence_frame())
     assert kinds == {
         "experiment": "text", "config_id": "text", "map": "text", "parameter": "text",
         "value": "parameter", "runs": "count", "converged_fraction": "fraction",
@@ -58,10 +59,10 @@ def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
         "final_return": "return",
     }  # fmt: skip
     other = pd.DataFrame({"mean_return": [1.0], "CI low": [0.5], "CI high": [1.5], "x": [2.0]})
-    assert list(tables_format.column_kinds(other).values()) == ["return"] * 3 + ["real"]
+    assert list(tables.column_kinds(other).values()) == ["return"] * 3 + ["real"]
     means = pd.DataFrame({"mean steps, last 50": [47.64], "mean_rule_steps": [1.0], "steps": [3]})
-    assert list(tables_format.column_kinds(means).values()) == ["mean_count"] * 2 + ["count"]
-    assert tables_format.round_for_reading(means).iloc[0].tolist() == [47.6, 1.0, 3]
+    assert list(tables.column_kinds(means).values()) == ["mean_count"] * 2 + ["count"]
+    assert tables.round_for_reading(means).iloc[0].tolist() == [47.6, 1.0, 3]
     tests = pd.DataFrame(
         {
             "p_supports_holm": [2e-9],
@@ -72,18 +73,18 @@ def test_kinds_follow_column_names_and_bounds_follow_their_estimate():
         }
     )
     kinds = ["fraction", "fraction", "count", "count", "real"]
-    assert list(tables_format.column_kinds(tests).values()) == kinds
+    assert list(tables.column_kinds(tests).values()) == kinds
     assert [latex.cell(v, "fraction") for v in (2e-9, 0.0, 0.0456)] == [
         "$<0.001$",
         "0.000",
         "0.046",
     ]
     flags = pd.DataFrame({"converged": [True], "steps": ["many"]})
-    assert set(tables_format.column_kinds(flags).values()) == {"text"}
+    assert set(tables.column_kinds(flags).values()) == {"text"}
 
 
 def test_round_for_reading_rounds_by_kind_and_keeps_infinity():
-    rounded = tables_format.round_for_reading(convergence_frame())
+    rounded = tables.round_for_reading(convergence_frame())
     assert rounded["final_return"].tolist() == [962.6, -12.3]
     assert rounded["converged_fraction"].tolist() == [0.95, 0.123]
     assert rounded["value"].tolist() == [0.4, 0.125]  # parameters are never rounded
@@ -91,12 +92,12 @@ def test_round_for_reading_rounds_by_kind_and_keeps_infinity():
     assert rounded["runs"].dtype == np.int64
     assert rounded["ci_low"].dtype == np.int64
     assert rounded["ci_low"].tolist() == [50, 100]
-    assert tables_format.round_value(-0.04, "return") == 0.0
-    assert str(tables_format.round_value(-0.04, "return")) == "0.0"
+    assert tables.round_value(-0.04, "return") == 0.0
+    assert str(tables.round_value(-0.04, "return")) == "0.0"
 
 
 def test_csv_has_a_source_line_and_reads_back_rounded(tmp_path: Path):
-    path = tables_format.write_csv(convergence_frame(), tmp_path / "c.csv", "fig2.parquet (ab12)")
+    path = tables.write_csv(convergence_frame(), tmp_path / "c.csv", "fig2.parquet (ab12)")
     text = path.read_text()
     assert text.splitlines()[0] == "# source: fig2.parquet (ab12)"
     assert "962.5554" not in text
@@ -105,7 +106,7 @@ def test_csv_has_a_source_line_and_reads_back_rounded(tmp_path: Path):
     back = pd.read_csv(path, comment="#")
     assert back["median_convergence_episode"].tolist() == [58.0, np.inf]
     assert back.shape == convergence_frame().shape
-    plain = tables_format.write_csv(convergence_frame(), tmp_path / "p.csv")
+    plain = tables.write_csv(convergence_frame(), tmp_path / "p.csv")
     assert plain.read_text().startswith("experiment,")
 
 
@@ -185,8 +186,8 @@ def test_tables_compile_standalone(tmp_path: Path):
     claims = pd.DataFrame(
         {"claim": ["C4"], "criterion": ["⌈1.1·L*⌉ steps; 95% CI of ε − γ ≥ 0 & more_than {x}"]}
     )
-    tables = [latex.latex_table(frame, "convergence"), latex.latex_table(claims, "claims")]
-    (tmp_path / "tables.tex").write_text(latex.standalone_document(tables))
+    typeset = [latex.latex_table(frame, "convergence"), latex.latex_table(claims, "claims")]
+    (tmp_path / "tables.tex").write_text(latex.standalone_document(typeset))
     engine = _engine()
     command = [engine, "tables.tex"] if engine == "tectonic" else [
         engine, "-interaction=nonstopmode", "-halt-on-error", "tables.tex"

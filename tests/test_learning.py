@@ -6,17 +6,11 @@ import numpy as np
 import pytest
 from conftest import ScriptedRng
 
-from rsrl.config import ConfigError, LearnerConfig
-from rsrl.grid import parse_map
-from rsrl.reference import (
-    RuleError,
-    epsilon_greedy,
-    greedy_route_length,
-    initial_q,
-    run_episode,
-    run_reference,
-)
-from rsrl.rules import PAPER_RULES, TABU_RULES
+from rsrl.model.config import ConfigError, LearnerConfig
+from rsrl.model.grid import parse_map
+from rsrl.model.learner import RuleError, initial_q
+from rsrl.model.reference import epsilon_greedy, greedy_route_length, run_episode, run_reference
+from rsrl.model.rules import PAPER_RULES, TABU_RULES
 
 STRIP = parse_map("SG\n")
 LINE = parse_map("S.G\n")
@@ -119,7 +113,7 @@ def test_paper_rules_reach_the_goal_in_the_rule_phase():
 
 
 def test_greedy_path_follows_the_best_action_and_stops_on_a_loop():
-    from rsrl.runs import greedy_path
+    from rsrl.execution.runs import greedy_path
 
     q = np.zeros((3, 4))
     q[0, 3] = q[1, 3] = 1.0

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from rsrl.cli import main
-from rsrl.engine import rule_walk_lengths
-from rsrl.grid import load_map, parse_map, shortest_path
-from rsrl.mapgen import (
+from rsrl.model.engine import rule_walk_lengths
+from rsrl.model.families import (
     MANIFEST,
     MapFamily,
     MapGenerationError,
@@ -26,6 +25,7 @@ from rsrl.mapgen import (
     write_family,
     write_maps,
 )
+from rsrl.model.grid import load_map, parse_map, shortest_path
 
 SMALL = {"count": 4, "walks": 250}
 """Four maps, 250 walks each: three batches of walks, the last one short."""

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from rsrl.cli import main
-from rsrl.engine import rule_walk_lengths
-from rsrl.grid import load_map
-from rsrl.mapstats import walk_lengths, walk_statistics
+from rsrl.model.engine import rule_walk_lengths
+from rsrl.model.grid import load_map
+from rsrl.model.learner import run_generator
+from rsrl.model.mapstats import walk_lengths, walk_statistics
 from rsrl.paper.requirements import map_properties
-from rsrl.runs import run_generator
 
 
 @pytest.fixture(scope="module")

@@ -14,11 +14,12 @@ import pandas as pd
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from rsrl import paths, report
+from rsrl import paths
 from rsrl.cli import main
-from rsrl.experiments.registry import load_registry, select
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments
 from rsrl.paper.reports import PAPER_REPORTS
-from rsrl.runner import Settings, run_experiments
+from rsrl.publish import pages
 
 NOTEBOOKS = sorted(paths.NOTEBOOKS.glob("*.ipynb"))
 GOLDEN = Path(__file__).parent / "golden"
@@ -35,13 +36,13 @@ def test_every_report_has_its_notebook_and_none_has_outputs():
         assert all(not c["outputs"] and c["execution_count"] is None for c in code), path.name
         tagged = [c for c in code if "parameters" in c["metadata"].get("tags", [])]
         assert len(tagged) == 1, f"{path.name} needs exactly one cell tagged parameters"
-        assert notebook["metadata"]["kernelspec"]["name"] == report.KERNEL
+        assert notebook["metadata"]["kernelspec"]["name"] == pages.KERNEL
 
 
 @pytest.fixture(scope="module")
 def tiny_data(tmp_path_factory) -> Path:
-    if report.KERNEL not in KernelSpecManager().find_kernel_specs():
-        pytest.fail(f"kernel {report.KERNEL!r} is not installed: run `make install`")
+    if pages.KERNEL not in KernelSpecManager().find_kernel_specs():
+        pytest.fail(f"kernel {pages.KERNEL!r} is not installed: run `make install`")
     data = tmp_path_factory.mktemp("data")
     settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
     run_experiments(select(load_registry(), ["all"]), settings)
@@ -161,7 +162,7 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
     experiments = select(load_registry(), ["fig2", "fig3", "fig4", "fig5"])
     run_experiments(experiments, settings)
-    report.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
+    pages.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
     new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
     old = pd.read_csv(GOLDEN / "convergence.csv")
     pd.testing.assert_frame_equal(new[old.columns], old, check_exact=False, rtol=1e-12)

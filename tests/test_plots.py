@@ -1,4 +1,4 @@
-"""Tests of rsrl.plots: what is drawn is the data, and saved figures are reproducible."""
+"""Tests of rsrl.publish.plots: what is drawn is the data, and saved figures are reproducible."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 from matplotlib.collections import PolyCollection
 
-from rsrl import analysis, plots
+from rsrl.publish import plots
+from rsrl.statistics import summaries
 
 
 @pytest.fixture(autouse=True)
@@ -161,7 +162,7 @@ def test_heatmap_annotates_each_configuration_and_marks_censored_medians():
 
 
 def figure() -> plt.Figure:
-    curves = analysis.learning_curves(
+    curves = summaries.learning_curves(
         pd.DataFrame(
             {
                 "experiment": "fig2",

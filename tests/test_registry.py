@@ -6,14 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from rsrl.experiments.registry import (
-    RegistryError,
-    base_config,
-    load_registry,
-    read_registry,
-    select,
-)
-from rsrl.runner import Settings, plan
+from rsrl.execution.registry import RegistryError, base_config, load_registry, read_registry, select
+from rsrl.execution.runner import Settings, plan
 
 USER_MAP = "S....\n.#.#.\n....G\n"
 

@@ -18,19 +18,19 @@ import pandas as pd
 import pytest
 from faults import flip_bit
 
-import rsrl.runner as runner
-from rsrl.cache import Cache
+import rsrl.execution.runner as runner
 from rsrl.cli import main
-from rsrl.config import MAX_MAGNITUDE, ConfigError, LearnerConfig
-from rsrl.engine import run_fast
-from rsrl.experiments.registry import load_registry, select
-from rsrl.grid import parse_map
+from rsrl.execution.cache import Cache
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, backend_problem, run_experiments
+from rsrl.execution.store import read_metadata, record_path
+from rsrl.execution.verify import VerifyError, check_combinable, unverified
 from rsrl.limits import MAX_INPUT_BYTES, InputError, max_table_rows, read_text
-from rsrl.reference import NumericError, run_reference
-from rsrl.runner import Settings, backend_problem, run_experiments
-from rsrl.runs import run_generator
-from rsrl.store import read_metadata, record_path
-from rsrl.verify import VerifyError, check_combinable, unverified
+from rsrl.model.config import MAX_MAGNITUDE, ConfigError, LearnerConfig
+from rsrl.model.engine import run_fast
+from rsrl.model.grid import parse_map
+from rsrl.model.learner import NumericError, run_generator
+from rsrl.model.reference import run_reference
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (

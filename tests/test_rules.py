@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import ScriptedRng
 
-from rsrl.config import LearnerConfig
-from rsrl.grid import parse_map
-from rsrl.rules import (
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import parse_map
+from rsrl.model.rules import (
     DOWN,
     LEFT,
     PAPER_RULES,
@@ -28,7 +28,7 @@ from rsrl.rules import (
     private_copy,
     start_episode,
 )
-from rsrl.rulespec import resolve_rules
+from rsrl.model.rulespec import resolve_rules
 
 ROOM = parse_map(".......\n.......\n.......\n.......\n.......\n.......\nS.....G\n")
 

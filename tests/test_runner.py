@@ -14,15 +14,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import rsrl.runner as runner
-from rsrl.cache import Cache
+import rsrl.execution.runner as runner
 from rsrl.cli import main
-from rsrl.config import LearnerConfig
-from rsrl.experiments.registry import load_registry, select
-from rsrl.grid import parse_map
-from rsrl.runner import Settings, run_experiments
-from rsrl.runs import Chunk, run_chunk
-from rsrl.store import read_metadata
+from rsrl.execution.cache import Cache
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments
+from rsrl.execution.runs import Chunk, run_chunk
+from rsrl.execution.store import read_metadata
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import parse_map
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (

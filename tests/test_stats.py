@@ -1,4 +1,5 @@
-"""Tests of rsrl.stats: hand-computed small cases, and scipy where it has the same estimate."""
+"""Tests of rsrl.statistics.inference: hand-computed small cases, and scipy where it has the same
+estimate."""
 
 from __future__ import annotations
 
@@ -6,8 +7,16 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from rsrl import stats
-from rsrl.stats import CONTRADICTED, INCONCLUSIVE, LOSS, REPRODUCED, TIE, UNDECIDABLE, WIN
+from rsrl.statistics import inference
+from rsrl.statistics.inference import (
+    CONTRADICTED,
+    INCONCLUSIVE,
+    LOSS,
+    REPRODUCED,
+    TIE,
+    UNDECIDABLE,
+    WIN,
+)
 
 
 def flags(*values: int) -> np.ndarray:
@@ -19,18 +28,18 @@ def flags(*values: int) -> np.ndarray:
 
 def test_generator_from_a_seed_sequence_or_passed_through():
     expected = np.random.default_rng(np.random.SeedSequence(7)).random(3)
-    np.testing.assert_array_equal(stats.generator(7).random(3), expected)
+    np.testing.assert_array_equal(inference.generator(7).random(3), expected)
     rng = np.random.default_rng(1)
-    assert stats.generator(rng) is rng
+    assert inference.generator(rng) is rng
 
 
 def test_percentile_interval_is_order_statistics():
-    low, high = stats.percentile_interval(np.arange(1.0, 101.0)[::-1], confidence=0.9)
+    low, high = inference.percentile_interval(np.arange(1.0, 101.0)[::-1], confidence=0.9)
     assert (low, high) == (5.0, 95.0)  # k = ceil(100 * 0.05) = 5, ceil(100 * 0.95) = 95
-    low, high = stats.percentile_interval([1.0, 2.0, np.inf, np.inf], confidence=0.5)
+    low, high = inference.percentile_interval([1.0, 2.0, np.inf, np.inf], confidence=0.5)
     assert (low, high) == (1.0, np.inf)
     with pytest.raises(ValueError, match="confidence = 1"):
-        stats.percentile_interval([1.0], confidence=1)
+        inference.percentile_interval([1.0], confidence=1)
 
 
 # --- paired outcomes and the sign test ---------------------------------------------------------
@@ -41,7 +50,7 @@ def test_paired_outcomes_each_rule():
     censored_a = flags(0, 0, 0, 1, 1, 1, 0, 1)
     t_b = [2, 3, 1, 6, 2, 7, 3, 4]
     censored_b = flags(0, 0, 1, 0, 0, 1, 1, 0)
-    outcomes = stats.paired_outcomes(t_a, censored_a, t_b, censored_b)
+    outcomes = inference.paired_outcomes(t_a, censored_a, t_b, censored_b)
     assert list(outcomes) == [
         WIN,  # 1 < 2, both observed
         TIE,  # 3 = 3
@@ -52,7 +61,7 @@ def test_paired_outcomes_each_rule():
         WIN,  # a at 3, b censored at 3: b comes later
         LOSS,  # a censored at 6, b at 4
     ]
-    assert stats.count_outcomes(outcomes) == stats.OutcomeCounts(
+    assert inference.count_outcomes(outcomes) == inference.OutcomeCounts(
         wins=2, losses=2, ties=1, undecidable=3
     )
 
@@ -61,8 +70,8 @@ def test_paired_outcomes_are_antisymmetric():
     rng = np.random.default_rng(3)
     t_a, t_b = rng.integers(1, 6, 50), rng.integers(1, 6, 50)
     c_a, c_b = rng.random(50) < 0.3, rng.random(50) < 0.3
-    forward = stats.paired_outcomes(t_a, c_a, t_b, c_b)
-    backward = stats.paired_outcomes(t_b, c_b, t_a, c_a)
+    forward = inference.paired_outcomes(t_a, c_a, t_b, c_b)
+    backward = inference.paired_outcomes(t_b, c_b, t_a, c_a)
     swap = {WIN: LOSS, LOSS: WIN, TIE: TIE, UNDECIDABLE: UNDECIDABLE}
     assert [swap[o] for o in forward] == list(backward)
     assert set(forward) == {WIN, LOSS, TIE, UNDECIDABLE}
@@ -79,34 +88,34 @@ def test_paired_outcomes_are_antisymmetric():
 )
 def test_paired_outcomes_refuse_bad_input(t_a, censored_a, t_b, message):
     with pytest.raises(ValueError, match=message):
-        stats.paired_outcomes(t_a, censored_a, t_b, flags(0, 0))
+        inference.paired_outcomes(t_a, censored_a, t_b, flags(0, 0))
 
 
 def test_count_outcomes_refuses_unknown_labels():
     with pytest.raises(ValueError, match="unknown outcomes"):
-        stats.count_outcomes(["win", "draw"])
+        inference.count_outcomes(["win", "draw"])
 
 
 def test_sign_test_hand_computed():
     # P(X >= 8), X ~ Bin(10, 1/2): (45 + 10 + 1) / 1024
-    greater = stats.sign_test(8, 2)
-    assert greater == stats.SignTest(8, 2, "greater", 0.8, 56 / 1024)
-    assert stats.sign_test(8, 2, "less").p_value == pytest.approx(1013 / 1024)
-    assert stats.sign_test(8, 2, "two-sided").p_value == pytest.approx(112 / 1024)
-    assert stats.sign_test(3, 0).p_value == pytest.approx(1 / 8)
+    greater = inference.sign_test(8, 2)
+    assert greater == inference.SignTest(8, 2, "greater", 0.8, 56 / 1024)
+    assert inference.sign_test(8, 2, "less").p_value == pytest.approx(1013 / 1024)
+    assert inference.sign_test(8, 2, "two-sided").p_value == pytest.approx(112 / 1024)
+    assert inference.sign_test(3, 0).p_value == pytest.approx(1 / 8)
 
 
 def test_sign_test_without_decidable_pairs_has_no_evidence():
-    result = stats.sign_test(0, 0)
+    result = inference.sign_test(0, 0)
     assert np.isnan(result.statistic)
     assert result.p_value == 1.0
 
 
 def test_sign_test_refuses_bad_input():
     with pytest.raises(ValueError, match="alternative = 'more'"):
-        stats.sign_test(3, 1, "more")
+        inference.sign_test(3, 1, "more")
     with pytest.raises(ValueError, match="must not be negative"):
-        stats.sign_test(-1, 3)
+        inference.sign_test(-1, 3)
 
 
 # --- Kaplan–Meier and the restricted mean ------------------------------------------------------
@@ -117,7 +126,7 @@ CENSORED = flags(0, 0, 0, 0, 1, 1)
 
 
 def test_kaplan_meier_hand_computed():
-    curve = stats.kaplan_meier(TIMES, CENSORED)
+    curve = inference.kaplan_meier(TIMES, CENSORED)
     assert list(curve.columns) == ["time", "at_risk", "events", "censored", "survival"]
     assert list(curve["time"]) == [1, 2, 3, 5]
     assert list(curve["at_risk"]) == [6, 5, 3, 2]  # the run censored at 5 is at risk at 5
@@ -130,7 +139,7 @@ def test_kaplan_meier_agrees_with_scipy_on_random_censored_data():
     rng = np.random.default_rng(11)
     times = rng.integers(1, 15, 80).astype(float)
     censored = rng.random(80) < 0.35
-    curve = stats.kaplan_meier(times, censored)
+    curve = inference.kaplan_meier(times, censored)
     reference = scipy_stats.ecdf(
         scipy_stats.CensoredData(uncensored=times[~censored], right=times[censored])
     ).sf
@@ -147,14 +156,14 @@ def test_restricted_mean_is_the_area_under_scipys_curve():
     ).sf
     grid = np.arange(0, 25, 0.25)  # S is constant between integers: a left sum is exact
     expected = np.sum(curve.evaluate(grid)) * 0.25
-    assert stats.restricted_mean(times, censored, 25) == pytest.approx(expected, rel=1e-12)
+    assert inference.restricted_mean(times, censored, 25) == pytest.approx(expected, rel=1e-12)
 
 
 def test_restricted_mean_hand_computed():
     # S = 1 on [0, 1), 5/6 on [1, 2), 1/2 on [2, 5)
-    assert stats.restricted_mean(TIMES, CENSORED, 5) == pytest.approx(1 + 5 / 6 + 3 / 2)
-    assert stats.restricted_mean(TIMES, CENSORED, 4) == pytest.approx(1 + 5 / 6 + 2 / 2)
-    assert stats.restricted_mean(TIMES, CENSORED, 0.5) == pytest.approx(0.5)
+    assert inference.restricted_mean(TIMES, CENSORED, 5) == pytest.approx(1 + 5 / 6 + 3 / 2)
+    assert inference.restricted_mean(TIMES, CENSORED, 4) == pytest.approx(1 + 5 / 6 + 2 / 2)
+    assert inference.restricted_mean(TIMES, CENSORED, 0.5) == pytest.approx(0.5)
 
 
 def test_restricted_mean_with_a_common_horizon_is_the_mean_of_capped_times():
@@ -163,23 +172,25 @@ def test_restricted_mean_with_a_common_horizon_is_the_mean_of_capped_times():
     censored = times > 30
     times[censored] = 30  # every censored run at the common horizon
     expected = np.minimum(times, 30).mean()
-    assert stats.restricted_mean(times, censored, 30) == pytest.approx(expected, rel=1e-12)
+    assert inference.restricted_mean(times, censored, 30) == pytest.approx(expected, rel=1e-12)
 
 
 def test_restricted_mean_beyond_the_data():
     # every run observed: the curve is 0 after the last event and the horizon may lie beyond
-    assert stats.restricted_mean([1.0, 2.0], flags(0, 0), 9) == pytest.approx(1.5)
+    assert inference.restricted_mean([1.0, 2.0], flags(0, 0), 9) == pytest.approx(1.5)
     with pytest.raises(ValueError, match="horizon = 6 lies beyond the last observed time 5"):
-        stats.restricted_mean(TIMES, CENSORED, 6)
+        inference.restricted_mean(TIMES, CENSORED, 6)
     with pytest.raises(ValueError, match="horizon = 0 must be positive"):
-        stats.restricted_mean(TIMES, CENSORED, 0)
+        inference.restricted_mean(TIMES, CENSORED, 0)
     with pytest.raises(ValueError, match="at least one run"):
-        stats.restricted_mean([], flags(), 3)
+        inference.restricted_mean([], flags(), 3)
 
 
 def test_paired_rmst_difference_keeps_the_pairing():
     # a and b identical run by run: every paired replicate differs by exactly 0
-    result = stats.paired_rmst_difference(TIMES, CENSORED, TIMES, CENSORED, 5, seed=0, n_boot=300)
+    result = inference.paired_rmst_difference(
+        TIMES, CENSORED, TIMES, CENSORED, 5, seed=0, n_boot=300
+    )
     assert (result.estimate, result.ci_low, result.ci_high) == (0.0, 0.0, 0.0)
     assert result.pairs == 6
 
@@ -189,19 +200,20 @@ def test_paired_rmst_difference_equals_a_loop_over_resampled_pairs():
     t_a, t_b = rng.integers(1, 20, 30).astype(float), rng.integers(5, 25, 30).astype(float)
     c_a, c_b = t_a > 15, t_b > 15
     t_a[c_a], t_b[c_b] = 15, 15
-    result = stats.paired_rmst_difference(t_a, c_a, t_b, c_b, 15, seed=4, n_boot=200)
-    indices = stats.generator(4).integers(0, 30, size=(200, 30))
+    result = inference.paired_rmst_difference(t_a, c_a, t_b, c_b, 15, seed=4, n_boot=200)
+    indices = inference.generator(4).integers(0, 30, size=(200, 30))
     replicates = [
-        stats.restricted_mean(t_a[i], c_a[i], 15) - stats.restricted_mean(t_b[i], c_b[i], 15)
+        inference.restricted_mean(t_a[i], c_a[i], 15)
+        - inference.restricted_mean(t_b[i], c_b[i], 15)
         for i in indices
     ]
-    low, high = stats.percentile_interval(replicates)
+    low, high = inference.percentile_interval(replicates)
     assert result.ci_low == pytest.approx(low, abs=1e-12)
     assert result.ci_high == pytest.approx(high, abs=1e-12)
     assert result.rmst_a == pytest.approx(np.minimum(t_a, 15).mean())
     assert result.estimate == pytest.approx(result.rmst_a - result.rmst_b)
     assert result.ci_low <= result.estimate <= result.ci_high < 0  # a is faster here
-    again = stats.paired_rmst_difference(
+    again = inference.paired_rmst_difference(
         t_a, c_a, t_b, c_b, 15, seed=np.random.default_rng(np.random.SeedSequence(4)), n_boot=200
     )
     assert again == result
@@ -209,9 +221,9 @@ def test_paired_rmst_difference_equals_a_loop_over_resampled_pairs():
 
 def test_paired_rmst_difference_refuses_bad_input():
     with pytest.raises(ValueError, match="same, nonzero number of pairs"):
-        stats.paired_rmst_difference(TIMES, CENSORED, TIMES[:3], CENSORED[:3], 5, seed=0)
+        inference.paired_rmst_difference(TIMES, CENSORED, TIMES[:3], CENSORED[:3], 5, seed=0)
     with pytest.raises(ValueError, match="n_boot = 0"):
-        stats.paired_rmst_difference(TIMES, CENSORED, TIMES, CENSORED, 5, seed=0, n_boot=0)
+        inference.paired_rmst_difference(TIMES, CENSORED, TIMES, CENSORED, 5, seed=0, n_boot=0)
 
 
 def test_paired_comparison_combines_counts_sign_tests_and_rmst():
@@ -219,18 +231,20 @@ def test_paired_comparison_combines_counts_sign_tests_and_rmst():
     c_a = flags(0, 0, 0, 0, 0, 0, 1, 1)
     t_b = np.array([2, 3, 4, 5, 1, 9, 9, 2.0])
     c_b = flags(0, 0, 0, 0, 0, 1, 1, 0)
-    result = stats.paired_comparison(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
+    result = inference.paired_comparison(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
     # wins: pairs 0-3 and 5 (6 before b's censoring at 9); losses: 4 and 7; undecidable: 6
-    assert result.counts == stats.OutcomeCounts(wins=5, losses=2, ties=0, undecidable=1)
+    assert result.counts == inference.OutcomeCounts(wins=5, losses=2, ties=0, undecidable=1)
     assert result.faster.p_value == pytest.approx((21 + 7 + 1) / 128)  # P(X ≥ 5), n = 7
     assert result.slower.p_value == pytest.approx(1 - (7 + 1) / 128)  # P(X ≤ 5)
-    assert result.rmst == stats.paired_rmst_difference(t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100)
+    assert result.rmst == inference.paired_rmst_difference(
+        t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100
+    )
 
 
 def test_cheapest_column_when_one_column_is_cheapest_in_every_run():
     times = np.array([[9, 4, 7], [8, 3, 9], [9, 5, 6], [9, 2, 9.0]])
     censored = np.array([[1, 0, 0], [0, 0, 1], [1, 0, 0], [1, 0, 1]], dtype=bool)
-    result = stats.cheapest_column(times, censored, 9, seed=0, n_boot=50)
+    result = inference.cheapest_column(times, censored, 9, seed=0, n_boot=50)
     np.testing.assert_allclose(result.rmst, [8.75, 3.5, 7.75])  # common horizon: capped means
     assert result.best == 1
     np.testing.assert_array_equal(result.shares, [0, 1, 0])
@@ -241,10 +255,10 @@ def test_cheapest_column_shares_equal_a_loop_over_resampled_rows():
     times = rng.integers(1, 12, (25, 4)).astype(float) + np.array([3, 0, 0, 2])
     censored = times > 12
     times[censored] = 12
-    result = stats.cheapest_column(times, censored, 12, seed=1, n_boot=300)
-    indices = stats.generator(1).integers(0, 25, size=(300, 25))
+    result = inference.cheapest_column(times, censored, 12, seed=1, n_boot=300)
+    indices = inference.generator(1).integers(0, 25, size=(300, 25))
     choices = [
-        np.argmin([stats.restricted_mean(times[i, j], censored[i, j], 12) for j in range(4)])
+        np.argmin([inference.restricted_mean(times[i, j], censored[i, j], 12) for j in range(4)])
         for i in indices
     ]
     np.testing.assert_allclose(result.shares, np.bincount(choices, minlength=4) / 300)
@@ -254,11 +268,11 @@ def test_cheapest_column_shares_equal_a_loop_over_resampled_rows():
 
 def test_cheapest_column_refuses_bad_input():
     with pytest.raises(ValueError, match="one, nonempty shape"):
-        stats.cheapest_column(np.ones((3, 2)), np.zeros((3, 3), bool), 5, seed=0)
+        inference.cheapest_column(np.ones((3, 2)), np.zeros((3, 3), bool), 5, seed=0)
     with pytest.raises(ValueError, match=r"column 1: time\[2\] = nan"):
-        stats.cheapest_column([[1, 1], [2, 2], [3, np.nan]], np.zeros((3, 2), bool), 3, seed=0)
+        inference.cheapest_column([[1, 1], [2, 2], [3, np.nan]], np.zeros((3, 2), bool), 3, seed=0)
     with pytest.raises(ValueError, match="n_boot = 0"):
-        stats.cheapest_column(np.ones((3, 2)), np.zeros((3, 2), bool), 1, seed=0, n_boot=0)
+        inference.cheapest_column(np.ones((3, 2)), np.zeros((3, 2), bool), 1, seed=0, n_boot=0)
 
 
 # --- trend ---------------------------------------------------------------------------------------
@@ -267,21 +281,21 @@ def test_cheapest_column_refuses_bad_input():
 def test_page_trend_hand_computed():
     # ranks [3, 2, 1] and [3, 1, 2], predicted [3, 2, 1]: L = 3·6 + 2·3 + 1·3 = 27; of the 36
     # equally likely pairs of row orders, 5 reach L ≥ 27 (row scores 14, 13, 13, 11, 11, 10)
-    result = stats.page_trend([[30, 20, 10], [30, 10, 20]])
-    assert result == stats.TrendTest("decreasing", 27.0, 5 / 36, "exact", rows=2, tied_rows=0)
-    assert stats.page_trend([[30, 20, 10], [30, 10, 20]], "increasing").statistic == 21.0
+    result = inference.page_trend([[30, 20, 10], [30, 10, 20]])
+    assert result == inference.TrendTest("decreasing", 27.0, 5 / 36, "exact", rows=2, tied_rows=0)
+    assert inference.page_trend([[30, 20, 10], [30, 10, 20]], "increasing").statistic == 21.0
 
 
 @pytest.mark.parametrize("shape", [(6, 4), (30, 4)])
 def test_page_trend_agrees_with_scipy_on_untied_data(shape):
     rng = np.random.default_rng(8)
     matrix = rng.random(shape) - 0.2 * np.arange(shape[1])
-    decreasing = stats.page_trend(matrix)
+    decreasing = inference.page_trend(matrix)
     expected = scipy_stats.page_trend_test(matrix[:, ::-1])  # rising when read backwards
     assert decreasing.statistic == expected.statistic
     assert decreasing.p_value == pytest.approx(expected.pvalue, rel=1e-12)
     assert decreasing.method == expected.method == ("exact" if shape[0] == 6 else "asymptotic")
-    increasing = stats.page_trend(matrix, "increasing")
+    increasing = inference.page_trend(matrix, "increasing")
     assert increasing.p_value == pytest.approx(scipy_stats.page_trend_test(matrix).pvalue)
     assert decreasing.p_value < 0.05 < increasing.p_value
 
@@ -290,20 +304,20 @@ def test_page_trend_censored_runs_rank_last_and_tied_rows_are_left_out():
     matrix = np.array([[9.0, np.inf, 4.0], [np.inf, 5.0, 3.0], [7.0, 6.0, 2.0], [8.0, 3.0, 1.0]])
     finite = np.where(np.isinf(matrix), 1e9, matrix)
     expected = scipy_stats.page_trend_test(finite[:, ::-1])
-    result = stats.page_trend(matrix)
+    result = inference.page_trend(matrix)
     assert (result.statistic, result.p_value) == (expected.statistic, expected.pvalue)
-    with_tied = stats.page_trend(np.vstack([matrix, [np.inf] * 3, [5.0] * 3]))
+    with_tied = inference.page_trend(np.vstack([matrix, [np.inf] * 3, [5.0] * 3]))
     assert (with_tied.statistic, with_tied.p_value) == (result.statistic, result.p_value)
     assert (with_tied.rows, with_tied.tied_rows) == (4, 2)
 
 
 def test_page_trend_ties_get_mean_ranks():
     # row 1 ranks [2.5, 2.5, 1]: L = 3·(3 + 2.5) + 2·(2 + 2.5) + 1·(1 + 1) = 27.5
-    assert stats.page_trend([[30, 20, 10], [np.inf, np.inf, 5]]).statistic == 27.5
+    assert inference.page_trend([[30, 20, 10], [np.inf, np.inf, 5]]).statistic == 27.5
 
 
 def test_page_trend_without_informative_rows_has_no_evidence():
-    result = stats.page_trend([[np.inf] * 3, [2.0, 2.0, 2.0], [3.0, 2.0, 1.0]])
+    result = inference.page_trend([[np.inf] * 3, [2.0, 2.0, 2.0], [3.0, 2.0, 1.0]])
     assert np.isnan(result.statistic)
     assert (result.p_value, result.method, result.rows, result.tied_rows) == (1.0, "none", 1, 2)
 
@@ -319,7 +333,7 @@ def test_page_trend_without_informative_rows_has_no_evidence():
 )
 def test_page_trend_refuses_bad_input(matrix, alternative, message):
     with pytest.raises(ValueError, match=message):
-        stats.page_trend(matrix, alternative)
+        inference.page_trend(matrix, alternative)
 
 
 # --- multiplicity and verdicts -----------------------------------------------------------------
@@ -327,15 +341,15 @@ def test_page_trend_refuses_bad_input(matrix, alternative, message):
 
 def test_holm_hand_computed():
     # sorted 0.005, 0.01, 0.03, 0.04 times 4, 3, 2, 1 = 0.02, 0.03, 0.06, 0.04 -> running max
-    np.testing.assert_allclose(stats.holm([0.01, 0.04, 0.03, 0.005]), [0.03, 0.06, 0.06, 0.02])
-    np.testing.assert_allclose(stats.holm([0.6, 0.5]), [1.0, 1.0])  # capped at 1
-    np.testing.assert_allclose(stats.holm([0.02, 0.02]), [0.04, 0.04])
-    assert stats.holm([]).shape == (0,)
+    np.testing.assert_allclose(inference.holm([0.01, 0.04, 0.03, 0.005]), [0.03, 0.06, 0.06, 0.02])
+    np.testing.assert_allclose(inference.holm([0.6, 0.5]), [1.0, 1.0])  # capped at 1
+    np.testing.assert_allclose(inference.holm([0.02, 0.02]), [0.04, 0.04])
+    assert inference.holm([]).shape == (0,)
 
 
 def test_holm_is_monotone_in_the_raw_order_and_never_below_raw():
     p = np.random.default_rng(9).random(40) ** 3
-    adjusted = stats.holm(p)
+    adjusted = inference.holm(p)
     order = np.argsort(p)
     assert np.all(np.diff(adjusted[order]) >= 0)
     assert np.all(adjusted >= p)
@@ -345,34 +359,34 @@ def test_holm_is_monotone_in_the_raw_order_and_never_below_raw():
 @pytest.mark.parametrize("p", [[0.2, 1.5], [np.nan], [[0.1]]])
 def test_holm_refuses_what_is_not_p_values(p):
     with pytest.raises(ValueError, match="p_values must be"):
-        stats.holm(p)
+        inference.holm(p)
 
 
 def test_verdict_each_branch():
-    assert stats.verdict(0.01, 0.99) == REPRODUCED
-    assert stats.verdict(0.05, 0.95) == REPRODUCED  # at α exactly
-    assert stats.verdict(0.97, 0.03) == CONTRADICTED
-    assert stats.verdict(0.3, 0.7) == INCONCLUSIVE
-    assert stats.verdict(0.01, 0.99, alpha=0.005) == INCONCLUSIVE
+    assert inference.verdict(0.01, 0.99) == REPRODUCED
+    assert inference.verdict(0.05, 0.95) == REPRODUCED  # at α exactly
+    assert inference.verdict(0.97, 0.03) == CONTRADICTED
+    assert inference.verdict(0.3, 0.7) == INCONCLUSIVE
+    assert inference.verdict(0.01, 0.99, alpha=0.005) == INCONCLUSIVE
 
 
 def test_verdict_refuses_bad_input():
     with pytest.raises(ValueError, match="both ≤ α"):
-        stats.verdict(0.01, 0.02)
+        inference.verdict(0.01, 0.02)
     with pytest.raises(ValueError, match=r"must lie in \[0, 1\]"):
-        stats.verdict(np.nan, 0.5)
+        inference.verdict(np.nan, 0.5)
     with pytest.raises(ValueError, match=r"alpha = 0\.5"):
-        stats.verdict(0.01, 0.99, alpha=0.5)
+        inference.verdict(0.01, 0.99, alpha=0.5)
 
 
 def test_verdicts_correct_all_one_sided_hypotheses_together():
-    table = stats.verdicts([0.001, 0.5, 0.9], [0.999, 0.5, 0.01])
+    table = inference.verdicts([0.001, 0.5, 0.9], [0.999, 0.5, 0.01])
     # the six sorted: 0.001·6 = 0.006, 0.01·5 = 0.05, 0.5·4 -> 1, then 1
     np.testing.assert_allclose(table["p_supports_holm"], [0.006, 1, 1])
     np.testing.assert_allclose(table["p_opposes_holm"], [1, 1, 0.05])
     assert list(table["verdict"]) == [REPRODUCED, INCONCLUSIVE, CONTRADICTED]
     assert list(table["p_supports"]) == [0.001, 0.5, 0.9]
     # uncorrected, 0.02 would be reproduced; among six hypotheses it is not
-    assert stats.verdicts([0.02, 0.5, 0.5], [0.98, 0.5, 0.5])["verdict"][0] == INCONCLUSIVE
+    assert inference.verdicts([0.02, 0.5, 0.5], [0.98, 0.5, 0.5])["verdict"][0] == INCONCLUSIVE
     with pytest.raises(ValueError, match="1-D of one length"):
-        stats.verdicts([0.1, 0.2], [0.9])
+        inference.verdicts([0.1, 0.2], [0.9])

@@ -1,4 +1,5 @@
-"""Tests of rsrl.style through saved files: embedded TrueType, the requested width, same bytes."""
+"""Tests of rsrl.publish.style through saved files: embedded TrueType, the requested width, same
+bytes."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import pytest
 
-from rsrl import plots, style
+from rsrl.publish import plots, style
 
 
 @pytest.fixture(autouse=True)

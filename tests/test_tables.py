@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from rsrl import analysis
-from rsrl.experiments.registry import load_registry, select
+from rsrl.execution.registry import load_registry, select
+from rsrl.execution.runner import Settings, run_experiments
+from rsrl.execution.runs import greedy_path, replay_run
+from rsrl.execution.store import read_metadata, read_table
 from rsrl.paper.table1 import outcome_table, parameter_table
-from rsrl.runner import Settings, run_experiments
-from rsrl.runs import greedy_path, replay_run
-from rsrl.store import read_metadata, read_table
+from rsrl.statistics import summaries
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def test_parameter_table_is_table_i_as_the_runs_used_it(fig5: Path):
 
 def test_outcome_table_has_a_row_per_map_and_method(fig5: Path):
     episodes = read_table(fig5)
-    runs = analysis.run_convergence(episodes)
+    runs = summaries.run_convergence(episodes)
     table = outcome_table(episodes, runs, n_boot=20)
     assert sorted(zip(table["map"], table["method"], strict=True)) == [
         ("map_a", "qlearning"), ("map_a", "rsrl"), ("map_b", "qlearning"), ("map_b", "rsrl"),

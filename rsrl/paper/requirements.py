@@ -2,12 +2,12 @@
 
 The paper's Fig. 1 is lost; the bundled map_a ("features are clear": separate convex blocks) and
 map_b ("features are more complicated": concave obstacles the rules handle badly) stand in for
-it, and must show these properties in rule-only walks (`rsrl.mapstats`).
+it, and must show these properties in rule-only walks (`rsrl.model.mapstats`).
 """
 
 from __future__ import annotations
 
-from rsrl.mapstats import WalkStatistics
+from rsrl.model.mapstats import WalkStatistics
 
 
 def map_properties(a: WalkStatistics, b: WalkStatistics) -> list[tuple[str, bool, str]]:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from rsrl import analysis
-from rsrl.config import PARAMETERS
+from rsrl.model.config import PARAMETERS
+from rsrl.statistics import summaries
 
 TABLE_I_ROWS = {
     name: PARAMETERS[name].symbol
@@ -25,13 +25,13 @@ def parameter_table(metadata: dict) -> pd.DataFrame:
 
 
 def outcome_table(
-    episodes: pd.DataFrame, runs: pd.DataFrame, n_boot: int = analysis.N_BOOTSTRAP, seed: int = 0
+    episodes: pd.DataFrame, runs: pd.DataFrame, n_boot: int = summaries.N_BOOTSTRAP, seed: int = 0
 ) -> pd.DataFrame:
     """Per map and method: convergence, final return, final path length against L*, cost."""
-    summary = analysis.config_summary(runs, n_boot=n_boot, seed=seed)
+    summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)
     learning = episodes[episodes["phase"] == "learn"]
     last = learning[learning["episode"] > learning.groupby("config_id")["episode"].transform("max")
-                    - analysis.FINAL_EPISODES]  # fmt: skip
+                    - summaries.FINAL_EPISODES]  # fmt: skip
     final_steps = last.groupby("config_id")["steps"].mean()
     steps_per_run = (
         episodes.groupby(["config_id", "seed"])["steps"].sum().groupby("config_id").mean()
@@ -48,9 +48,9 @@ def outcome_table(
         "converged_fraction": "converged fraction",
         "median_convergence_episode": "median convergence episode",
         "ci_low": "CI low", "ci_high": "CI high",
-        "final_return": f"mean return, last {analysis.FINAL_EPISODES}",
+        "final_return": f"mean return, last {summaries.FINAL_EPISODES}",
         "optimal_return": "optimal return",
-        "final_steps": f"mean steps, last {analysis.FINAL_EPISODES}",
+        "final_steps": f"mean steps, last {summaries.FINAL_EPISODES}",
         "shortest_path": "L*",
         "mean_total_steps": "env steps per run (incl. shallow trials)",
         "settled_fraction": "settled fraction",

@@ -1,0 +1,379 @@
+"""Run experiments: plan units of work, compute what the cache lacks in parallel, write tables.
+
+A unit is a chunk of `SEEDS_PER_UNIT` consecutive runs of one distinct configuration, so that
+two cores stay busy on a figure (tens of units) while each unit is long enough to pay for its
+dispatch. Identical configurations (Table I appears in several figures) share their units. Units
+are cached as they finish (`rsrl.execution.cache`), so an interrupted run resumes where it stopped;
+each experiment's table is written whole once all its units exist, and left alone if it is fresh.
+
+Backends: ``loky`` (local processes through joblib, the default) or ``dask`` (a task per unit
+on the `distributed` cluster at ``scheduler``, or on a LocalCluster on 127.0.0.1 when none is
+given).
+Results do not depend on the backend or the number of jobs: run i always draws from
+``SeedSequence(root_seed, spawn_key=(i,))``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+import os
+import re
+import sys
+import warnings
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+from joblib import Parallel, delayed, parallel_config
+from tqdm import tqdm
+
+from rsrl.execution.cache import Cache, unit_key
+from rsrl.execution.registry import Configuration, Experiment
+from rsrl.execution.runs import Chunk, Labels, episode_arrow, run_chunk
+from rsrl.execution.store import read_metadata, write_tables
+from rsrl.execution.verify import check_replaceable, unverified
+from rsrl.files import remove_stale_temporaries
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import Grid
+from rsrl.model.rulespec import rules_identity
+from rsrl.processes import bind_to_parent
+from rsrl.provenance import provenance
+
+SEEDS_PER_UNIT = 25
+BACKENDS = ("loky", "dask")
+CACHE_FOLDER = ".cache"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A chunk of runs of one distinct configuration: the grain of work and of the cache."""
+
+    key: str
+    grid: Grid
+    learner: LearnerConfig
+    seeds: range
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How to run: sizes, seed, parallelism, where to write, whether to recompute."""
+
+    seeds: int
+    episodes: int
+    root_seed: int
+    jobs: int
+    out: Path
+    backend: str = "loky"
+    scheduler: str | None = None
+    force: bool = False
+    progress: bool | None = None
+    override_seeds: bool = False
+    """Use `seeds` even for experiments that declare their own number of runs."""
+
+    def seeds_of(self, configuration: Configuration) -> int:
+        """How many runs `configuration` gets: its experiment's own, unless overridden."""
+        if configuration.seeds is None or self.override_seeds:
+            return self.seeds
+        return configuration.seeds
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+SCHEDULER_ADDRESS = re.compile(
+    r"(?:(?P<scheme>[a-z]+)://)?(?P<host>[^\s:/]+|\[[0-9a-fA-F:]+\]):(?P<port>\d{1,5})"
+)
+
+
+def backend_problem(backend: str, scheduler: str | None) -> str | None:
+    """Why `backend` with `scheduler` cannot run here (one line), or None when it can."""
+    if backend != "dask":
+        return None
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        return "--backend dask needs dask and distributed: pip install 'rsrl[dask]'"
+    if scheduler is None:
+        return None
+    match = SCHEDULER_ADDRESS.fullmatch(scheduler)
+    port = int(match["port"]) if match else 0
+    if not match or not 0 < port < 65536 or (match["scheme"] or "tcp") not in SCHEDULER_SCHEMES:
+        return (
+            f"--scheduler = {scheduler!r} is not a scheduler address; allowed: "
+            f"[SCHEME://]HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)}, "
+            "e.g. tcp://10.0.0.5:8786"
+        )
+    return None
+
+
+def seed_chunks(n_seeds: int, size: int = SEEDS_PER_UNIT) -> list[range]:
+    """`range(n_seeds)` in consecutive chunks of `size` (the last may be shorter)."""
+    return [range(lo, min(lo + size, n_seeds)) for lo in range(0, n_seeds, size)]
+
+
+def plan(configurations: Sequence[Configuration], settings: Settings) -> list[Unit]:
+    """The distinct units behind `configurations`, each once."""
+    units: dict[tuple[str, int], Unit] = {}
+    for configuration in configurations:
+        key = _key(configuration, settings)
+        for seeds in seed_chunks(settings.seeds_of(configuration)):
+            units.setdefault(
+                (key, seeds.start), Unit(key, configuration.grid, configuration.learner, seeds)
+            )
+    return list(units.values())
+
+
+def _key(configuration: Configuration, settings: Settings) -> str:
+    return unit_key(
+        configuration.grid, configuration.learner, settings.root_seed, settings.episodes
+    )
+
+
+def _compute(
+    unit: Unit,
+    episodes: int,
+    root_seed: int,
+    cache_root: Path | None,
+    parent: int | None,
+    import_path: Sequence[str] = (),
+) -> tuple[Unit, Chunk]:
+    """Compute a unit; a worker that shares the disk stores it too (`cache_root`).
+
+    A local worker first binds itself to the main process `parent`, so that it dies with it,
+    and takes the main process's `import_path`: a worker started by an earlier run (loky keeps
+    its pool) would not see a folder of rules added to ``sys.path`` since.
+    """
+    if parent is not None:
+        bind_to_parent(parent)
+        sys.path[:] = [*import_path, *(entry for entry in sys.path if entry not in import_path)]
+    chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
+    if cache_root is not None:
+        Cache(cache_root).save(unit.key, chunk, unit.learner)
+    return unit, chunk
+
+
+def _workers_share_disk(settings: Settings) -> bool:
+    """Local processes and a local Dask cluster write the cache themselves; remote ones don't."""
+    return settings.backend == "loky" or settings.scheduler is None
+
+
+def run_experiments(
+    experiments: Sequence[Experiment],
+    settings: Settings,
+    on_written: Callable[[Path], None] | None = None,
+) -> list[Path]:
+    """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
+
+    A table is written as soon as all its units exist, so the main process writes earlier
+    experiments' tables while the workers compute later ones; a fresh table is left alone.
+    `on_written(path)` is called for each table actually (re)written. Before any work, a table
+    of another experiment definition in a target's place is refused unless `settings.force`.
+    """
+    if not settings.force:
+        for experiment in experiments:
+            check_replaceable(_table_path(experiment, settings), experiment.name, experiment.source)
+    cache = Cache(settings.out / CACHE_FOLDER)
+    for folder in (settings.out, *cache.root.glob("*/")):
+        remove_stale_temporaries(folder)
+    configurations = [c for e in experiments for c in e.configurations]
+    units = plan(configurations, settings)
+    if settings.force:
+        pending = units
+    else:
+        pending = [u for u in units if not cache.path(u.key, u.seeds).exists()]
+    show = sys.stderr.isatty() if settings.progress is None else settings.progress
+    total_runs = sum(len(u.seeds) for u in units)
+    waiting = {(u.key, u.seeds.start) for u in pending}
+    units_of = {e.name: {(u.key, u.seeds.start) for u in plan(e.configurations, settings)}
+                for e in experiments}  # fmt: skip
+    missing = {name: needs & waiting for name, needs in units_of.items()}
+    readers = Counter(unit for needs in units_of.values() for unit in needs)
+    computed: dict[tuple[str, int], Chunk] = {}
+    paths: dict[str, Path] = {}
+
+    def write_complete_tables() -> None:
+        # Written as soon as their units are in, while the workers go on with the rest; then
+        # the chunks that no table still to be written needs are let go.
+        for experiment in experiments:
+            if experiment.name not in paths and not missing[experiment.name]:
+                path, written = _write_experiment(experiment, settings, cache, computed)
+                paths[experiment.name] = path
+                if written and on_written is not None:
+                    on_written(path)
+                for unit in units_of[experiment.name]:
+                    readers[unit] -= 1
+                    if readers[unit] == 0:
+                        computed.pop(unit, None)
+
+    with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
+        bar.update(total_runs - sum(len(u.seeds) for u in pending))
+        write_complete_tables()
+        shared = _workers_share_disk(settings)
+        for unit, chunk in _execute(pending, settings, cache.root if shared else None):
+            if not shared:
+                cache.save(unit.key, chunk, unit.learner)
+            computed[unit.key, unit.seeds.start] = chunk
+            bar.update(len(unit.seeds))
+            for names in missing.values():
+                names.discard((unit.key, unit.seeds.start))
+            write_complete_tables()
+    return [paths[e.name] for e in experiments]
+
+
+def _execute(
+    units: Sequence[Unit], settings: Settings, cache_root: Path | None
+) -> Iterator[tuple[Unit, Chunk]]:
+    local = settings.backend == "loky" or settings.scheduler is None
+    common = {"episodes": settings.episodes, "root_seed": settings.root_seed,
+              "cache_root": cache_root, "parent": os.getpid() if local else None,
+              "import_path": tuple(sys.path) if local else ()}  # fmt: skip
+    workers = min(settings.jobs, len(units))
+    if settings.backend == "dask":
+        yield from _on_dask(units, common, settings.scheduler, workers)
+    elif workers <= 1:
+        yield from (_compute(u, **common) for u in units)
+    else:
+        tasks = (delayed(_compute)(u, **common) for u in units)
+        with parallel_config(backend="loky", n_jobs=workers), warnings.catch_warnings():
+            # A stopped run abandons its queue of units; joblib's warning about them is not news.
+            warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
+            yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
+
+
+def _on_dask(
+    units: Sequence[Unit], common: dict, scheduler: str | None, workers: int
+) -> Iterator[tuple[Unit, Chunk]]:
+    """The units computed on the Dask cluster at `scheduler`, or on a LocalCluster of `workers`
+    processes (on 127.0.0.1) when none is given; in the order they finish.
+
+    Each unit is a task of its own, submitted by this process's client: a worker runs
+    `_compute` and nothing else, so it never opens a client of its own (whose clean-up, when a
+    stopped run closes the cluster under it, would print a traceback).
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    with contextlib.ExitStack() as stack:
+        if scheduler is None:
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=max(workers, 1),
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=":0",  # any free port: never "8787 in use"
+                    silence_logs=logging.CRITICAL,  # failures are reported by rsrl in one line
+                )
+            )
+            address = cluster.scheduler_address
+        else:
+            address = scheduler
+        client = stack.enter_context(Client(address))
+        if scheduler is None:  # bind the local workers now, before their first unit
+            client.run(bind_to_parent, os.getpid())
+        finished = as_completed(client.map(_compute, list(units), pure=False, **common))
+        for future in finished:
+            yield future.result()
+
+
+def _load_chunks(
+    configuration: Configuration,
+    settings: Settings,
+    cache: Cache,
+    computed: dict[tuple[str, int], Chunk],
+) -> Chunk:
+    """All runs of `configuration`: from this run's results, else from the cache."""
+    key = _key(configuration, settings)
+    n_episodes = configuration.learner.ep_rule + settings.episodes
+    chunks = []
+    for seeds in seed_chunks(settings.seeds_of(configuration)):
+        chunk = computed.get((key, seeds.start)) or cache.load(
+            key, seeds, n_episodes, configuration.learner
+        )
+        if chunk is None:  # damaged since it was written: recompute it now
+            chunk = run_chunk(
+                configuration.grid, configuration.learner, seeds, settings.episodes,
+                settings.root_seed,
+            )  # fmt: skip
+            cache.save(key, chunk, configuration.learner)
+        chunks.append(chunk)
+    return Chunk.join(chunks)
+
+
+def _table_path(experiment: Experiment, settings: Settings) -> Path:
+    return settings.out / f"{experiment.name}.parquet"
+
+
+def _write_experiment(
+    experiment: Experiment,
+    settings: Settings,
+    cache: Cache,
+    computed: dict[tuple[str, int], Chunk],
+) -> tuple[Path, bool]:
+    """The experiment's table, and whether it was written (False: it was fresh); written one
+    configuration in memory at a time."""
+    path = _table_path(experiment, settings)
+    metadata = _metadata(experiment, settings)
+    if not settings.force and _is_fresh(path, metadata["table_key"]):
+        return path, False
+    tables = (
+        episode_arrow(
+            c.grid,
+            c.learner,
+            _load_chunks(c, settings, cache, computed),
+            Labels(c.experiment, c.config_id),
+        )
+        for c in experiment.configurations
+    )
+    return write_tables(tables, path, metadata | provenance()), True
+
+
+def _is_fresh(path: Path, table_key: str) -> bool:
+    """True when `path` is the table of `table_key` and its bytes are verified as written."""
+    if not path.exists():
+        return False
+    try:
+        same = read_metadata(path).get("table_key") == table_key
+    except Exception as error:  # an unreadable table is not fresh: it is rewritten
+        print(f"rsrl: {path} is unreadable ({error}); rewriting it", file=sys.stderr)
+        return False
+    reason = unverified(path) if same else None
+    if reason is not None:
+        print(f"rsrl: {path} is not the table rsrl wrote ({reason}); rewriting it", file=sys.stderr)
+    return same and reason is None
+
+
+def _metadata(experiment: Experiment, settings: Settings) -> dict[str, object]:
+    configurations = {
+        c.config_id: {
+            "map": c.grid.name,
+            "swept": dict(c.swept),
+            "unit_key": _key(c, settings),
+            "rules_identity": rules_identity(c.learner.rules),
+            **c.learner.to_dict(),
+        }
+        for c in experiment.configurations
+    }
+    maps = {c.grid.name: c.grid.text for c in experiment.configurations}
+    seeds = settings.seeds_of(experiment.configurations[0])
+    identity = {"configurations": configurations, "seeds": seeds}
+    table_key = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
+    return {
+        "experiment": experiment.name,
+        "title": experiment.title,
+        "source": experiment.source,
+        "configurations": configurations,
+        "maps": maps,
+        "root_seed": settings.root_seed,
+        "seeds": seeds,
+        "episodes": settings.episodes,
+        "shortest_paths": {c.grid.name: c.grid.shortest_path for c in experiment.configurations},
+        "table_key": table_key,
+    }
+
+
+def total_steps(paths: Sequence[Path]) -> int:
+    """Environment steps recorded in the tables at `paths`."""
+    return sum(int(pd.read_parquet(p, columns=["steps"])["steps"].sum()) for p in paths)

@@ -1,1 +1,0 @@
-"""Experiments as data: the registry file(s) and their loader."""

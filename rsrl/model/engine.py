@@ -1,0 +1,448 @@
+"""The fast engine: the loop of `rsrl.model.reference` compiled with numba, equal to it exactly.
+
+The compiled loop draws from the same `numpy.random.Generator` (numba shares its bit
+generator), in the same order, with the same arithmetic, so for one seed it returns the same
+per-episode steps, returns and flags and the same final Q-table, bit for bit; the tests prove it.
+
+Built-in rules run compiled, their episode memory in a scratch array (`new_memory`, a row per
+rule of the chain) reset at each episode's start. A user's own rule runs in Python for the
+shallow trials, after which the learning phase continues compiled on the same Q-table and
+generator.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+
+import numba
+import numpy as np
+
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import Grid
+from rsrl.model.learner import (
+    RuleError,
+    RunResult,
+    check_finite,
+    initial_q,
+    new_result,
+    trial_rules,
+)
+from rsrl.model.reference import rule_action, run_episode
+from rsrl.model.rules import (
+    PAPER_RULES,
+    NoBacktrack,
+    RandomMove,
+    Rule,
+    Tabu,
+    TowardsGoal,
+    WallFollow,
+    as_chain,
+    observe,
+    private_copy,
+    start_episode,
+)
+from rsrl.processes import signals_deferred
+
+ENGINE_VERSION = "2"
+"""Bump when a change alters any result for some seed: it is part of every cache key."""
+
+TOWARDS_GOAL = TowardsGoal.code
+NO_BACKTRACK = NoBacktrack.code
+WALL_FOLLOW = WallFollow.code
+TABU = Tabu.code
+RANDOM_MOVE = RandomMove.code
+LEFT_OF = np.array([2, 3, 1, 0], dtype=np.int64)
+RIGHT_OF = np.array([3, 2, 0, 1], dtype=np.int64)
+BACK_OF = np.array([1, 0, 3, 2], dtype=np.int64)
+# Episode memory: one row of `memory` per rule of the chain. Wall-follow keeps
+# (following 0/1, heading, hit distance) in its first three cells, tabu the visits per state.
+FOLLOWING, HEADING, HIT_DISTANCE = 0, 1, 2
+
+
+def _cache_probe() -> None:
+    """Stands for this module's compiled functions when asking whether numba can cache them."""
+
+
+def _can_cache() -> bool:
+    """Whether numba may cache compiled code beside this module, so a read-only install still runs.
+
+    numba's ``cache=True`` refuses to compile at all when it finds no writable place for its
+    cache: neither beside the source (a read-only installation) nor in the user's cache folder
+    (a read-only home). Then rsrl compiles without caching, a little slower to start, and says so.
+    """
+    try:
+        numba.njit(cache=True)(_cache_probe)
+    except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
+        print(
+            f"rsrl: notice: compiled code will not be cached ({error}); each run compiles anew",
+            file=sys.stderr,
+        )
+        return False
+    return True
+
+
+CACHE = _can_cache()
+
+
+def new_memory(n_codes: int, n_states: int) -> np.ndarray:
+    """The scratch array of a chain of `n_codes` compiled rules on a map of `n_states`."""
+    return np.zeros((n_codes, n_states + 3), dtype=np.int64)
+
+
+@numba.njit(cache=CACHE)
+def _choose(k: int, rng: np.random.Generator) -> int:
+    if k == 1:
+        return 0
+    return min(int(rng.random() * k), k - 1)
+
+
+@numba.njit(cache=CACHE)
+def _goal_offsets(n_states, width, goal):
+    """The goal's offsets (dx, dy) from each state, computed once (no division per step)."""
+    goal_dx = np.empty(n_states, dtype=np.int64)
+    goal_dy = np.empty(n_states, dtype=np.int64)
+    for state in range(n_states):
+        goal_dx[state] = goal % width - state % width
+        goal_dy[state] = goal // width - state // width
+    return goal_dx, goal_dy
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _goalward(next_state, dx, dy, state, rng):
+    """As `rsrl.model.rules._goalward` for the goal at (dx, dy) from `state`: a free goal-ward move
+    or -1, and the preferred move."""
+    x_move = 3 if dx > 0 else 2
+    y_move = 0 if dy > 0 else 1
+    if abs(dx) > abs(dy):
+        preferred, other, other_is_goalward = x_move, y_move, dy != 0
+    else:
+        preferred, other, other_is_goalward = y_move, x_move, dx != 0
+    preferred_free = next_state[state, preferred] != state
+    other_free = other_is_goalward and next_state[state, other] != state
+    if abs(dx) == abs(dy) and preferred_free and other_free:
+        return (y_move if _choose(2, rng) == 0 else x_move), preferred
+    if preferred_free:
+        return preferred, preferred
+    return (other if other_free else -1), preferred
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, row):
+    """As `rsrl.model.rules.WallFollow`, its memory in `memory[row]` (FOLLOWING, HEADING,
+    HIT_DISTANCE).
+
+    Rows are indexed in place, not sliced: a slice would count references at every step."""
+    dx = goal_dx[state]
+    dy = goal_dy[state]
+    distance = abs(dx) + abs(dy)
+    if memory[row, FOLLOWING] == 1 and distance < memory[row, HIT_DISTANCE]:
+        memory[row, FOLLOWING] = 0
+    if memory[row, FOLLOWING] == 0:
+        move, preferred = _goalward(next_state, dx, dy, state, rng)
+        if move >= 0:
+            return move
+        memory[row, FOLLOWING] = 1
+        memory[row, HIT_DISTANCE] = distance
+        memory[row, HEADING] = RIGHT_OF[preferred]
+    heading = memory[row, HEADING]
+    for turn in (LEFT_OF[heading], heading, RIGHT_OF[heading], BACK_OF[heading]):
+        if next_state[state, turn] != state:
+            memory[row, HEADING] = turn
+            return turn
+    return -1
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _tabu(next_state, goal_dx, goal_dy, state, rng, memory, row, options):
+    """As `rsrl.model.rules.Tabu`, in one pass: candidates with the least (visits, distance); the
+    visits in `memory[row]`."""
+    n_options = 0
+    fewest = 0
+    nearest = 0
+    for a in range(4):
+        following = next_state[state, a]
+        if following == state:
+            continue
+        count = memory[row, following]
+        distance = abs(goal_dx[following]) + abs(goal_dy[following])
+        if n_options == 0 or count < fewest or (count == fewest and distance < nearest):
+            fewest, nearest = count, distance
+            options[0] = a
+            n_options = 1
+        elif count == fewest and distance == nearest:
+            options[n_options] = a
+            n_options += 1
+    if n_options == 0:
+        return -1
+    return options[_choose(n_options, rng)]
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _rule_action(
+    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory, options
+):  # fmt: skip
+    """The chain's action in `state`, or -1; `options` is a scratch array of 4, `goal_dx` and
+    `goal_dy` the goal's offsets from each state (`_goal_offsets`)."""
+    for i in range(len(codes)):
+        code = codes[i]
+        if code == TOWARDS_GOAL:
+            if blocked_count[state] != 0:
+                continue
+            dx = goal_dx[state]
+            dy = goal_dy[state]
+            x_move = 3 if dx > 0 else 2
+            y_move = 0 if dy > 0 else 1
+            if abs(dx) > abs(dy):
+                return x_move
+            if abs(dy) > abs(dx):
+                return y_move
+            return y_move if _choose(2, rng) == 0 else x_move
+        if code == NO_BACKTRACK:
+            n_free = 0
+            only = -1
+            for a in range(4):
+                if next_state[state, a] != state:
+                    n_free += 1
+                    only = a
+            if n_free == 1:
+                return only
+            n_options = 0
+            for a in range(4):
+                following = next_state[state, a]
+                if following != state and following != prev:
+                    options[n_options] = a
+                    n_options += 1
+            if n_options > 0:
+                return options[_choose(n_options, rng)]
+        if code == WALL_FOLLOW:
+            action = _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, i)
+            if action >= 0:
+                return action
+        if code == TABU:
+            action = _tabu(next_state, goal_dx, goal_dy, state, rng, memory, i, options)
+            if action >= 0:
+                return action
+        if code == RANDOM_MOVE:
+            return _choose(4, rng)
+    return -1
+
+
+@numba.njit(cache=CACHE)
+def _start_episode(codes, memory, start):
+    """Reset the episode memory of each rule of the chain (as their `reset` methods do)."""
+    for i in range(len(codes)):
+        if codes[i] == WALL_FOLLOW:
+            memory[i, FOLLOWING] = 0
+        elif codes[i] == TABU:
+            memory[i, :] = 0
+            memory[i, start] = 1
+
+
+@numba.njit(cache=CACHE)
+def _observe(codes, memory, following):
+    """Tell each rule of the chain the step just taken (as their `observe` methods do)."""
+    for i in range(len(codes)):
+        if codes[i] == TABU:
+            memory[i, following] += 1
+
+
+@numba.njit(cache=CACHE)
+def _observes(codes):
+    """True when a rule of the chain needs to be told each step (tabu)."""
+    return (codes == TABU).any()
+
+
+@numba.njit(cache=CACHE)
+def _greedy_route_length(next_state, q, start, goal):
+    """As `rsrl.model.reference.greedy_route_length`."""
+    n_states = next_state.shape[0]
+    seen = np.zeros(n_states, dtype=np.bool_)
+    seen[start] = True
+    state = start
+    steps = 0
+    while state != goal:
+        if steps >= n_states:
+            return -1
+        best = 0
+        for a in range(1, 4):
+            if q[state, a] > q[state, best]:
+                best = a
+        state = next_state[state, best]
+        steps += 1
+        if seen[state]:
+            return -1
+        seen[state] = True
+    return steps
+
+
+@numba.njit(cache=CACHE)
+def _run_episodes(
+    next_state, blocked_count, width, start, goal, codes,
+    first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
+    rng, memory, q, steps_out, returns_out, reached_out, truncated_out,
+):  # fmt: skip
+    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
+    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
+    observing = _observes(codes)
+    candidates = np.zeros(4, dtype=np.int64)  # zeros: a NaN row (no ties) still picks an action
+    for index in range(first, last):
+        shallow = index < ep_rule
+        step_reward = r_rule_step if shallow else r_learn_step
+        state = start
+        prev = -1
+        steps = 0
+        total = 0.0
+        if shallow:
+            _start_episode(codes, memory, start)
+        while True:
+            if shallow:
+                action = _rule_action(
+                    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+                    candidates,
+                )  # fmt: skip
+                if action < 0:
+                    return state
+            elif rng.random() < epsilon:
+                action = _choose(4, rng)
+            else:
+                best = max(max(q[state, 0], q[state, 1]), max(q[state, 2], q[state, 3]))
+                n_ties = 0
+                for a in range(4):
+                    if q[state, a] == best:
+                        candidates[n_ties] = a
+                        n_ties += 1
+                action = candidates[_choose(n_ties, rng)]
+            following = next_state[state, action]
+            if shallow and observing:
+                _observe(codes, memory, following)
+            steps += 1
+            terminal = following == goal
+            if terminal:
+                reward = r_goal
+                future = 0.0
+            else:
+                reward = step_reward
+                future = max(
+                    max(q[following, 0], q[following, 1]), max(q[following, 2], q[following, 3])
+                )
+            q[state, action] = (1.0 - alpha) * q[state, action] + alpha * (reward + gamma * future)
+            total += reward
+            prev = state
+            state = following
+            if terminal or steps >= max_steps:
+                break
+        steps_out[index] = steps
+        returns_out[index] = total
+        reached_out[index] = terminal
+        truncated_out[index] = not terminal
+    return -1
+
+
+@numba.njit(cache=CACHE)
+def _rule_walks(
+    next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng, memory
+):  # fmt: skip
+    """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing state."""
+    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
+    lengths = np.empty(n_walks, dtype=np.int64)
+    options = np.empty(4, dtype=np.int64)
+    for walk in range(n_walks):
+        state = start
+        prev = -1
+        steps = 0
+        _start_episode(codes, memory, start)
+        while state != goal and steps <= max_steps:
+            action = _rule_action(
+                codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+                options,
+            )  # fmt: skip
+            if action < 0:
+                return lengths, state
+            prev = state
+            state = next_state[state, action]
+            _observe(codes, memory, state)
+            steps += 1
+        lengths[walk] = steps
+    return lengths, -1
+
+
+def run_fast(
+    grid: Grid,
+    config: LearnerConfig,
+    episodes: int,
+    rng: np.random.Generator,
+    rules: Rule = PAPER_RULES,
+) -> RunResult:
+    """One run, as `rsrl.model.reference.run_reference`, on the compiled loop."""
+    n_episodes = config.ep_rule + episodes
+    result = new_result(n_episodes, initial_q(grid, config))
+    rules = trial_rules(config, rules)
+    codes = as_chain(rules).codes()
+    first = 0
+    if codes is None:
+        rules = private_copy(rules)
+        for index in range(config.ep_rule):
+            result.record(index, run_episode(grid, config, result.q, rng, rules))
+        first, codes = config.ep_rule, ()
+    with signals_deferred():  # the first call compiles: see `signals_deferred`
+        failed_state = _run_episodes(
+            grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
+            np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
+            config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
+            config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
+            result.q, result.steps, result.returns, result.reached_goal, result.truncated,
+        )  # fmt: skip
+        route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
+    if failed_state >= 0:
+        _no_rule_applies(grid, failed_state)
+    check_finite(result)
+    return replace(result, route_length=int(route))
+
+
+def rule_walk_lengths(
+    grid: Grid,
+    rng: np.random.Generator,
+    n_walks: int = 1000,
+    max_steps: int | None = None,
+    rules: Rule = PAPER_RULES,
+) -> np.ndarray:
+    """Steps that rule-only walks (no learning) take from start to goal.
+
+    A walk still short of the goal after `max_steps` (default 100·L*) counts as
+    ``max_steps + 1``. These are the map statistics of docs/semantics.md.
+    """
+    cap = 100 * grid.shortest_path if max_steps is None else max_steps
+    codes = as_chain(rules).codes()
+    if codes is None:
+        return _python_walks(grid, rng, n_walks, cap, rules)
+    with signals_deferred():  # the first call compiles: see `signals_deferred`
+        lengths, failed_state = _rule_walks(
+            grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
+            np.asarray(codes, dtype=np.int64), n_walks, cap, rng,
+            new_memory(len(codes), grid.n_states),
+        )  # fmt: skip
+    if failed_state >= 0:
+        _no_rule_applies(grid, failed_state)
+    return lengths
+
+
+def _python_walks(
+    grid: Grid, rng: np.random.Generator, n_walks: int, cap: int, rules: Rule
+) -> np.ndarray:
+    rules = private_copy(rules)
+    lengths = np.empty(n_walks, dtype=np.int64)
+    for walk in range(n_walks):
+        state, prev, steps = grid.start_state, -1, 0
+        start_episode(rules, grid)
+        while state != grid.goal_state and steps <= cap:
+            action = rule_action(rules, grid, state, prev, rng)
+            prev, state = state, int(grid.next_state[state, action])
+            observe(rules, prev, action, state)
+            steps += 1
+        lengths[walk] = steps
+    return lengths
+
+
+def _no_rule_applies(grid: Grid, state: int) -> None:
+    raise RuleError(f"no rule gives an action in cell {grid.cell(state)}")

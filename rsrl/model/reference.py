@@ -1,0 +1,151 @@
+"""The plain-Python loop of the paper's Algorithm 3: the readable statement of the semantics.
+
+Semantics (docs/semantics.md), shared exactly by the fast engine in `rsrl.model.engine`:
+
+* Every episode starts at the start cell with ``prev = -1``. Each step the agent picks an
+  action, moves (a move into an obstacle or off the grid leaves it in place and is still a
+  step), is rewarded and updates
+  ``Q(s,a) <- (1-α)·Q(s,a) + α·(r + γ·max_a' Q(s',a'))`` with the max taken as 0 when `s'` is
+  the goal (terminal).
+* The step that enters the goal earns `r_goal` and ends the episode; every other step earns the
+  phase's step reward. After `max_steps` steps the episode is truncated; its last update still
+  bootstraps.
+* Shallow trials (the first `ep_rule` episodes): actions come from the rules, step reward
+  `r_rule_step`. Learning episodes: ε-greedy on Q, step reward `r_learn_step`.
+* ε-greedy draws ``u = rng.random()`` every step; if ``u < ε`` a uniformly random action
+  (blocked ones included), otherwise a greedy one, ties broken uniformly at random. Every choice
+  among ``k > 1`` candidates draws one more double (see `rsrl.model.rules.choose`).
+* Rules that keep episode memory are reset at each shallow trial's start and told every step
+  (see `rsrl.model.rules`); each run works on its own copy of them.
+* The baselines differ only in the trial policy or the initial Q-table: random-trials takes
+  uniformly random actions (blocked ones included, one draw each) in its `ep_rule` trials;
+  heuristic-init and optimistic-init start from `initial_q` (every other method from zeros).
+* After the last episode, `route_length` is the length of the greedy route of the final Q from
+  the start (`greedy_route_length`), -1 when that route never reaches the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from rsrl.model.config import LearnerConfig
+from rsrl.model.grid import Grid
+from rsrl.model.learner import (
+    NumericError,
+    RuleError,
+    RunResult,
+    check_finite,
+    initial_q,
+    new_result,
+    trial_rules,
+)
+from rsrl.model.rules import (
+    ALL_ACTIONS,
+    PAPER_RULES,
+    Rule,
+    choose,
+    observe,
+    private_copy,
+    start_episode,
+)
+
+
+def greedy_route_length(grid: Grid, q: np.ndarray) -> int:
+    """Steps of the greedy route of `q` from the start to the goal (ties: the first action).
+
+    -1 when the route never gets there: it revisits a cell (a loop, or a blocked move) or has
+    taken `grid.n_states` steps. The same route as `rsrl.execution.runs.greedy_path`.
+    """
+    state, seen = grid.start_state, {grid.start_state}
+    steps = 0
+    while state != grid.goal_state:
+        if steps >= grid.n_states:
+            return -1
+        state = int(grid.next_state[state, int(np.argmax(q[state]))])
+        steps += 1
+        if state in seen:
+            return -1
+        seen.add(state)
+    return steps
+
+
+def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
+    """An ε-greedy action on one row of Q, drawing as the module docstring says."""
+    if rng.random() < epsilon:
+        return choose(ALL_ACTIONS, rng)
+    best = max(q_row)
+    greedy = [a for a in ALL_ACTIONS if q_row[a] == best]
+    if not greedy:  # NaN compares unequal to everything
+        raise NumericError(f"a Q-value became {best}: the rewards overflow double precision")
+    return choose(greedy, rng)
+
+
+def rule_action(rules: Rule, grid: Grid, state: int, prev: int, rng: np.random.Generator) -> int:
+    """The rules' action in `state`, refusing an answer that is not an action."""
+    action = rules(grid, state, prev, rng)
+    if action not in ALL_ACTIONS:
+        raise RuleError(
+            f"rules gave {action!r} in cell {grid.cell(state)}; "
+            "allowed: 0 up, 1 down, 2 left, 3 right"
+        )
+    return int(action)
+
+
+def run_episode(
+    grid: Grid,
+    config: LearnerConfig,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    rules: Rule | None,
+) -> tuple[int, float, bool, bool]:
+    """One episode updating `q` in place; `rules` None means an ε-greedy learning episode.
+
+    Returns (steps, return, reached_goal, truncated).
+    """
+    step_reward = config.r_rule_step if rules is not None else config.r_learn_step
+    goal = grid.goal_state
+    state, prev = grid.start_state, -1
+    steps, total = 0, 0.0
+    if rules is not None:
+        start_episode(rules, grid)
+    while True:
+        if rules is not None:
+            action = rule_action(rules, grid, state, prev, rng)
+        else:
+            action = epsilon_greedy(q[state], config.epsilon, rng)
+        following = int(grid.next_state[state, action])
+        if rules is not None:
+            observe(rules, state, action, following)
+        steps += 1
+        terminal = following == goal
+        reward = config.r_goal if terminal else step_reward
+        future = 0.0 if terminal else max(q[following])
+        q[state, action] = (1.0 - config.alpha) * q[state, action] + config.alpha * (
+            reward + config.gamma * future
+        )
+        total += reward
+        prev, state = state, following
+        if terminal:
+            return steps, total, True, False
+        if steps >= config.max_steps:
+            return steps, total, False, True
+
+
+def run_reference(
+    grid: Grid,
+    config: LearnerConfig,
+    episodes: int,
+    rng: np.random.Generator,
+    rules: Rule = PAPER_RULES,
+) -> RunResult:
+    """One run: `config.ep_rule` trials (with `rules` for rsrl), then `episodes` learning ones."""
+    n_episodes = config.ep_rule + episodes
+    result = new_result(n_episodes, initial_q(grid, config))
+    rules = private_copy(trial_rules(config, rules))
+    for index in range(n_episodes):
+        phase_rules = rules if index < config.ep_rule else None
+        result.record(index, run_episode(grid, config, result.q, rng, phase_rules))
+    check_finite(result)
+    return replace(result, route_length=greedy_route_length(grid, result.q))

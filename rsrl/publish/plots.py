@@ -1,0 +1,342 @@
+"""Figures: learning curves, convergence per configuration, maps, the paper's two-panel layout.
+
+Plot functions draw on the axis they are given (``ax=None`` makes one), return it, and never read
+files or run experiments; they take the frames of `rsrl.statistics.summaries`. Colours come from
+seaborn's colour-blind palette. `save_figure` writes PNG, SVG and PDF that are byte-identical run to
+run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from string import ascii_lowercase
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from rsrl.files import atomic_write
+from rsrl.publish import style
+from rsrl.statistics.summaries import optimal_return
+
+PALETTE = style.PALETTE
+"""Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
+BAND_ALPHA = 0.25
+"""Opacity of confidence bands."""
+FIGURE_FORMATS = ("png", "svg", "pdf")
+"""Formats `save_figure` writes, in the order of the paths it returns."""
+PNG_DPI = 200
+"""Resolution of saved PNG files."""
+_SOURCE_KEY = {"png": "Source", "svg": "Source", "pdf": "Subject"}
+"""The metadata entry that names a figure's data, per format."""
+_X_LABELS = {
+    "learn_episode": "learning episode",
+    "mean_cumulative_steps": "environment steps, incl. shallow trials (mean over runs)",
+}
+
+Point = tuple[int, int]
+Label = str | Mapping[str, str]
+
+
+def _axes(ax: Axes | None) -> Axes:
+    return ax if ax is not None else plt.subplots()[1]
+
+
+def _text(value: object) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _labels(frame: pd.DataFrame, label: Label) -> dict[str, str]:
+    """Legend text per config_id, in order of appearance: a column's value or a mapping."""
+    configs = frame.drop_duplicates("config_id")
+    if isinstance(label, str):
+        return dict(zip(configs["config_id"], map(_text, configs[label]), strict=True))
+    return {config_id: label[config_id] for config_id in configs["config_id"]}
+
+
+def _legend(ax: Axes, label: Label) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        title = label if isinstance(label, str) and label != "config_id" else None
+        ax.legend(title=title, fontsize="small")
+
+
+def plot_learning_curves(
+    curves: pd.DataFrame,
+    *,
+    label: Label = "config_id",
+    x: str = "learn_episode",
+    ax: Axes | None = None,
+) -> Axes:
+    """Mean return per learning episode with its CI band, one line per configuration.
+
+    `curves` is a frame of `rsrl.statistics.summaries.learning_curves`. `label` names each line by a
+    column's value (that column then titles the legend) or by a mapping from config_id. `x` is
+    ``"learn_episode"`` or ``"mean_cumulative_steps"`` (sample efficiency in environment steps,
+    shallow trials included). The optimal return of each map present is a dashed line.
+    """
+    ax = _axes(ax)
+    labels = _labels(curves, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    for (config_id, text), colour in zip(labels.items(), colours, strict=True):
+        curve = curves[curves["config_id"] == config_id]
+        ax.plot(curve[x], curve["mean_return"], color=colour, label=text)
+        ax.fill_between(curve[x], curve["ci_low"], curve["ci_high"], color=colour, alpha=BAND_ALPHA)
+    optimal = np.unique(
+        optimal_return(curves["shortest_path"], curves["r_goal"], curves["r_learn_step"])
+    )
+    for k, value in enumerate(optimal):
+        text = "optimal return" if k == 0 else None
+        ax.axhline(value, color="0.3", linestyle="--", linewidth=1, label=text)
+    ax.set_xlabel(_X_LABELS.get(x, x))
+    ax.set_ylabel("return (mean over runs, 95% CI)")
+    _legend(ax, label)
+    return ax
+
+
+def plot_convergence(
+    summary: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+) -> Axes:
+    """Median convergence episode per configuration with its CI as error bars.
+
+    `summary` is a frame of `rsrl.statistics.summaries.config_summary`. An infinite median or bound
+    (half or more of the runs censored) is drawn at learning episodes + 1, marked by a dotted line
+    "not converged"; a censored median gets a hollow marker.
+    """
+    ax = _axes(ax)
+    labels = _labels(summary, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    cap = float(summary["learn_episodes"].max() + 1)
+    shown = summary[["median_convergence_episode", "ci_low", "ci_high"]].clip(upper=cap)
+    for k, (row, colour) in enumerate(zip(shown.itertuples(), colours, strict=True)):
+        median = row.median_convergence_episode
+        ax.errorbar(
+            [k],
+            [median],
+            yerr=[[median - row.ci_low], [row.ci_high - median]],
+            fmt="o",
+            color=colour,
+            markerfacecolor="none" if median == cap else colour,
+            capsize=4,
+        )
+    if np.isinf(summary[["median_convergence_episode", "ci_high"]].to_numpy()).any():
+        ax.axhline(cap, color="0.3", linestyle=":", linewidth=1, label="not converged")
+        ax.legend(fontsize="small")
+    ax.set_xticks(range(len(labels)), list(labels.values()))
+    if isinstance(label, str) and label != "config_id":
+        ax.set_xlabel(label)
+    ax.set_ylabel("convergence episode (median, 95% CI)")
+    return ax
+
+
+def plot_survival(
+    survival: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+) -> Axes:
+    """Kaplan–Meier curves: the fraction of runs that have not reached an endpoint yet.
+
+    `survival` has one row per configuration and event time (columns config_id, time,
+    survival, as `rsrl.publish.figures.survival_frame` builds it, starting at time 0 with survival
+    1); a curve that stays above 0 at the end has censored runs.
+    """
+    ax = _axes(ax)
+    labels = _labels(survival, label)
+    colours = sns.color_palette(PALETTE, len(labels))
+    for (config_id, text), colour in zip(labels.items(), colours, strict=True):
+        curve = survival[survival["config_id"] == config_id]
+        ax.step(curve["time"], curve["survival"], where="post", color=colour, label=text)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("learning episode")
+    ax.set_ylabel("runs not yet at the endpoint (Kaplan–Meier)")
+    _legend(ax, label)
+    return ax
+
+
+VERDICT_COLOURS = {"reproduced": "#0072b2", "inconclusive": "#bbbbbb", "contradicted": "#d55e00"}
+"""Colours of the three verdicts (colour-blind safe: blue, grey, vermilion)."""
+
+
+def plot_verdicts(
+    table: pd.DataFrame, *, rows: Sequence[str], columns: Sequence[str], ax: Axes | None = None
+) -> Axes:
+    """A grid of verdicts: a row per claim row (`rows` columns joined), a column per `columns`.
+
+    `table` holds verdict texts in `columns` (e.g. the tolerance columns of a sensitivity
+    table); each cell is coloured by its verdict and named in the legend.
+    """
+    ax = _axes(ax)
+    names = list(VERDICT_COLOURS)
+    codes = table[list(columns)].apply(lambda column: column.map(names.index)).to_numpy(float)
+    ax.imshow(codes, cmap=ListedColormap(list(VERDICT_COLOURS.values())), vmin=0, vmax=2,
+              aspect="auto", interpolation="nearest")  # fmt: skip
+    labels = table[list(rows)].astype(str).agg(" · ".join, axis=1)
+    ax.set_yticks(range(len(table)), list(labels), fontsize="small")
+    ax.set_xticks(range(len(columns)), list(columns))
+    for name, colour in VERDICT_COLOURS.items():
+        ax.plot([], [], "s", color=colour, label=name)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    return ax
+
+
+def plot_map(
+    blocked: np.ndarray,
+    start: Point,
+    goal: Point,
+    paths: Mapping[str, Sequence[Point]] | None = None,
+    *,
+    ax: Axes | None = None,
+) -> Axes:
+    """A grid map: obstacles dark, origin lower-left (y up), start red and goal green dots.
+
+    `blocked[y, x]` is True for obstacles; `start`, `goal` and the cells of each path in `paths`
+    (drawn as lines through cell centres, named in the legend) are (x, y).
+    """
+    ax = _axes(ax)
+    paths = dict(paths or {})
+    height, width = blocked.shape
+    ax.imshow(
+        np.asarray(blocked, dtype=int),
+        origin="lower",
+        cmap=ListedColormap(["white", "0.2"]),
+        vmin=0,
+        vmax=1,
+        extent=(-0.5, width - 0.5, -0.5, height - 0.5),
+        interpolation="nearest",
+    )
+    for (name, path), colour in zip(
+        paths.items(), sns.color_palette(PALETTE, len(paths)), strict=True
+    ):
+        cells = np.asarray(path, dtype=float).reshape(-1, 2)
+        ax.plot(cells[:, 0], cells[:, 1], color=colour, linewidth=2, label=name)
+    ax.plot([start[0]], [start[1]], "o", color="red", markersize=8, label="start")
+    ax.plot([goal[0]], [goal[1]], "o", color="green", markersize=8, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.5, width - 0.5)
+    ax.set_ylim(-0.5, height - 0.5)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2 + len(paths))
+    return ax
+
+
+def panel_figure(
+    frame: pd.DataFrame,
+    plot: Callable[..., Axes] = plot_learning_curves,
+    *,
+    panels: Sequence[str] | None = None,
+    panel_size: tuple[float, float] = (6.0, 4.5),
+    **kwargs: object,
+) -> Figure:
+    """One panel per map, titled "(a) NAME", "(b) NAME", ..., side by side.
+
+    The panels are the maps present in `frame`, in order of appearance (or `panels`); each is
+    ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. `plot_learning_curves` on
+    curves or `plot_convergence` on a summary. No panel is drawn for a map without rows.
+    """
+    names = list(dict.fromkeys(frame["map"])) if panels is None else list(panels)
+    names = [name for name in names if (frame["map"] == name).any()]
+    if not names:
+        raise ValueError("nothing to draw: the frame has no rows")
+    width, height = panel_size
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(width * len(names), height), layout="constrained", squeeze=False
+    )
+    for letter, panel, name in zip(panel_letters(), axes[0], names, strict=False):
+        plot(frame[frame["map"] == name], ax=panel, **kwargs)
+        panel.set_title(f"({letter}) {name}")
+    return fig
+
+
+def panel_letters() -> Iterator[str]:
+    """a, b, ..., z, aa, ab, ...: a letter for any number of panels."""
+    yield from ascii_lowercase
+    for first in ascii_lowercase:
+        for second in ascii_lowercase:
+            yield first + second
+
+
+def plot_heatmap(
+    summary: pd.DataFrame,
+    *,
+    x: str,
+    y: str,
+    value: str = "median_convergence_episode",
+    x_label: str | None = None,
+    y_label: str | None = None,
+    ax: Axes | None = None,
+) -> Axes:
+    """`value` of each configuration on a grid of two swept parameters, annotated.
+
+    `summary` has one row per configuration (e.g. `rsrl.statistics.summaries.config_summary`) with
+    columns `x`, `y` and `value`. An infinite value (half or more of the runs censored) is shown as
+    "not conv." on a hatched cell; the colour scale covers the finite values.
+    """
+    ax = _axes(ax)
+    grid = summary.pivot_table(index=y, columns=x, values=value, aggfunc="first")
+    grid = grid.sort_index().sort_index(axis=1)
+    values = grid.to_numpy(dtype=float)
+    finite = np.where(np.isfinite(values), values, np.nan)
+    image = ax.imshow(finite, origin="lower", cmap="viridis_r", aspect="auto")
+    ax.figure.colorbar(image, ax=ax, label=value.replace("_", " "))
+    low, high = np.nanmin(finite, initial=np.inf), np.nanmax(finite, initial=-np.inf)
+    for (row, column), number in np.ndenumerate(values):
+        text = "not conv." if np.isinf(number) else "–" if np.isnan(number) else f"{number:g}"
+        dark = np.isfinite(number) and high > low and (number - low) / (high - low) > 0.6
+        if np.isinf(number):
+            ax.add_patch(
+                plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="//", lw=0)
+            )
+        colour = "white" if dark else "0.1"
+        ax.text(column, row, text, ha="center", va="center", fontsize="small", color=colour)
+    ax.set_xticks(range(grid.shape[1]), [_text(v) for v in grid.columns])
+    ax.set_yticks(range(grid.shape[0]), [_text(v) for v in grid.index])
+    ax.set_xlabel(x_label or x)
+    ax.set_ylabel(y_label or y)
+    return ax
+
+
+def save_figure(
+    fig: Figure,
+    directory: Path | str,
+    stem: str,
+    *,
+    width: str | float | None = None,
+    source: str | None = None,
+) -> tuple[Path, ...]:
+    """Write `fig` as `directory/stem`.png, .svg and .pdf; return the paths in that order.
+
+    Saved in the journal style's settings (`rsrl.publish.style`: TrueType fonts in PDF, text as text
+    in SVG). With `width` (``"column"``, ``"page"`` or inches) the figure is resized to it, aspect
+    kept, and the page is exactly that wide; without, the page is cropped to what is drawn. `source`
+    (the data the figure shows) goes into each file's metadata. Output is deterministic (no dates, a
+    fixed SVG id salt) and each file is written atomically with mode 0644, so an interrupted save
+    never leaves a partial figure.
+    """
+    if width is not None:
+        inches, height = fig.get_size_inches()
+        fig.set_size_inches(style.figure_size(width, height / inches))
+        if fig.get_layout_engine() is None:
+            fig.set_layout_engine("constrained")
+    paths = []
+    with mpl.rc_context(dict(style.SAVE_RC)):
+        for fmt in FIGURE_FORMATS:
+            metadata = dict(style.SAVE_METADATA[fmt])
+            if source:
+                metadata[_SOURCE_KEY[fmt]] = source
+            write = partial(
+                fig.savefig,
+                format=fmt,
+                dpi=PNG_DPI,
+                metadata=metadata,
+                bbox_inches="tight" if width is None else None,
+            )
+            paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
+    return tuple(paths)

@@ -1,0 +1,582 @@
+"""Convergence, intervals and paired comparisons: pure functions on tidy episode tables.
+
+The input is an episode table (docs/semantics.md, "Results"): one row per configuration, run and
+episode, with `config_id` and `shortest_path` (L*). `run_convergence` reduces it to a run table,
+one row per (configuration, seed); summaries, paired comparisons and claims
+(`rsrl.statistics.claims`) work on that. Learning episodes are numbered ``e = episode - ep_rule``
+(1-based within the learning phase).
+
+Intervals are percentile bootstraps over runs with a generator built from an explicit `seed`; each
+call starts a fresh generator, so a configuration's interval does not depend on which other
+configurations share its table. Nothing here reads files or runs experiments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from itertools import pairwise
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike
+
+from rsrl.model.config import PARAMETERS as LEARNER_PARAMETERS
+from rsrl.statistics import endpoints
+
+PARAMETERS: tuple[str, ...] = (
+    "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
+)  # fmt: skip
+"""The learner parameters every episode table has (the data contract); the others
+(`max_steps`, `rules`, ...) are carried along when present."""
+
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "experiment", "config_id", "map", "method", *PARAMETERS, "seed", "episode", "phase", "steps",
+    "return", "reached_goal", "shortest_path",
+)  # fmt: skip
+"""Columns an episode table must have for the analysis."""
+
+CONVERGENCE_WINDOW = 10
+"""Consecutive learning episodes that must all be near-optimal for a run to count as converged."""
+CONVERGENCE_TOLERANCE = 1.1
+"""A near-optimal episode reaches the goal in at most ``ceil(CONVERGENCE_TOLERANCE * L*)`` steps."""
+FINAL_EPISODES = 50
+"""The last learning episodes whose mean return is a run's final return."""
+N_BOOTSTRAP = 2000
+"""Bootstrap replicates per interval."""
+CONFIDENCE = 0.95
+"""Level of every confidence interval."""
+
+_CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
+_OPTIONAL_COLUMNS = tuple(
+    name for name in LEARNER_PARAMETERS if name not in PARAMETERS and name != "method"
+)
+Statistic = Literal["mean", "median"]
+PER_RUN_COLUMNS = ("final_route_length",)
+"""Columns of an episode table that hold one value per run (repeated on its rows)."""
+
+
+def optimal_return(
+    shortest_path: ArrayLike, r_goal: ArrayLike, r_learn_step: ArrayLike
+) -> np.ndarray | np.float64:
+    """The best learning-phase return: L*−1 step rewards, then `r_goal` on the goal step.
+
+    Works on scalars and arrays alike.
+    """
+    return r_goal + (np.asarray(shortest_path) - 1) * r_learn_step
+
+
+def convergence_threshold(
+    shortest_path: ArrayLike, tolerance: float = CONVERGENCE_TOLERANCE
+) -> np.ndarray | np.int64:
+    """``ceil(tolerance * L*)``, the most steps a near-optimal episode may take.
+
+    The product is rounded to 9 decimals first, so float error (1.1 * 30 = 33.000000000000004)
+    cannot add a step.
+    """
+    return np.ceil(np.round(np.multiply(tolerance, shortest_path), 9)).astype(np.int64)
+
+
+def bootstrap_ci(
+    values: ArrayLike,
+    *,
+    statistic: Statistic = "mean",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(estimate, low, high) of `statistic` over axis 0 of `values`, by percentile bootstrap.
+
+    `values` has shape (n_runs,) or (n_runs, n_points). Each replicate draws n_runs run indices
+    with replacement once and reuses them for every point, so a curve's band resamples whole runs.
+    The results have shape ``values.shape[1:]``. With ``statistic="median"`` values may be +inf
+    (censored runs); percentiles are order statistics (`_percentiles`), so an infinite bound is
+    reported as inf, never as NaN. The mean needs finite values.
+    """
+    values = np.asarray(values, dtype=float)
+    n = values.shape[0]
+    if n == 0:
+        raise ValueError("bootstrap_ci needs at least one run")
+    indices = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    if statistic == "mean":
+        offsets = indices + n * np.arange(n_boot)[:, None]
+        counts = np.bincount(offsets.ravel(), minlength=n_boot * n).reshape(n_boot, n)
+        replicates = (counts @ values.reshape(n, -1) / n).reshape(n_boot, *values.shape[1:])
+        estimate = values.mean(axis=0)
+    elif statistic == "median":
+        replicates = np.median(values[indices], axis=1)
+        estimate = np.median(values, axis=0)
+    else:
+        raise ValueError(f"statistic = {statistic!r} is unknown; allowed: mean, median")
+    low, high = _percentiles(replicates, confidence)
+    return estimate, low, high
+
+
+def _percentiles(replicates: np.ndarray, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The two-sided `confidence` percentiles over axis 0 by the inverted empirical CDF.
+
+    The q-percentile is the order statistic x_(k), k = ceil(n·q) (n·q rounded to 9 decimals
+    first, against float error): an observed value, so inf stays inf. One sort serves both.
+    """
+    n = len(replicates)
+    tail = (1 - confidence) / 2
+    k = np.ceil(np.round(n * np.array([tail, 1 - tail]), 9)).astype(np.int64) - 1
+    ordered = np.sort(replicates, axis=0)
+    return ordered[max(k[0], 0)], ordered[min(k[1], n - 1)]
+
+
+@dataclass(frozen=True)
+class _Learning:
+    """An episode table sorted by run and episode, reduced to its learning-phase arrays."""
+
+    runs: pd.DataFrame
+    """One row per run (configuration columns and seed), in config order then seed."""
+    run: np.ndarray
+    """Run index (row of `runs`) of each learning episode."""
+    episode: np.ndarray
+    """Learning-episode index e (1-based, contiguous within each run)."""
+    steps: np.ndarray
+    returns: np.ndarray
+    reached: np.ndarray
+    first: np.ndarray
+    """Offset of each run's first learning episode; ``first[r + 1] - first[r]`` is its count."""
+    rule_steps: np.ndarray
+    """Environment steps of each run's rule phase."""
+
+
+def _learning(episodes: pd.DataFrame) -> _Learning:
+    """Validate and sort `episodes` (configurations in `_CONFIG_ORDER`, then seed, episode)."""
+    missing = [column for column in REQUIRED_COLUMNS if column not in episodes.columns]
+    if missing:
+        raise ValueError(f"the episode table lacks the columns: {', '.join(missing)}")
+    codes, uniques = pd.factorize(episodes["config_id"])
+    first_row = np.empty(len(uniques), dtype=np.int64)
+    first_row[codes[::-1]] = np.arange(len(codes))[::-1]  # each configuration's first row
+    optional = [column for column in _OPTIONAL_COLUMNS if column in episodes]
+    meta = ["experiment", "config_id", "map", "method", *PARAMETERS, *optional, "shortest_path"]
+    configs = episodes[meta].iloc[first_row].reset_index(drop=True)
+    rank = np.argsort(configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy())
+    config = rank[codes]
+    seed = episodes["seed"].to_numpy(np.int64)
+    episode = episodes["episode"].to_numpy(np.int64)
+    order = np.lexsort((episode, seed, config))
+    config, seed = config[order], seed[order]
+    new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
+    run = np.cumsum(new_run) - 1
+    n_runs = int(run[-1]) + 1 if len(run) else 0
+    per_run = [column for column in PER_RUN_COLUMNS if column in episodes]
+    runs = episodes[[*meta, "seed", *per_run]].iloc[order[new_run]].reset_index(drop=True)
+
+    steps = episodes["steps"].to_numpy(np.int64)[order]
+    learn = (episodes["phase"] == "learn").to_numpy()[order]
+    rule_steps = np.bincount(run[~learn], weights=steps[~learn], minlength=n_runs).astype(np.int64)
+    run = run[learn]
+    learn_episode = (episode - episodes["ep_rule"].to_numpy(np.int64))[order][learn]
+    counts = np.bincount(run, minlength=n_runs)
+    first = np.concatenate(([0], np.cumsum(counts)))
+    if np.any(learn_episode != np.arange(len(run)) - first[run] + 1):
+        raise ValueError(
+            "learning episodes (episode - ep_rule) must run 1, 2, ... without gaps or repeats "
+            "in every (config_id, seed)"
+        )
+    return _Learning(
+        runs=runs,
+        run=run,
+        episode=learn_episode,
+        steps=steps[learn],
+        returns=episodes["return"].to_numpy(float)[order][learn],
+        reached=episodes["reached_goal"].to_numpy(bool)[order][learn],
+        first=first,
+        rule_steps=rule_steps,
+    )
+
+
+def run_convergence(
+    episodes: pd.DataFrame,
+    *,
+    window: int = CONVERGENCE_WINDOW,
+    tolerance: float = CONVERGENCE_TOLERANCE,
+    last: int = FINAL_EPISODES,
+) -> pd.DataFrame:
+    """The run table: one row per (config_id, seed) of an episode table, censored runs kept.
+
+    A run converges at the first learning episode e such that episodes e … e+window−1 each reach
+    the goal in at most ``convergence_threshold(L*, tolerance)`` steps (docs/statistics.md);
+    what happens after that window does not matter. Columns, besides the configuration and `seed`:
+
+    - `converged` (bool); `convergence_episode` e (float, NaN when censored);
+    - `steps_to_convergence`: environment steps paid before the run is converged, i.e. the whole
+      rule phase plus learning episodes 1 … e−1 (NaN when censored);
+    - `settled` (bool), `settling_episode` (the second endpoint: the same window test against
+      the run's own final plateau, `rsrl.statistics.endpoints.settling_episode`, with `last` as its
+      tail) and `steps_to_settling`, as for convergence;
+    - `rule_steps`, `total_steps` (rule phase plus all learning episodes), `learn_episodes`;
+    - `mean_return` over all learning episodes and `final_return` over the last `last` (all of
+      them when the run has fewer);
+    - when the table has `final_route_length`, `route_excess`: the final greedy route's steps
+      beyond L* (+inf when it does not reach the goal).
+    """
+    if window < 1:
+        raise ValueError(f"window = {window} must be at least 1")
+    data = _learning(episodes)
+    n_runs = len(data.runs)
+    threshold = convergence_threshold(data.runs["shortest_path"].to_numpy(), tolerance)
+    near_optimal = data.reached & (data.steps <= threshold[data.run])
+    hits = np.concatenate(([0], np.cumsum(near_optimal)))
+    start = np.arange(max(len(near_optimal) - window + 1, 0))
+    full = (hits[start + window] - hits[start] == window) & (
+        data.run[start] == data.run[start + window - 1]
+    )
+    windows = np.flatnonzero(full)
+    earliest = windows[np.diff(data.run[windows], prepend=-1) != 0]
+    converged_runs = data.run[earliest]
+    prefix = np.concatenate(([0], np.cumsum(data.steps)))
+
+    convergence_episode = np.full(n_runs, np.nan)
+    convergence_episode[converged_runs] = data.episode[earliest]
+    steps_to_convergence = np.full(n_runs, np.nan)
+    steps_to_convergence[converged_runs] = (
+        data.rule_steps[converged_runs] + prefix[earliest] - prefix[data.first[converged_runs]]
+    )
+    learn_episodes = np.diff(data.first)
+    settling_episode = _settling(data, learn_episodes, window, tolerance, last)
+    settled_runs = np.flatnonzero(~np.isnan(settling_episode))
+    steps_to_settling = np.full(n_runs, np.nan)
+    settle_at = data.first[settled_runs] + settling_episode[settled_runs].astype(np.int64) - 1
+    steps_to_settling[settled_runs] = (
+        data.rule_steps[settled_runs] + prefix[settle_at] - prefix[data.first[settled_runs]]
+    )
+    tail = data.episode > learn_episodes[data.run] - last
+    with np.errstate(invalid="ignore"):
+        mean_return = np.bincount(data.run, data.returns, n_runs) / learn_episodes
+        final_return = np.bincount(data.run[tail], data.returns[tail], n_runs) / np.minimum(
+            learn_episodes, last
+        )
+    extra = {}
+    if "final_route_length" in data.runs:
+        extra["route_excess"] = endpoints.route_excess(
+            data.runs["final_route_length"].to_numpy(np.int64),
+            data.runs["shortest_path"].to_numpy(np.int64),
+        )
+    return data.runs.assign(
+        converged=~np.isnan(convergence_episode),
+        convergence_episode=convergence_episode,
+        steps_to_convergence=steps_to_convergence,
+        settled=~np.isnan(settling_episode),
+        settling_episode=settling_episode,
+        steps_to_settling=steps_to_settling,
+        rule_steps=data.rule_steps,
+        total_steps=data.rule_steps + prefix[data.first[1:]] - prefix[data.first[:-1]],
+        learn_episodes=learn_episodes,
+        mean_return=mean_return,
+        final_return=final_return,
+        **extra,
+    )
+
+
+def _settling(
+    data: _Learning, lengths: np.ndarray, window: int, tolerance: float, tail: int
+) -> np.ndarray:
+    """The settling episode of every run, computed on blocks of runs of equal length."""
+    settling = np.full(len(lengths), np.nan)
+    for length in np.unique(lengths):
+        runs = np.flatnonzero(lengths == length)
+        if length == 0:
+            continue
+        rows = data.first[runs][:, None] + np.arange(length)
+        settling[runs] = endpoints.settling_episode(
+            data.steps[rows], data.reached[rows], window=window, tail=tail, tolerance=tolerance
+        )
+    return settling
+
+
+def learning_curves(
+    episodes: pd.DataFrame,
+    *,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Mean return per learning episode per configuration, with a bootstrap CI over runs.
+
+    One row per (config_id, learn_episode) with the configuration columns, `runs`,
+    `mean_return`, `ci_low`, `ci_high`, and `mean_cumulative_steps`: the mean over runs of the
+    environment steps taken by the end of that learning episode, rule phase included. Plotting
+    `mean_return` against `mean_cumulative_steps` shows sample efficiency in environment steps,
+    so the shallow trials' cost is visible. Every run of a configuration must have the
+    same number of learning episodes.
+    """
+    data = _learning(episodes)
+    prefix = np.concatenate(([0], np.cumsum(data.steps)))
+    cumulative = data.rule_steps[data.run] + prefix[1:] - prefix[data.first[data.run]]
+    config_ids = data.runs["config_id"].to_numpy()
+    bounds = np.flatnonzero(np.concatenate(([True], config_ids[1:] != config_ids[:-1], [True])))
+    blocks = []
+    for first_run, end_run in pairwise(bounds):
+        lengths = np.diff(data.first[first_run : end_run + 1])
+        if np.any(lengths != lengths[0]):
+            raise ValueError(f"runs of {config_ids[first_run]!r} differ in learning episodes")
+        n_runs, length = end_run - first_run, int(lengths[0])
+        rows = slice(data.first[first_run], data.first[end_run])
+        mean, low, high = bootstrap_ci(
+            data.returns[rows].reshape(n_runs, length),
+            n_boot=n_boot,
+            confidence=confidence,
+            seed=seed,
+        )
+        blocks.append(
+            pd.DataFrame(
+                {
+                    "config": first_run,
+                    "learn_episode": np.arange(1, length + 1),
+                    "runs": n_runs,
+                    "mean_return": mean,
+                    "ci_low": low,
+                    "ci_high": high,
+                    "mean_cumulative_steps": cumulative[rows].reshape(n_runs, length).mean(0),
+                }
+            )
+        )
+    curves = pd.concat(blocks, ignore_index=True)
+    configs = data.runs.drop(columns="seed").iloc[curves.pop("config")].reset_index(drop=True)
+    return pd.concat([configs, curves], axis=1)
+
+
+def config_columns(runs: pd.DataFrame) -> list[str]:
+    """The configuration columns of a run table: those before `seed`."""
+    return list(runs.columns[: runs.columns.get_loc("seed")])
+
+
+def _with_infinity(runs: pd.DataFrame, metric: str) -> np.ndarray:
+    """`metric` of each run with censored runs (not converged, or not settled) as +inf."""
+    reached = runs["settled" if "settling" in metric else "converged"]
+    return np.where(reached, runs[metric].to_numpy(float), np.inf)
+
+
+def config_summary(
+    runs: pd.DataFrame,
+    *,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """One row per configuration of a run table (from `run_convergence`), in its order.
+
+    Censored runs count as converging at +inf, so `median_convergence_episode` is finite only
+    while more than half the runs converged and is inf otherwise; `ci_low`/`ci_high` (its
+    bootstrap CI) may likewise be inf. Also `runs`, `converged_fraction`,
+    `median_steps_to_convergence` (same convention), `mean_rule_steps`, `mean_return` (all
+    learning episodes), `final_return` (the last ones) and the map's `optimal_return`; the
+    settling endpoint's `settled_fraction`, `median_settling_episode` with its CI
+    (`settling_ci_low`, `settling_ci_high`) and `median_steps_to_settling`; and, when the run
+    table has it, the final greedy route's `median_route_excess` and `optimal_route_fraction`
+    (runs whose final route is a shortest path).
+    """
+    rows = []
+    boot = {"statistic": "median", "n_boot": n_boot, "confidence": confidence, "seed": seed}
+    for _, group in runs.groupby("config_id", sort=False):
+        median, low, high = bootstrap_ci(_with_infinity(group, "convergence_episode"), **boot)
+        head = group.iloc[0]
+        settling = {}
+        if "settling_episode" in group:
+            s_median, s_low, s_high = bootstrap_ci(
+                _with_infinity(group, "settling_episode"), **boot
+            )
+            settling = {
+                "settled_fraction": group["settled"].mean(),
+                "median_settling_episode": s_median,
+                "settling_ci_low": s_low,
+                "settling_ci_high": s_high,
+                "median_steps_to_settling": np.median(_with_infinity(group, "steps_to_settling")),
+            }
+        if "route_excess" in group:
+            settling["median_route_excess"] = float(np.median(group["route_excess"]))
+            settling["optimal_route_fraction"] = float((group["route_excess"] == 0).mean())
+        rows.append(
+            {
+                **head[config_columns(group)].to_dict(),
+                "runs": len(group),
+                "learn_episodes": int(group["learn_episodes"].max()),
+                "converged_fraction": group["converged"].mean(),
+                "median_convergence_episode": median,
+                "ci_low": low,
+                "ci_high": high,
+                "median_steps_to_convergence": np.median(
+                    _with_infinity(group, "steps_to_convergence")
+                ),
+                "mean_rule_steps": group["rule_steps"].mean(),
+                "mean_return": group["mean_return"].mean(),
+                "final_return": group["final_return"].mean(),
+                "optimal_return": optimal_return(
+                    head["shortest_path"], head["r_goal"], head["r_learn_step"]
+                ).item(),
+                "mean_total_steps": group["total_steps"].mean(),
+                **settling,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def swept_parameters(configs: pd.DataFrame) -> list[str]:
+    """The columns that vary across `configs` (rows of one experiment and map).
+
+    ``["method"]`` when the method varies (a Q-learning baseline differs in `ep_rule` by
+    definition), otherwise the varying learner parameters, in declaration order.
+    """
+    if configs["method"].nunique() > 1:
+        return ["method"]
+    present = [name for name in LEARNER_PARAMETERS if name in configs and name != "method"]
+    return [name for name in present if configs[name].nunique() > 1]
+
+
+def convergence_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The paper-ready convergence table of a `config_summary`, one row per configuration.
+
+    Columns: experiment, config_id, map, method, parameter (the swept one, see
+    `swept_parameters`; names joined by ", " when several vary), value (that parameter's value;
+    joined text when several), runs, converged_fraction, median_convergence_episode, ci_low,
+    ci_high, final_return, then the settling endpoint's, the final route's and the mean
+    environment steps per run (`SECOND_ENDPOINT_COLUMNS`) where present.
+    """
+    parts = []
+    for _, group in summary.groupby(["experiment", "map"], sort=False):
+        names = swept_parameters(group)
+        if len(names) == 1:
+            value = group[names[0]]
+        else:
+            value = group[names].astype(str).agg(", ".join, axis=1) if names else None
+        parts.append(group.assign(parameter=", ".join(names), value=value))
+    table = pd.concat(parts) if parts else summary.assign(parameter=None, value=None)
+    columns = ["experiment", "config_id", "map", "method", "parameter", "value", "runs"]
+    columns += ["converged_fraction", "median_convergence_episode", "ci_low", "ci_high"]
+    columns += ["final_return"]
+    columns += [c for c in SECOND_ENDPOINT_COLUMNS if c in table]
+    return table[columns].reset_index(drop=True)
+
+
+SECOND_ENDPOINT_COLUMNS = (
+    "settled_fraction", "median_settling_episode", "settling_ci_low", "settling_ci_high",
+    "median_route_excess", "optimal_route_fraction", "mean_total_steps",
+)  # fmt: skip
+"""What `convergence_table` adds after the near-optimal columns, when the summary has it."""
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """`statistic` of treatment − control over the seeds both configurations ran (run i − run i).
+
+    Censored runs enter as the least value they could take: `learn_episodes` + 1 for
+    `convergence_episode`, and the run's `total_steps` for `steps_to_convergence`. The
+    `*_censored` counts say how many paired runs that concerns.
+    """
+
+    treatment: str
+    control: str
+    metric: str
+    statistic: str
+    pairs: int
+    treatment_censored: int
+    control_censored: int
+    estimate: float
+    ci_low: float
+    ci_high: float
+
+    def __str__(self) -> str:
+        return (
+            f"{self.statistic} paired difference {self.estimate:g} "
+            f"[CI {self.ci_low:g}, {self.ci_high:g}] over {self.pairs} seeds"
+        )
+
+
+def _paired_values(runs: pd.DataFrame, metric: str) -> pd.Series:
+    """`metric` per seed, censored runs replaced by their lower bound (see PairedDifference)."""
+    values = runs[metric].to_numpy(float)
+    if metric == "convergence_episode":
+        values = np.where(runs["converged"], values, runs["learn_episodes"] + 1)
+    elif metric == "steps_to_convergence":
+        values = np.where(runs["converged"], values, runs["total_steps"])
+    return pd.Series(values, index=runs["seed"].to_numpy())
+
+
+def paired_difference(
+    runs: pd.DataFrame,
+    treatment: str,
+    control: str,
+    *,
+    metric: str = "convergence_episode",
+    statistic: Statistic = "median",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> PairedDifference:
+    """Paired difference of `metric` between two configurations (by `config_id`) of a run table."""
+    arms = {name: runs[runs["config_id"] == name] for name in (treatment, control)}
+    for name, arm in arms.items():
+        if arm.empty:
+            raise ValueError(f"the run table has no runs of configuration {name!r}")
+    a, b = (_paired_values(arms[name], metric) for name in (treatment, control))
+    seeds = a.index.intersection(b.index).sort_values()
+    if seeds.empty:
+        raise ValueError(f"{treatment!r} and {control!r} share no seeds")
+    estimate, low, high = bootstrap_ci(
+        a[seeds].to_numpy() - b[seeds].to_numpy(),
+        statistic=statistic,
+        n_boot=n_boot,
+        confidence=confidence,
+        seed=seed,
+    )
+    censored = {
+        name: int((~arm.set_index("seed").loc[seeds, "converged"]).sum())
+        for name, arm in arms.items()
+    }
+    return PairedDifference(
+        treatment=treatment,
+        control=control,
+        metric=metric,
+        statistic=statistic,
+        pairs=len(seeds),
+        treatment_censored=censored[treatment],
+        control_censored=censored[control],
+        estimate=float(estimate),
+        ci_low=float(low),
+        ci_high=float(high),
+    )
+
+
+def method_comparison(
+    runs: pd.DataFrame,
+    *,
+    treatment: str = "rsrl",
+    control: str = "qlearning",
+    metrics: tuple[str, ...] = ("convergence_episode", "steps_to_convergence"),
+    statistic: Statistic = "median",
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Paired differences treatment − control method within each experiment and map.
+
+    Every `treatment` configuration is paired with every `control` one of the same experiment
+    and map, on each of `metrics`; one row per pair and metric, with experiment, map and the
+    `PairedDifference` fields.
+    """
+    rows = []
+    for (experiment, map_name), group in runs.groupby(["experiment", "map"], sort=False):
+        ids = {
+            m: group.loc[group["method"] == m, "config_id"].unique() for m in (treatment, control)
+        }
+        for a in ids[treatment]:
+            for b in ids[control]:
+                for metric in metrics:
+                    difference = paired_difference(
+                        group,
+                        a,
+                        b,
+                        metric=metric,
+                        statistic=statistic,
+                        n_boot=n_boot,
+                        confidence=confidence,
+                        seed=seed,
+                    )
+                    rows.append({"experiment": experiment, "map": map_name, **asdict(difference)})
+    return pd.DataFrame(rows)
