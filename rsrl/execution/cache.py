@@ -35,7 +35,7 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "shape": list(grid.obstacles.shape),
         "start": list(grid.start),
         "goal": list(grid.goal),
-        "learner": learner.to_dict(),
+        "learner": learner.identity(),
         "rules": rules_identity(learner.rules),
         "root_seed": root_seed,
         "episodes": episodes,
@@ -82,7 +82,7 @@ def unit_label(key: str, seeds: range, n_episodes: int, learner: LearnerConfig) 
         "key": key,
         "seeds": [seeds.start, seeds.stop],
         "episodes": n_episodes,
-        "learner": learner.to_dict(),
+        "learner": learner.identity(),
     }
     return json.dumps(label, sort_keys=True)
 

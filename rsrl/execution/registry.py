@@ -33,6 +33,7 @@ from rsrl.limits import InputError, read_text
 from rsrl.model.config import (
     FIELD_NAMES,
     MAX_SEEDS,
+    PARAMETER_DEFAULTS,
     RULE_PHASE_METHODS,
     ConfigError,
     LearnerConfig,
@@ -420,9 +421,12 @@ def select(experiments: Mapping[str, Experiment], names: Iterable[str]) -> list[
 def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Experiment:
     """One configuration as an experiment, as `rsrl run --map` and `rsrl.run` make it.
 
-    Named ``MAP_METHOD`` unless `name` is given; its configuration id is ``NAME/MAP/METHOD``.
+    Named ``MAP_METHOD`` (``MAP_METHOD_LEARNER`` for a learner other than Q-learning) unless
+    `name` is given; its configuration id is ``NAME/MAP/METHOD``.
     """
-    name = f"{grid.name}_{learner.method}" if name is None else name
+    if name is None:
+        other = "" if learner.learner == PARAMETER_DEFAULTS["learner"] else f"_{learner.learner}"
+        name = f"{grid.name}_{learner.method}{other}"
     if not EXPERIMENT_NAME.fullmatch(name) or name == "all":
         raise RegistryError(
             f"name = {name!r}: letters, digits, '_', '-' or '.', starting with a letter or "

@@ -33,6 +33,20 @@ RULE_PHASE_METHODS: tuple[str, ...] = ("rsrl", "random-trials")
 random-trials); the others have ep_rule 0."""
 METHOD_FIELDS = {"heuristic_scale": "heuristic-init", "q_init": "optimistic-init"}
 """Parameters that only one method uses: any other method refuses a value but the default."""
+Learner = Literal["q-learning", "sarsa", "expected-sarsa", "double-q"]
+LEARNERS: tuple[str, ...] = ("q-learning", "sarsa", "expected-sarsa", "double-q")
+LEARNER_NAMES = {
+    "q-learning": "Q-learning",
+    "sarsa": "SARSA",
+    "expected-sarsa": "Expected SARSA",
+    "double-q": "Double Q-learning",
+}
+"""How each learner is named in figures and tables."""
+CHOICE_NAMES = {"method": METHOD_NAMES, "learner": LEARNER_NAMES}
+"""The reading names of the parameters whose values are names."""
+LATER_PARAMETERS = ("learner",)
+"""Parameters added after results were first cached: at their default they are left out of a
+configuration's `identity`, so every result cached before they existed keeps its key."""
 
 MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
@@ -130,8 +144,8 @@ class Parameter:
 
     def label(self, value: Any) -> str:
         """Legend text for one value: ``α = 0.4``, ``RSRL``."""
-        if self.name == "method":
-            return METHOD_NAMES.get(value, str(value))
+        if self.name in CHOICE_NAMES:
+            return CHOICE_NAMES[self.name].get(value, str(value))
         if self.kind is str:
             return f"{self.symbol}: {value}"
         return f"{self.symbol} = {_number(value)}"
@@ -155,7 +169,10 @@ class LearnerConfig:
     `r_learn_step`. Q-learning is the same learner with ``ep_rule = 0``. The baselines:
     random-trials replaces the rules by uniform random actions (the same amount of prior
     experience without the rules' knowledge); heuristic-init and optimistic-init are Q-learning
-    from another initial Q-table (see `rsrl.model.learner.initial_q`).
+    from another initial Q-table (see `rsrl.model.learner.initial_q`). `learner` is the backup
+    after each step, whatever the method: Q-learning (the paper's), SARSA, Expected SARSA or
+    Double Q-learning (docs/semantics.md); each runs with the rule phase (rsrl) or without
+    (qlearning), so ``method = "qlearning", learner = "sarsa"`` is plain SARSA.
     """
 
     method: Method = _declare(
@@ -198,6 +215,12 @@ class LearnerConfig:
         help="behaviour rules of the shallow trials: paper, wall-follow, tabu, or an import "
         "path module:attribute",
     )  # fmt: skip
+    learner: Learner = _declare(
+        "q-learning", symbol="learner", kind=str, choices=LEARNERS,
+        help="the update after each step: q-learning (max over the next state's actions), sarsa "
+        "(the next action taken), expected-sarsa (the expectation under the ε-greedy policy) or "
+        "double-q (two tables, a fair coin per update, acting on their sum)",
+    )  # fmt: skip
     heuristic_scale: float = _declare(
         1.0, symbol="κ", kind=float, low=0.0,
         help="heuristic-init only: Q0(s, a) = -κ × Manhattan distance to the goal from the cell "
@@ -218,7 +241,7 @@ class LearnerConfig:
                 f"ep_rule = {self.ep_rule} with method {self.method}; allowed: 0 (no rule phase)",
             )
         for name, method in METHOD_FIELDS.items():
-            default = LearnerConfig.__dataclass_fields__[name].default
+            default = PARAMETER_DEFAULTS[name]
             if self.method != method and getattr(self, name) != default:
                 raise ConfigError(
                     name,
@@ -230,6 +253,15 @@ class LearnerConfig:
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a plain dict (for metadata and tables)."""
         return asdict(self)
+
+    def identity(self) -> dict[str, Any]:
+        """The parameters that name this configuration's results in a cache: `to_dict` less the
+        `LATER_PARAMETERS` that are at their defaults (the results from before they existed)."""
+        return {
+            name: value
+            for name, value in self.to_dict().items()
+            if name not in LATER_PARAMETERS or value != PARAMETER_DEFAULTS[name]
+        }
 
     def with_changes(self, **changes: Any) -> LearnerConfig:
         """A validated copy with some fields changed."""
@@ -280,6 +312,8 @@ def _parameters() -> dict[str, Parameter]:
 PARAMETERS: dict[str, Parameter] = _parameters()
 """Every learner parameter by name, in field order: the one declaration the rest derives from."""
 FIELD_NAMES: tuple[str, ...] = tuple(PARAMETERS)
+PARAMETER_DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(LearnerConfig)}
+"""Every parameter's default, by name."""
 
 
 def check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:

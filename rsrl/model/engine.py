@@ -18,7 +18,7 @@ from dataclasses import replace
 import numba
 import numpy as np
 
-from rsrl.model.config import LearnerConfig
+from rsrl.model.config import LEARNERS, LearnerConfig
 from rsrl.model.grid import Grid
 from rsrl.model.learner import (
     RuleError,
@@ -26,7 +26,9 @@ from rsrl.model.learner import (
     check_finite,
     initial_q,
     new_result,
+    table_count,
     trial_rules,
+    value_estimate,
 )
 from rsrl.model.reference import rule_action, run_episode
 from rsrl.model.rules import (
@@ -55,6 +57,9 @@ RANDOM_MOVE = RandomMove.code
 LEFT_OF = np.array([2, 3, 1, 0], dtype=np.int64)
 RIGHT_OF = np.array([3, 2, 0, 1], dtype=np.int64)
 BACK_OF = np.array([1, 0, 3, 2], dtype=np.int64)
+LEARNER_CODES = {name: code for code, name in enumerate(LEARNERS)}
+"""The code of each learner in the compiled loop."""
+Q_LEARNING, SARSA, EXPECTED_SARSA, DOUBLE_Q = (LEARNER_CODES[name] for name in LEARNERS)
 # Episode memory: one row of `memory` per rule of the chain. Wall-follow keeps
 # (following 0/1, heading, hit distance) in its first three cells, tabu the visits per state.
 FOLLOWING, HEADING, HIT_DISTANCE = 0, 1, 2
@@ -276,16 +281,72 @@ def _greedy_route_length(next_state, q, start, goal):
     return steps
 
 
+@numba.njit(cache=CACHE, inline="always")
+def _largest(q, state):
+    return max(max(q[state, 0], q[state, 1]), max(q[state, 2], q[state, 3]))
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy(q, q2, double, state, rng, candidates):
+    """As `rsrl.model.reference.greedy_action` on ``q[state]`` (``q[state] + q2[state]`` when
+    `double`); `candidates` is a scratch array of 4, zeros so a NaN row still picks an action."""
+    if double:
+        v0 = q[state, 0] + q2[state, 0]
+        v1 = q[state, 1] + q2[state, 1]
+        v2 = q[state, 2] + q2[state, 2]
+        v3 = q[state, 3] + q2[state, 3]
+    else:
+        v0 = q[state, 0]
+        v1 = q[state, 1]
+        v2 = q[state, 2]
+        v3 = q[state, 3]
+    best = max(max(v0, v1), max(v2, v3))
+    n_ties = 0
+    if v0 == best:
+        candidates[n_ties] = 0
+        n_ties += 1
+    if v1 == best:
+        candidates[n_ties] = 1
+        n_ties += 1
+    if v2 == best:
+        candidates[n_ties] = 2
+        n_ties += 1
+    if v3 == best:
+        candidates[n_ties] = 3
+        n_ties += 1
+    return candidates[_choose(n_ties, rng)]
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _act(
+    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+    candidates, epsilon, q, q2, double,
+):  # fmt: skip
+    """The phase's action in `state`: the rules' (-1 if none applies) or ε-greedy on Q."""
+    if shallow:
+        return _rule_action(
+            codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+            candidates,
+        )  # fmt: skip
+    if rng.random() < epsilon:
+        return _choose(4, rng)
+    return _greedy(q, q2, double, state, rng, candidates)
+
+
 @numba.njit(cache=CACHE)
 def _run_episodes(
-    next_state, blocked_count, width, start, goal, codes,
+    next_state, blocked_count, width, start, goal, codes, learner,
     first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
-    rng, memory, q, steps_out, returns_out, reached_out, truncated_out,
+    rng, memory, q, q2, steps_out, returns_out, reached_out, truncated_out,
 ):  # fmt: skip
-    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
+    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state.
+
+    `learner` is a code of `LEARNER_CODES`; `q2` is Double Q-learning's table B (`q` is A).
+    """
     goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
     observing = _observes(codes)
-    candidates = np.zeros(4, dtype=np.int64)  # zeros: a NaN row (no ties) still picks an action
+    double = learner == DOUBLE_Q
+    candidates = np.zeros(4, dtype=np.int64)
     for index in range(first, last):
         shallow = index < ep_rule
         step_reward = r_rule_step if shallow else r_learn_step
@@ -295,43 +356,66 @@ def _run_episodes(
         total = 0.0
         if shallow:
             _start_episode(codes, memory, start)
+        action = _act(
+            shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng,
+            memory, candidates, epsilon, q, q2, double,
+        )  # fmt: skip
+        if action < 0:
+            return state
         while True:
-            if shallow:
-                action = _rule_action(
-                    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-                    candidates,
-                )  # fmt: skip
-                if action < 0:
-                    return state
-            elif rng.random() < epsilon:
-                action = _choose(4, rng)
-            else:
-                best = max(max(q[state, 0], q[state, 1]), max(q[state, 2], q[state, 3]))
-                n_ties = 0
-                for a in range(4):
-                    if q[state, a] == best:
-                        candidates[n_ties] = a
-                        n_ties += 1
-                action = candidates[_choose(n_ties, rng)]
             following = next_state[state, action]
             if shallow and observing:
                 _observe(codes, memory, following)
             steps += 1
             terminal = following == goal
-            if terminal:
-                reward = r_goal
+            reward = r_goal if terminal else step_reward
+            after = -1
+            if learner == SARSA and not terminal:
+                after = _act(
+                    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, following,
+                    state, rng, memory, candidates, epsilon, q, q2, double,
+                )  # fmt: skip
+                if after < 0:
+                    return following
+            if double:
+                if rng.random() < 0.5:
+                    learn, judge = q, q2
+                else:
+                    learn, judge = q2, q
                 future = 0.0
+                if not terminal:
+                    best = _greedy(learn, learn, False, following, rng, candidates)
+                    future = judge[following, best]
             else:
-                reward = step_reward
-                future = max(
-                    max(q[following, 0], q[following, 1]), max(q[following, 2], q[following, 3])
-                )
-            q[state, action] = (1.0 - alpha) * q[state, action] + alpha * (reward + gamma * future)
+                learn = q
+                if terminal:
+                    future = 0.0
+                elif learner == SARSA:
+                    future = q[following, after]
+                elif learner == EXPECTED_SARSA:
+                    future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
+                        (((q[following, 0] + q[following, 1]) + q[following, 2])
+                         + q[following, 3]) * 0.25
+                    )  # fmt: skip
+                else:
+                    future = _largest(q, following)
+            learn[state, action] = (1.0 - alpha) * learn[state, action] + alpha * (
+                reward + gamma * future
+            )
             total += reward
             prev = state
             state = following
             if terminal or steps >= max_steps:
                 break
+            if after >= 0:
+                action = after
+            else:
+                action = _act(
+                    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev,
+                    rng, memory, candidates, epsilon, q, q2, double,
+                )  # fmt: skip
+                if action < 0:
+                    return state
         steps_out[index] = steps
         returns_out[index] = total
         reached_out[index] = terminal
@@ -376,28 +460,32 @@ def run_fast(
 ) -> RunResult:
     """One run, as `rsrl.model.reference.run_reference`, on the compiled loop."""
     n_episodes = config.ep_rule + episodes
-    result = new_result(n_episodes, initial_q(grid, config))
+    result = new_result(n_episodes, initial_q(grid, config), table_count(config))
+    q, q2 = result.tables[0], result.tables[-1]
     rules = trial_rules(config, rules)
     codes = as_chain(rules).codes()
     first = 0
     if codes is None:
         rules = private_copy(rules)
+        second = q2 if config.learner == "double-q" else None
         for index in range(config.ep_rule):
-            result.record(index, run_episode(grid, config, result.q, rng, rules))
+            result.record(index, run_episode(grid, config, q, rng, rules, second))
         first, codes = config.ep_rule, ()
     with signals_deferred():  # the first call compiles: see `signals_deferred`
         failed_state = _run_episodes(
             grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-            np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
-            config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
-            config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
-            result.q, result.steps, result.returns, result.reached_goal, result.truncated,
+            np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
+            config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
+            config.r_rule_step, config.r_learn_step, config.max_steps, rng,
+            new_memory(len(codes), grid.n_states), q, q2, result.steps, result.returns,
+            result.reached_goal, result.truncated,
         )  # fmt: skip
-        route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     check_finite(result)
-    return replace(result, route_length=int(route))
+    q = value_estimate(result.tables)
+    route = _greedy_route_length(grid.next_state, q, grid.start_state, grid.goal_state)
+    return replace(result, q=q, route_length=int(route))
 
 
 def rule_walk_lengths(

@@ -29,8 +29,8 @@ class NumericError(ArithmeticError):
 
 
 def check_finite(result: RunResult) -> None:
-    """Refuse a run whose Q-table or returns hold inf or NaN."""
-    for name, values in (("Q-value", result.q), ("return", result.returns)):
+    """Refuse a run whose Q-tables or returns hold inf or NaN."""
+    for name, values in (("Q-value", result.tables), ("return", result.returns)):
         if not np.isfinite(values).all():
             raise NumericError(
                 f"a {name} became {values[~np.isfinite(values)].flat[0]}: the rewards overflow "
@@ -41,13 +41,19 @@ def check_finite(result: RunResult) -> None:
 @dataclass(frozen=True)
 class RunResult:
     """Per-episode outcomes of one run (all `ep_rule + episodes` episodes), its final Q and the
-    length of the final Q's greedy route (-1: it does not reach the goal)."""
+    length of the final Q's greedy route (-1: it does not reach the goal).
+
+    `tables` holds the learner's own tables, shape (k, states, 4): one, or Double Q-learning's
+    two (A, B). `q` is the value estimate: the one table (a view of it), or the mean of the two,
+    whose greedy actions are those of their sum, on which Double Q-learning acts.
+    """
 
     steps: np.ndarray
     returns: np.ndarray
     reached_goal: np.ndarray
     truncated: np.ndarray
     q: np.ndarray
+    tables: np.ndarray
     route_length: int = -1
 
     def record(self, index: int, outcome: tuple[int, float, bool, bool]) -> None:
@@ -60,15 +66,27 @@ class RunResult:
         ) = outcome
 
 
-def new_result(n_episodes: int, q: np.ndarray) -> RunResult:
-    """Zeroed output arrays for a run of `n_episodes` that starts from the Q-table `q`."""
+def new_result(n_episodes: int, q: np.ndarray, n_tables: int = 1) -> RunResult:
+    """Zeroed output arrays for a run of `n_episodes` whose `n_tables` tables start as `q`."""
+    tables = np.repeat(q[np.newaxis], n_tables, axis=0)
     return RunResult(
         steps=np.zeros(n_episodes, dtype=np.int64),
         returns=np.zeros(n_episodes, dtype=np.float64),
         reached_goal=np.zeros(n_episodes, dtype=bool),
         truncated=np.zeros(n_episodes, dtype=bool),
-        q=q,
+        q=tables[0],
+        tables=tables,
     )
+
+
+def table_count(config: LearnerConfig) -> int:
+    """How many Q-tables the learner keeps: two for Double Q-learning, else one."""
+    return 2 if config.learner == "double-q" else 1
+
+
+def value_estimate(tables: np.ndarray) -> np.ndarray:
+    """The Q estimate of a learner's tables: the one table, or the mean of Double Q's two."""
+    return tables[0] if len(tables) == 1 else 0.5 * (tables[0] + tables[1])
 
 
 def initial_q(grid: Grid, config: LearnerConfig) -> np.ndarray:

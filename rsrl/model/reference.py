@@ -22,6 +22,15 @@ Semantics (docs/semantics.md), shared exactly by the fast engine in `rsrl.model.
   heuristic-init and optimistic-init start from `initial_q` (every other method from zeros).
 * After the last episode, `route_length` is the length of the greedy route of the final Q from
   the start (`greedy_route_length`), -1 when that route never reaches the goal.
+* The learner (`config.learner`) sets the target of the update and what it draws (`backup`):
+  Q-learning as above; SARSA bootstraps on ``Q(s',a')`` with `a'` the next action, chosen
+  (rules or ε-greedy, drawing as they do) right after the move and before the update, also on
+  the last step of a truncated episode, and taken on the next step; Expected SARSA on
+  ``(1-ε)·max_a' Q(s',a') + ε·(Q(s',0) + Q(s',1) + Q(s',2) + Q(s',3))/4``, which draws
+  nothing; Double Q-learning acts ε-greedily on ``A + B`` and after each move draws a coin
+  ``u = rng.random()``: ``u < 0.5`` updates A towards ``r + γ·B(s', a*)``, else B towards
+  ``r + γ·A(s', a*)``, `a*` a greedy action of the updated table in `s'`, ties broken
+  uniformly (one draw when several); no `a*` is drawn when `s'` is the goal.
 """
 
 from __future__ import annotations
@@ -39,7 +48,9 @@ from rsrl.model.learner import (
     check_finite,
     initial_q,
     new_result,
+    table_count,
     trial_rules,
+    value_estimate,
 )
 from rsrl.model.rules import (
     ALL_ACTIONS,
@@ -75,6 +86,11 @@ def epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) 
     """An ε-greedy action on one row of Q, drawing as the module docstring says."""
     if rng.random() < epsilon:
         return choose(ALL_ACTIONS, rng)
+    return greedy_action(q_row, rng)
+
+
+def greedy_action(q_row: np.ndarray, rng: np.random.Generator) -> int:
+    """An action of largest value in `q_row`, ties broken uniformly (one draw when several)."""
     best = max(q_row)
     greedy = [a for a in ALL_ACTIONS if q_row[a] == best]
     if not greedy:  # NaN compares unequal to everything
@@ -99,10 +115,12 @@ def run_episode(
     q: np.ndarray,
     rng: np.random.Generator,
     rules: Rule | None,
+    second: np.ndarray | None = None,
 ) -> tuple[int, float, bool, bool]:
     """One episode updating `q` in place; `rules` None means an ε-greedy learning episode.
 
-    Returns (steps, return, reached_goal, truncated).
+    Double Q-learning updates `q` (its table A) and `second` (B). Returns (steps, return,
+    reached_goal, truncated).
     """
     step_reward = config.r_rule_step if rules is not None else config.r_learn_step
     goal = grid.goal_state
@@ -110,19 +128,24 @@ def run_episode(
     steps, total = 0, 0.0
     if rules is not None:
         start_episode(rules, grid)
-    while True:
+
+    def act(state: int, prev: int) -> int:
         if rules is not None:
-            action = rule_action(rules, grid, state, prev, rng)
-        else:
-            action = epsilon_greedy(q[state], config.epsilon, rng)
+            return rule_action(rules, grid, state, prev, rng)
+        values = q[state] if second is None else q[state] + second[state]
+        return epsilon_greedy(values, config.epsilon, rng)
+
+    action = act(state, prev)
+    while True:
         following = int(grid.next_state[state, action])
         if rules is not None:
             observe(rules, state, action, following)
         steps += 1
         terminal = following == goal
         reward = config.r_goal if terminal else step_reward
-        future = 0.0 if terminal else max(q[following])
-        q[state, action] = (1.0 - config.alpha) * q[state, action] + config.alpha * (
+        after = act(following, state) if config.learner == "sarsa" and not terminal else None
+        table, future = backup(config, q, second, following, terminal, after, rng)
+        table[state, action] = (1.0 - config.alpha) * table[state, action] + config.alpha * (
             reward + config.gamma * future
         )
         total += reward
@@ -131,6 +154,36 @@ def run_episode(
             return steps, total, True, False
         if steps >= config.max_steps:
             return steps, total, False, True
+        action = act(state, prev) if after is None else after
+
+
+def backup(
+    config: LearnerConfig,
+    q: np.ndarray,
+    second: np.ndarray | None,
+    following: int,
+    terminal: bool,
+    after: int | None,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, float]:
+    """The table to update and the value of `following` in its target, by `config.learner`.
+
+    `after` is SARSA's next action. The value is 0 when `following` is the goal (terminal).
+    """
+    if config.learner == "double-q":
+        learn, judge = (q, second) if rng.random() < 0.5 else (second, q)
+        return learn, 0.0 if terminal else judge[following, greedy_action(learn[following], rng)]
+    if terminal:
+        return q, 0.0
+    row = q[following]
+    if config.learner == "sarsa":
+        return q, row[after]
+    if config.learner == "expected-sarsa":
+        epsilon = config.epsilon
+        return q, (1.0 - epsilon) * max(row) + epsilon * (
+            (((row[0] + row[1]) + row[2]) + row[3]) * 0.25
+        )
+    return q, max(row)
 
 
 def run_reference(
@@ -142,10 +195,13 @@ def run_reference(
 ) -> RunResult:
     """One run: `config.ep_rule` trials (with `rules` for rsrl), then `episodes` learning ones."""
     n_episodes = config.ep_rule + episodes
-    result = new_result(n_episodes, initial_q(grid, config))
+    result = new_result(n_episodes, initial_q(grid, config), table_count(config))
     rules = private_copy(trial_rules(config, rules))
+    q, *second = result.tables
     for index in range(n_episodes):
         phase_rules = rules if index < config.ep_rule else None
-        result.record(index, run_episode(grid, config, result.q, rng, phase_rules))
+        outcome = run_episode(grid, config, q, rng, phase_rules, *second)
+        result.record(index, outcome)
     check_finite(result)
-    return replace(result, route_length=greedy_route_length(grid, result.q))
+    q = value_estimate(result.tables)
+    return replace(result, q=q, route_length=greedy_route_length(grid, q))
