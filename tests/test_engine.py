@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 
 from rsrl.execution.registry import base_config
 from rsrl.execution.runs import greedy_path
-from rsrl.model.config import RULE_PHASE_METHODS, LearnerConfig
+from rsrl.model.config import LEARNERS, RULE_PHASE_METHODS, LearnerConfig
 from rsrl.model.engine import rule_walk_lengths, run_fast
+from rsrl.model.families import MapFamily, generate
 from rsrl.model.grid import MapError, load_map, parse_map
 from rsrl.model.learner import RuleError, run_generator
 from rsrl.model.mapstats import walk_lengths
@@ -20,7 +21,7 @@ from rsrl.model.reference import run_reference
 from rsrl.model.rules import DOWN, PAPER_RULES, RuleChain
 from rsrl.model.rulespec import resolve_rules
 
-FIELDS = ("steps", "returns", "reached_goal", "truncated", "q", "route_length")
+FIELDS = ("steps", "returns", "reached_goal", "truncated", "q", "tables", "route_length")
 
 
 def assert_identical(a, b):
@@ -282,3 +283,84 @@ def test_rule_walk_w_is_the_first_shallow_trial_of_run_w(spec):
     trials = [run_fast(grid, config, 0, run_generator(0, w), resolve_rules(spec)).steps[0]
               for w in range(4)]  # fmt: skip
     assert list(walks) == trials
+
+
+RULE_CASES = [("rsrl", "paper"), ("rsrl", "wall-follow"), ("rsrl", "tabu"), ("qlearning", "paper"),
+              ("random-trials", "paper")]  # fmt: skip
+"""Each rule phase (the paper's rules, the memory rules, random trials) and none."""
+LEARNER_CASES = [(learner, *case) for learner in LEARNERS for case in RULE_CASES]
+GENERATED = {
+    family: generate(MapFamily(family, count=1, seed=3, walks=100))[0]
+    for family in ("blocks", "pockets")
+}
+"""One map of each random family (22 x 22, as the beyond study draws them)."""
+
+
+def learner_grid(name):
+    return GENERATED[name] if name in GENERATED else load_map(name)
+
+
+@pytest.mark.parametrize("name", ["map_a", "map_b", *GENERATED])
+@pytest.mark.parametrize("case", LEARNER_CASES, ids=lambda case: "/".join(case))
+def test_every_learner_with_every_rule_phase_compiled_equals_reference(name, case):
+    learner, method, rules = case
+    grid = learner_grid(name)
+    config = base_config(grid.name, method).with_changes(
+        learner=learner, rules=rules, max_steps=2000, epsilon=0.05
+    )
+    if method in RULE_PHASE_METHODS:
+        config = config.with_changes(ep_rule=8)
+    rule = resolve_rules(rules)
+    expected = run_reference(grid, config, 20, run_generator(13, 1), rule)
+    actual = run_fast(grid, config, 20, run_generator(13, 1), rule)
+    assert_identical(actual, expected)
+    assert actual.tables.shape == (2 if learner == "double-q" else 1, grid.n_states, 4)
+    assert actual.route_length == route_of_greedy_path(grid, actual.q)
+
+
+@pytest.mark.parametrize("learner", LEARNERS)
+@pytest.mark.parametrize("spec", ["paper", "tabu"])
+def test_every_learner_after_user_rules_in_python_equals_the_compiled_run(learner, spec):
+    grid = load_map("map_b")
+    config = base_config("map_b").with_changes(
+        learner=learner, rules=spec, ep_rule=10, max_steps=2000
+    )
+    compiled = run_fast(grid, config, 5, run_generator(2, 0), resolve_rules(spec))
+    python = run_fast(grid, config, 5, run_generator(2, 0), as_user_code(spec))
+    assert_identical(compiled, python)
+    assert_identical(
+        compiled, run_reference(grid, config, 5, run_generator(2, 0), as_user_code(spec))
+    )
+
+
+@pytest.mark.parametrize("learner", LEARNERS)
+def test_every_learner_leaves_the_generator_where_the_reference_does(learner):
+    grid = parse_map(TINY_MAPS["detour"])
+    config = LearnerConfig(ep_rule=4, epsilon=0.2, learner=learner, max_steps=30)
+    a, b = run_generator(3, 0), run_generator(3, 0)
+    run_reference(grid, config, 10, a)
+    run_fast(grid, config, 10, b)
+    assert a.random() == b.random()
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    text=random_maps(),
+    learner=st.sampled_from(LEARNERS),
+    case=st.sampled_from(RULE_CASES + METHOD_CASES[3:]),
+    epsilon=st.sampled_from([0.0, 0.1, 0.5, 1.0]),
+    ep_rule=st.integers(1, 4),
+    seed=st.integers(0, 2**32),
+)
+def test_every_learner_compiled_equals_reference_on_random_maps(
+    text, learner, case, epsilon, ep_rule, seed
+):
+    method, rules = case
+    grid = parse_map(text)
+    config = method_config(
+        method, rules, ep_rule, learner=learner, alpha=0.4, epsilon=epsilon, gamma=0.9,
+        max_steps=60, **({"q_init": 50.0} if method == "optimistic-init" else {}),
+    )  # fmt: skip
+    rule = resolve_rules(rules)
+    ours = run_fast(grid, config, 8, run_generator(seed, 0), rule)
+    assert_identical(ours, run_reference(grid, config, 8, run_generator(seed, 0), rule))
