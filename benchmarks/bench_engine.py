@@ -9,6 +9,9 @@
    each built-in rule and of random-trials, and each against the paper's rules (the target:
    the memory rules within 2x of the paper rules' speed).
 5. The learning phase of each method on map_a (600 episodes at Table I's parameters).
+6. Each learner (Q-learning, SARSA, Expected SARSA, Double Q-learning), with the rule phase and
+   without, on both maps, and each against Q-learning's rate with the same phase (the target:
+   every learner within 1.5x of Q-learning's time per step).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 
 from rsrl.execution.registry import base_config
 from rsrl.execution.runs import run_chunk
+from rsrl.model.config import LEARNER_NAMES
 from rsrl.model.engine import rule_walk_lengths, run_fast
 from rsrl.model.grid import load_map
 from rsrl.model.learner import run_generator
@@ -131,6 +135,21 @@ def learning_phase(grid) -> None:
         print(f"  {method:28s} {rate / 1e6:8.1f} M steps/s")
 
 
+def learners(grid) -> None:
+    """Section 6: steps per second of each learner, with and without the rule phase."""
+    print(f"{grid.name} each learner at Table I's parameters, 600 episodes, one job, CPU time")
+    for method in ("rsrl", "qlearning"):
+        rates = {}
+        for learner in LEARNER_NAMES:
+            config = base_config(grid.name, method).with_changes(learner=learner)
+            run_chunk(grid, config, range(1), 1)  # compile
+            rates[learner] = learning_rate(grid, config)
+        for learner, rate in rates.items():
+            ratio = rates["q-learning"] / rate
+            print(f"  {method:9s} {LEARNER_NAMES[learner]:18s} {rate / 1e6:8.1f} M steps/s   "
+                  f"{ratio:5.2f}x Q-learning's time")  # fmt: skip
+
+
 def main() -> None:
     grid = load_map("map_a")
     config = base_config("map_a", "qlearning")
@@ -148,7 +167,13 @@ def main() -> None:
     print(f"  peak resident memory             {peak_mb:6.0f} MB")
     shallow_trials(load_map("map_b"))
     learning_phase(grid)
+    learners(grid)
+    learners(load_map("map_b"))
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["learners"]:
+        learners(load_map("map_a"))
+        learners(load_map("map_b"))
+    else:
+        main()

@@ -287,66 +287,70 @@ def _largest(q, state):
 
 
 @numba.njit(cache=CACHE, inline="always")
-def _greedy(q, q2, double, state, rng, candidates):
-    """As `rsrl.model.reference.greedy_action` on ``q[state]`` (``q[state] + q2[state]`` when
-    `double`); `candidates` is a scratch array of 4, zeros so a NaN row still picks an action."""
-    if double:
-        v0 = q[state, 0] + q2[state, 0]
-        v1 = q[state, 1] + q2[state, 1]
-        v2 = q[state, 2] + q2[state, 2]
-        v3 = q[state, 3] + q2[state, 3]
-    else:
-        v0 = q[state, 0]
-        v1 = q[state, 1]
-        v2 = q[state, 2]
-        v3 = q[state, 3]
-    best = max(max(v0, v1), max(v2, v3))
-    n_ties = 0
-    if v0 == best:
-        candidates[n_ties] = 0
-        n_ties += 1
-    if v1 == best:
-        candidates[n_ties] = 1
-        n_ties += 1
-    if v2 == best:
-        candidates[n_ties] = 2
-        n_ties += 1
-    if v3 == best:
-        candidates[n_ties] = 3
-        n_ties += 1
-    return candidates[_choose(n_ties, rng)]
+def _update(q, state, action, alpha, reward, gamma, future):
+    """The update of eq. 2 towards ``reward + gamma * future``, the same in every learner."""
+    q[state, action] = (1.0 - alpha) * q[state, action] + alpha * (reward + gamma * future)
 
 
 @numba.njit(cache=CACHE, inline="always")
-def _act(
-    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-    candidates, epsilon, q, q2, double,
-):  # fmt: skip
-    """The phase's action in `state`: the rules' (-1 if none applies) or ε-greedy on Q."""
-    if shallow:
-        return _rule_action(
-            codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-            candidates,
-        )  # fmt: skip
-    if rng.random() < epsilon:
-        return _choose(4, rng)
-    return _greedy(q, q2, double, state, rng, candidates)
+def _greedy_of(v0, v1, v2, v3, rng):
+    """As `rsrl.model.reference.greedy_action` on the values (v0, v1, v2, v3): the one best
+    action, else the tied ones' `_choose` pick in action order; 0 for a NaN row (the run then
+    fails its finiteness check). No scratch array: a store and reload per step costs more."""
+    best = max(max(v0, v1), max(v2, v3))
+    n_ties = (v0 == best) + (v1 == best) + (v2 == best) + (v3 == best)
+    if n_ties == 1:
+        return 0 if v0 == best else 1 if v1 == best else 2 if v2 == best else 3
+    if n_ties == 0:
+        return 0
+    pick = _choose(n_ties, rng)
+    for action, value in enumerate((v0, v1, v2, v3)):
+        if value == best:
+            if pick == 0:
+                return action
+            pick -= 1
+    return 3
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy(tables, k, state, rng):
+    """A greedy action on ``tables[k, state]``."""
+    return _greedy_of(
+        tables[k, state, 0], tables[k, state, 1], tables[k, state, 2], tables[k, state, 3], rng
+    )
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy_on_sum(a, b, state, rng):
+    """A greedy action on ``a[state] + b[state]``, Double Q-learning's acting values."""
+    return _greedy_of(
+        a[state, 0] + b[state, 0], a[state, 1] + b[state, 1], a[state, 2] + b[state, 2],
+        a[state, 3] + b[state, 3], rng,
+    )  # fmt: skip
 
 
 @numba.njit(cache=CACHE)
 def _run_episodes(
     next_state, blocked_count, width, start, goal, codes, learner,
     first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
-    rng, memory, q, q2, steps_out, returns_out, reached_out, truncated_out,
+    rng, memory, tables, steps_out, returns_out, reached_out, truncated_out,
 ):  # fmt: skip
     """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state.
 
-    `learner` is a code of `LEARNER_CODES`; `q2` is Double Q-learning's table B (`q` is A).
+    `learner` is a code of `LEARNER_CODES`; `tables` holds its Q-table, or Double Q-learning's
+    A and B (the coin picks the index of the table to update: no branch on which).
+    The action is chosen in one place, at the top of the step (the rules inlined more than once
+    make the loop several times slower): SARSA's update therefore waits (`pending`) until the
+    next action has been drawn, before anything else changes Q, so its draws and arithmetic are
+    the reference's; after the last step of a truncated episode the loop turns once more only
+    to draw that action and update.
     """
     goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
     observing = _observes(codes)
     double = learner == DOUBLE_Q
-    candidates = np.zeros(4, dtype=np.int64)
+    q = tables[0]
+    q2 = tables[tables.shape[0] - 1]
+    options = np.empty(4, dtype=np.int64)
     for index in range(first, last):
         shallow = index < ep_rule
         step_reward = r_rule_step if shallow else r_learn_step
@@ -354,68 +358,65 @@ def _run_episodes(
         prev = -1
         steps = 0
         total = 0.0
+        pending = False
+        last_state = 0
+        last_action = 0
+        last_reward = 0.0
         if shallow:
             _start_episode(codes, memory, start)
-        action = _act(
-            shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng,
-            memory, candidates, epsilon, q, q2, double,
-        )  # fmt: skip
-        if action < 0:
-            return state
         while True:
+            if shallow:
+                action = _rule_action(
+                    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
+                    options,
+                )  # fmt: skip
+                if action < 0:
+                    return state
+            elif rng.random() < epsilon:
+                action = _choose(4, rng)
+            elif double:
+                action = _greedy_on_sum(q, q2, state, rng)
+            else:
+                action = _greedy(tables, 0, state, rng)
+            if pending:  # SARSA: the update of the step before, on the action just drawn
+                _update(q, last_state, last_action, alpha, last_reward, gamma, q[state, action])
+                pending = False
+                if steps >= max_steps:
+                    break
             following = next_state[state, action]
             if shallow and observing:
                 _observe(codes, memory, following)
             steps += 1
             terminal = following == goal
             reward = r_goal if terminal else step_reward
-            after = -1
-            if learner == SARSA and not terminal:
-                after = _act(
-                    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, following,
-                    state, rng, memory, candidates, epsilon, q, q2, double,
-                )  # fmt: skip
-                if after < 0:
-                    return following
             if double:
-                if rng.random() < 0.5:
-                    learn, judge = q, q2
-                else:
-                    learn, judge = q2, q
+                k = 0 if rng.random() < 0.5 else 1
                 future = 0.0
                 if not terminal:
-                    best = _greedy(learn, learn, False, following, rng, candidates)
-                    future = judge[following, best]
+                    future = tables[1 - k, following, _greedy(tables, k, following, rng)]
+                tables[k, state, action] = (1.0 - alpha) * tables[k, state, action] + alpha * (
+                    reward + gamma * future
+                )
+            elif terminal:
+                _update(q, state, action, alpha, reward, gamma, 0.0)
+            elif learner == SARSA:
+                pending = True
+                last_state = state
+                last_action = action
+                last_reward = reward
+            elif learner == EXPECTED_SARSA:
+                future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
+                    (((q[following, 0] + q[following, 1]) + q[following, 2]) + q[following, 3])
+                    * 0.25
+                )
+                _update(q, state, action, alpha, reward, gamma, future)
             else:
-                learn = q
-                if terminal:
-                    future = 0.0
-                elif learner == SARSA:
-                    future = q[following, after]
-                elif learner == EXPECTED_SARSA:
-                    future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
-                        (((q[following, 0] + q[following, 1]) + q[following, 2])
-                         + q[following, 3]) * 0.25
-                    )  # fmt: skip
-                else:
-                    future = _largest(q, following)
-            learn[state, action] = (1.0 - alpha) * learn[state, action] + alpha * (
-                reward + gamma * future
-            )
+                _update(q, state, action, alpha, reward, gamma, _largest(q, following))
             total += reward
             prev = state
             state = following
-            if terminal or steps >= max_steps:
+            if terminal or (steps >= max_steps and not pending):
                 break
-            if after >= 0:
-                action = after
-            else:
-                action = _act(
-                    shallow, codes, next_state, blocked_count, goal_dx, goal_dy, state, prev,
-                    rng, memory, candidates, epsilon, q, q2, double,
-                )  # fmt: skip
-                if action < 0:
-                    return state
         steps_out[index] = steps
         returns_out[index] = total
         reached_out[index] = terminal
@@ -461,15 +462,14 @@ def run_fast(
     """One run, as `rsrl.model.reference.run_reference`, on the compiled loop."""
     n_episodes = config.ep_rule + episodes
     result = new_result(n_episodes, initial_q(grid, config), table_count(config))
-    q, q2 = result.tables[0], result.tables[-1]
     rules = trial_rules(config, rules)
     codes = as_chain(rules).codes()
     first = 0
     if codes is None:
         rules = private_copy(rules)
-        second = q2 if config.learner == "double-q" else None
+        q, *second = result.tables
         for index in range(config.ep_rule):
-            result.record(index, run_episode(grid, config, q, rng, rules, second))
+            result.record(index, run_episode(grid, config, q, rng, rules, *second))
         first, codes = config.ep_rule, ()
     with signals_deferred():  # the first call compiles: see `signals_deferred`
         failed_state = _run_episodes(
@@ -477,7 +477,7 @@ def run_fast(
             np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
             config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
             config.r_rule_step, config.r_learn_step, config.max_steps, rng,
-            new_memory(len(codes), grid.n_states), q, q2, result.steps, result.returns,
+            new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
             result.reached_goal, result.truncated,
         )  # fmt: skip
     if failed_state >= 0:
