@@ -26,7 +26,7 @@ help: ## list the targets
 $(INSTALLED): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym]'
 	$(BIN)/python -m ipykernel install --sys-prefix --name rsrl --display-name "rsrl (.venv)"
 	touch $@
 
