@@ -253,3 +253,14 @@ def test_q_learning_on_the_gymnasium_api_replays_the_engines_episode_table(case)
         pd.testing.assert_frame_equal(ours, engine, check_exact=True, check_dtype=False)
         np.testing.assert_array_equal(q, engine_run(grid, config, episodes, seed).q)
         assert chunk.route_length[seed] == greedy_route_length(grid, q)
+
+
+def test_the_readme_agent_example_runs():
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme.split("## Other learners, and your own agent", 1)[1]
+    block = section.split("```python", 1)[1].split("```", 1)[0]
+    namespace: dict = {}
+    exec(compile(block.replace("range(400)", "range(3)"), "README.md", "exec"), namespace)
+    env = namespace["env"]
+    assert env.started == 3 and env.in_trial  # three of map_b's 150 shallow trials
+    assert (namespace["q"] != 0).any()

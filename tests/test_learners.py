@@ -251,3 +251,17 @@ def test_the_api_runs_a_learner(tmp_path: Path):
                      max_steps=400, data=tmp_path, progress=False)  # fmt: skip
     assert set(table["learner"]) == {"sarsa"} and set(table["phase"]) == {"learn"}
     assert (tmp_path / "map_a_qlearning_sarsa.parquet").exists()
+
+
+def test_the_readme_sweep_over_learners_is_a_valid_registry(tmp_path: Path):
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme.split("## Other learners, and your own agent", 1)[1]
+    block = section.split("```toml", 1)[1].split("```", 1)[0]
+    (experiment,) = read_registry(block, "README.md", base_dir=tmp_path).values()
+    found = {(c.grid.name, c.learner.learner, c.learner.ep_rule) for c in experiment.configurations}
+    assert found == {
+        (name, learner, ep_rule)
+        for name, trials in (("map_a", 40), ("map_b", 150))
+        for learner in LEARNERS
+        for ep_rule in (trials, 0)
+    }
