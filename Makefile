@@ -12,10 +12,6 @@ LOCK_VENV := .venv-lock
 LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
 LAB_ARGS ?=
 
-EXPERIMENTS := fig2 fig3 fig4 fig5 c4grid baselines rules heat families family_rules
-TABLES := $(EXPERIMENTS:%=data/%.parquet)
-NOTEBOOKS := $(wildcard notebooks/*.ipynb)
-SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
 .PHONY: help install lock test lint format bench report paper lab clean
 
@@ -64,25 +60,18 @@ bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (p
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_limits.py
 
-# rsrl run computes only what its cache lacks and leaves fresh tables alone; touching them
-# tells Make they are fresh for these sources.
-$(TABLES) &: $(INSTALLED) $(SOURCES)
+# rsrl decides what is fresh, not Make: `rsrl run all` computes only what its cache lacks and
+# leaves fresh tables alone; `rsrl report` renders only the pages whose inputs (notebook,
+# package code, data, parameters) changed. The experiments are the study's (rsrl/paper/*.toml):
+# none is named here.
+report: $(INSTALLED) ## run what is not cached, execute the notebooks, write reports/*.html
 	$(BIN)/rsrl run all
-	touch $(TABLES)
-
-# rsrl report writes the tables, renders the pages (in parallel, each skipped when its inputs'
-# fingerprint is unchanged) and writes the index.
-reports/index.html: $(TABLES) $(NOTEBOOKS) $(SOURCES)
 	$(BIN)/rsrl report
-
-report: reports/index.html ## run what is not cached, execute the notebooks, write reports/*.html
 	@echo "open reports/index.html"
 
-PAPER_EXPERIMENTS := fig2 fig3 fig4 fig5
-
-paper: $(PAPER_EXPERIMENTS:%=data/%.parquet) ## write reports/paper/: the paper's figures, tables, claims, provenance
-	$(BIN)/rsrl export --bundle reports/paper $(PAPER_EXPERIMENTS) \
-		$(if $(FIGURE_WIDTH),--figure-width $(FIGURE_WIDTH))
+paper: $(INSTALLED) ## write reports/paper/: the paper's figures, tables, claims, provenance
+	$(BIN)/rsrl run all
+	$(BIN)/rsrl export --bundle reports/paper $(if $(FIGURE_WIDTH),--figure-width $(FIGURE_WIDTH))
 	@echo "reports/paper/ is ready to copy into a paper (see its PROVENANCE.md)"
 
 $(LAB): $(INSTALLED)

@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rsrl.execution.registry import base_config
 from rsrl.execution.runs import run_chunk
 from rsrl.model.engine import rule_walk_lengths, run_fast
 from rsrl.model.grid import load_map
 from rsrl.model.learner import run_generator
 from rsrl.model.reference import run_reference
 from rsrl.model.rules import BUILTIN_RULES
+from rsrl.paper import STUDY
 
 
 def timed_steps(engine, grid, config, seeds: int, episodes: int) -> tuple[int, float]:
@@ -92,7 +92,7 @@ def learning_rate(grid, config, repeats: int = 5) -> float:
 
 def shallow_trials(grid) -> None:
     """Section 4: steps per second of the trial phase alone, per rule and for random-trials."""
-    base = base_config(grid.name)
+    base = STUDY.base_config(grid.name)
     cases = {f"rsrl, rules {name}": base.with_changes(rules=name) for name in BUILTIN_RULES}
     cases["random-trials"] = base.with_changes(method="random-trials", max_steps=1000)
     print(f"{grid.name} shallow trials only, Ep_rule {base.ep_rule} vs {10 * base.ep_rule}, "
@@ -125,7 +125,7 @@ def learning_phase(grid) -> None:
     """Section 5: steps per second of each method over 600 episodes (trials included)."""
     print(f"{grid.name} each method at Table I's parameters, 600 episodes, one job, CPU time")
     for method in ("rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init"):
-        config = base_config(grid.name, method)
+        config = STUDY.base_config(grid.name, method)
         run_chunk(grid, config, range(1), 1)  # compile
         rate = learning_rate(grid, config)
         print(f"  {method:28s} {rate / 1e6:8.1f} M steps/s")
@@ -133,7 +133,7 @@ def learning_phase(grid) -> None:
 
 def main() -> None:
     grid = load_map("map_a")
-    config = base_config("map_a", "qlearning")
+    config = STUDY.base_config("map_a", "qlearning")
     run_fast(grid, config, 1, np.random.default_rng(0))  # compile
     fast = marginal_rate(run_fast, grid, config, small=10, large=100, episodes=600)
     plain = marginal_rate(run_reference, grid, config, small=1, large=4, episodes=600)

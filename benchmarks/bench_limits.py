@@ -25,13 +25,14 @@ MEASURE = """
 import resource, sys
 from pathlib import Path
 import numpy as np
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
+from rsrl.paper import STUDY
 from rsrl.execution.runner import Settings, run_experiments, plan, CACHE_FOLDER
 from rsrl.execution.cache import Cache
 from rsrl.execution.runs import Chunk
 
 out, seeds, episodes, phase = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-experiments = select(load_registry([out / "one.toml"]), ["one"])
+experiments = select(STUDY.registry([out / "one.toml"]), ["one"])
 settings = Settings(seeds=seeds, episodes=episodes, root_seed=0, jobs=1, out=out, progress=False)
 if phase == "fill":  # cache every unit with synthetic outcomes of the right shape
     cache = Cache(out / CACHE_FOLDER)
@@ -68,7 +69,7 @@ def peak_bytes(rows: int) -> tuple[int, int]:
 
 def sweep_seconds(n: int) -> float:
     """Seconds to read an experiments file of `n` configurations."""
-    from rsrl.execution.registry import load_registry
+    from rsrl.paper import STUDY
 
     alphas = [round(0.0001 * (i + 1), 6) for i in range(n // 4)]
     with tempfile.TemporaryDirectory() as folder:
@@ -78,7 +79,7 @@ def sweep_seconds(n: int) -> float:
             f"{alphas}, epsilon = [0.0, 0.1, 0.2, 0.3] }} }}]\n"
         )
         start = time.perf_counter()
-        load_registry([path])
+        STUDY.registry([path])
         return time.perf_counter() - start
 
 

@@ -14,12 +14,14 @@ from typing import Any
 
 import pandas as pd
 
-from rsrl.execution.registry import base_config, single
+from rsrl.execution.registry import single
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.store import read_table
-from rsrl.model.config import check_run_size
+from rsrl.model.config import PROTOCOL, check_run_size
 from rsrl.model.grid import Grid, load_map
 from rsrl.model.rulespec import spec_of
+from rsrl.paper import STUDY
+from rsrl.paths import DATA_FOLDER
 
 
 def run(
@@ -27,11 +29,11 @@ def run(
     *,
     method: str = "rsrl",
     rules: str | Callable[..., Any] = "paper",
-    seeds: int = 100,
-    episodes: int = 600,
-    root_seed: int = 0,
+    seeds: int = PROTOCOL.seeds,
+    episodes: int = PROTOCOL.episodes,
+    root_seed: int = PROTOCOL.root_seed,
     jobs: int = 1,
-    data: str | Path = "data",
+    data: str | Path = DATA_FOLDER,
     name: str | None = None,
     backend: str = "loky",
     scheduler: str | None = None,
@@ -49,7 +51,7 @@ def run(
     whatever `jobs` or `backend`.
     """
     grid = map if isinstance(map, Grid) else load_map(map)
-    learner = base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)
+    learner = STUDY.base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)
     check_run_size(seeds, episodes, learner.ep_rule)
     experiment = single(grid, learner, name)
     settings = Settings(

@@ -27,6 +27,7 @@ from rsrl.limits import MAX_WALKS, InputError, check_arguments
 from rsrl.model.config import (
     METHODS,
     PARAMETERS,
+    PROTOCOL,
     ConfigError,
     LearnerConfig,
     Parameter,
@@ -35,6 +36,7 @@ from rsrl.model.config import (
 from rsrl.model.grid import BUNDLED_MAPS, MapError, load_map
 from rsrl.model.learner import NumericError, RuleError
 from rsrl.model.rulespec import RuleSpecError
+from rsrl.paths import DATA_FOLDER, REPORTS_FOLDER
 from rsrl.processes import Terminated, stop_workers, stopping_signals, worker_death
 
 EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
@@ -47,8 +49,6 @@ NEGATIVE_NUMBER = re.compile(
 )
 """What argparse must take for a negative number, not an option: -1, -.5, -1e-3, -inf."""
 STOPPED = "finished units are cached and no file is half-written: rerun to resume"
-DATA, REPORTS = Path("data"), Path("reports")
-DEFAULT_SEEDS = 100
 """Default folders, relative to the working directory."""
 
 
@@ -86,9 +86,13 @@ def _add_parameter(parser: argparse.ArgumentParser, parameter: Parameter) -> Non
 
 
 def _add_folders(parser: argparse.ArgumentParser, *, reports: bool) -> None:
-    parser.add_argument("--data", type=Path, default=DATA, help="results folder (./data)")
+    parser.add_argument(
+        "--data", type=Path, default=DATA_FOLDER, help=f"results folder (./{DATA_FOLDER})"
+    )
     if reports:
-        parser.add_argument("--reports", type=Path, default=REPORTS, help="pages (./reports)")
+        parser.add_argument(
+            "--reports", type=Path, default=REPORTS_FOLDER, help=f"pages (./{REPORTS_FOLDER})"
+        )
 
 
 def build_parser() -> Parser:
@@ -109,18 +113,27 @@ def build_parser() -> Parser:
     for parameter in PARAMETERS.values():
         _add_parameter(learner, parameter)
     run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
-    run.add_argument("--root-seed", type=int, default=None, help="root of the seeds (default 0)")
     run.add_argument(
-        "--seeds", type=int, default=None, help="runs per configuration (the experiment's, or 100)"
+        "--root-seed",
+        type=int,
+        default=None,
+        help=f"root of the seeds (default {PROTOCOL.root_seed})",
     )
-    run.add_argument("--episodes", type=int, default=600, help="learning episodes per run (600)")
+    run.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help=f"runs per configuration (the experiment's, or {PROTOCOL.seeds})",
+    )
+    run.add_argument("--episodes", type=int, default=PROTOCOL.episodes,
+                     help=f"learning episodes per run ({PROTOCOL.episodes})")  # fmt: skip
     run.add_argument("--jobs", type=int, default=None,
                      help="processes (default: all cores; 1 with --map)")  # fmt: skip
     run.add_argument("--backend", default="loky", help="loky (local) or dask")
     run.add_argument("--scheduler", default=None, help="dask scheduler address (with dask)")
     run.add_argument("--force", action="store_true", help="recompute even what is cached")
-    run.add_argument("--data", "--out", dest="data", type=Path, default=DATA,
-                     help="results folder (./data); --out is the same")  # fmt: skip
+    run.add_argument("--data", "--out", dest="data", type=Path, default=DATA_FOLDER,
+                     help=f"results folder (./{DATA_FOLDER}); --out is the same")  # fmt: skip
 
     listing = commands.add_parser(
         "experiments", help="list the experiments and their configurations"
@@ -132,8 +145,9 @@ def build_parser() -> Parser:
         "--map", action="append", default=None, help="a map (repeatable; default both)"
     )
     maps.add_argument("--walks", type=int, default=1000, help="rule-only walks per map (1000)")
-    maps.add_argument("--root-seed", type=int, default=0, help="root of the walks' seed (0)")
-    maps.add_argument("--out", type=Path, default=REPORTS / "figures", help="PNG folder")
+    maps.add_argument("--root-seed", type=int, default=PROTOCOL.root_seed,
+                      help=f"root of the walks' seed ({PROTOCOL.root_seed})")  # fmt: skip
+    maps.add_argument("--out", type=Path, default=REPORTS_FOLDER / "figures", help="PNG folder")
     generate = maps.add_subparsers(title="actions", parser_class=Parser).add_parser(
         "generate", help="write a seeded family of random solvable maps and its manifest"
     )
@@ -177,9 +191,14 @@ def build_parser() -> Parser:
         "rsrl export [EXPERIMENT...] --format F: per experiment its episode rows, run table and "
         "convergence table, and the report tables (claims, their sensitivity, Table I), into "
         "OUT (LaTeX: the summary tables only). rsrl export --bundle DIR: every figure, table, "
-        "the claims and PROVENANCE.md/.json, ready for a paper."
+        "the claims and PROVENANCE.md/.json, ready for a paper (by default of the study's own "
+        "experiments: the paper's Figs. 2-5)."
     )
-    export.add_argument("experiment", nargs="*", help="experiments to export (default: all found)")
+    export.add_argument(
+        "experiment",
+        nargs="*",
+        help="experiments to export (default: all found; --bundle: the study's)",
+    )
     export.add_argument("--format", choices=EXPORT_FORMATS, default=None,
                         help="csv (default), parquet, latex or all")  # fmt: skip
     export.add_argument("--bundle", type=Path, default=None, metavar="DIR",
@@ -190,7 +209,10 @@ def build_parser() -> Parser:
                         help="a TOML file of experiments and claims (repeatable)")  # fmt: skip
     _add_folders(export, reports=False)
     export.add_argument(
-        "--out", type=Path, default=REPORTS / "export", help="output folder (./reports/export)"
+        "--out",
+        type=Path,
+        default=REPORTS_FOLDER / "export",
+        help=f"output folder (./{REPORTS_FOLDER / 'export'})",
     )
 
     info = commands.add_parser("info", help="print the provenance of a results file")
@@ -306,7 +328,7 @@ def _given_parameters(args: argparse.Namespace) -> dict[str, object]:
 
 def _run(args: argparse.Namespace) -> int:
     from rsrl.api import default_jobs
-    from rsrl.execution.registry import load_registry, select, single
+    from rsrl.execution.registry import select, single
     from rsrl.execution.runner import (
         BACKENDS,
         Settings,
@@ -314,8 +336,9 @@ def _run(args: argparse.Namespace) -> int:
         run_experiments,
         total_steps,
     )
+    from rsrl.paper import STUDY
 
-    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    seeds = PROTOCOL.seeds if args.seeds is None else args.seeds
     check_run_size(seeds, args.episodes)
     if args.backend not in BACKENDS:
         raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
@@ -325,7 +348,7 @@ def _run(args: argparse.Namespace) -> int:
     if problem is not None:
         raise UsageError(problem)
     _check_output_folder("--data", args.data)
-    root_seed = 0 if args.root_seed is None else args.root_seed
+    root_seed = PROTOCOL.root_seed if args.root_seed is None else args.root_seed
     _check_whole("--root-seed", root_seed, 0)
     if args.map is not None:
         if args.experiment or args.experiments:
@@ -346,7 +369,7 @@ def _run(args: argparse.Namespace) -> int:
             )
         if not args.experiment:
             raise UsageError("name experiments to run (fig2 fig3 fig4 fig5, all) or give --map")
-        experiments = select(load_registry(args.experiments), args.experiment)
+        experiments = select(STUDY.registry(args.experiments), args.experiment)
         jobs = default_jobs() if args.jobs is None else args.jobs
     _check_whole("--jobs", jobs, 1)
     settings = Settings(
@@ -370,17 +393,18 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _config(map_name: str, args: argparse.Namespace) -> LearnerConfig:
-    from rsrl.execution.registry import base_config
+    from rsrl.paper import STUDY
 
     given = _given_parameters(args)
     method = given.pop("method", METHODS[0])
-    return base_config(map_name, method).with_changes(**given)
+    return STUDY.base_config(map_name, method).with_changes(**given)
 
 
 def _experiments(args: argparse.Namespace) -> int:
-    from rsrl.execution.registry import format_value, load_registry
+    from rsrl.execution.registry import format_value
+    from rsrl.paper import STUDY
 
-    for experiment in load_registry(args.experiments).values():
+    for experiment in STUDY.registry(args.experiments).values():
         print(f"{experiment.name}: {experiment.title} ({experiment.source})")
         for c in experiment.configurations:
             params = " ".join(
@@ -441,26 +465,25 @@ def _generate_maps(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from rsrl import paths
     from rsrl.api import default_jobs
-    from rsrl.execution.registry import BUILTIN_REGISTRIES, load_registry
-    from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
+    from rsrl.paper import STUDY
     from rsrl.publish import pages
 
-    registry = load_registry(args.experiments)
+    registry = STUDY.registry(args.experiments)
     everything = not (args.name or args.tables or args.index)
     try:
         if args.name:
-            chosen = pages.resolve(args.name, PAPER_REPORTS, registry, args.data)
+            chosen = pages.resolve(args.name, STUDY.pages, registry, args.data)
         elif everything:
-            user = [n for n, e in registry.items() if e.source not in BUILTIN_REGISTRIES]
+            user = [n for n, e in registry.items() if not STUDY.defines(e)]
             found = [n for n in user if (args.data / f"{n}.parquet").is_file()]
-            chosen = pages.resolve([*PAPER_REPORTS, *found], PAPER_REPORTS, registry, args.data)
+            chosen = pages.resolve([*STUDY.pages, *found], STUDY.pages, registry, args.data)
         else:
             chosen = []
     except KeyError as error:
         raise UsageError(error.args[0]) from None
     tabled = [e for e in registry.values() if (args.data / f"{e.name}.parquet").is_file()]
     if everything or args.tables:
-        needed = [*PAPER_EXPERIMENTS] if everything else []
+        needed = [*STUDY.required] if everything else []
         missing = [n for n in needed if not (args.data / f"{n}.parquet").is_file()]
         if missing or not tabled:
             names = " ".join(missing) or "all"
@@ -469,7 +492,7 @@ def _report(args: argparse.Namespace) -> int:
     read = {e.name: e for e in tabled} if (everything or args.tables) else {}
     for page in chosen:
         try:
-            files = pages.data_files(page, args.data)
+            files = pages.page_inputs(page, args.data)
         except FileNotFoundError as error:
             raise UsageError(str(error)) from None
         read |= {f.stem: registry[f.stem] for f in files if f.stem in registry}
@@ -484,7 +507,7 @@ def _report(args: argparse.Namespace) -> int:
     _check_whole("--jobs", jobs, 1)
     if everything or args.tables:
         try:
-            written = pages.write_tables(args.data, tables, tabled)
+            written = pages.write_report_tables(args.data, tables, tabled)
         except pa.ArrowException as error:
             raise UsageError(
                 f"{args.data}: an experiment table is not readable parquet ({error})"
@@ -503,7 +526,7 @@ def _report(args: argparse.Namespace) -> int:
     try:
         pages.render_all(
             chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
-            registries=args.experiments, force=args.force,
+            registries=args.experiments, study=STUDY.name, force=args.force,
         )  # fmt: skip
     except pages.NotebookError as error:  # the input was fine; the notebook's code failed
         print(f"rsrl: error: {error}", file=sys.stderr)
@@ -511,17 +534,22 @@ def _report(args: argparse.Namespace) -> int:
     if everything or args.index:
         files = [args.data / f"{e.name}.parquet" for e in tabled]
         families = {c.grid.name: c.family for e in tabled for c in e.configurations if c.family}
-        index = pages.write_index(args.reports, tables, list(PAPER_REPORTS), files, families)
+        index = pages.write_index(args.reports, tables, STUDY, files, families)
         print(f"wrote {index}")
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rsrl.execution.registry import load_registry
     from rsrl.execution.store import read_metadata
+    from rsrl.paper import STUDY
     from rsrl.publish import bundle
 
-    names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
+    if args.experiment:
+        names = args.experiment
+    elif args.bundle is not None:
+        names = list(STUDY.required)
+    else:
+        names = sorted(p.stem for p in args.data.glob("*.parquet"))
     for name in names:
         _check_plain_name("experiment", name)
     if args.bundle is not None and args.format is not None:
@@ -532,7 +560,9 @@ def _export(args: argparse.Namespace) -> int:
         raise UsageError(f"--data = {args.data}: no parquet tables to export")
     missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
     if missing:
-        raise UsageError(f"{args.data}: no {missing[0]}.parquet to export")
+        raise UsageError(
+            f"{args.data}: no {missing[0]}.parquet to export; run `rsrl run {' '.join(missing)}`"
+        )
     for name in names:
         try:
             read_metadata(args.data / f"{name}.parquet")
@@ -540,20 +570,20 @@ def _export(args: argparse.Namespace) -> int:
             raise UsageError(
                 f"{args.data / name}.parquet: not readable parquet ({error})"
             ) from None
-    registry = load_registry(args.experiments)
+    registry = STUDY.registry(args.experiments)
 
     def progress(path: Path) -> None:
         print(f"wrote {path}", flush=True)
 
     if args.bundle is not None:
         bundle.write_bundle(
-            args.data, args.bundle, names, registry, width=args.figure_width,
+            args.data, args.bundle, names, registry, study=STUDY, width=args.figure_width,
             command=args.command_line, progress=progress,
         )  # fmt: skip
         return 0
     fmt = args.format or "csv"
     formats = bundle.FORMATS if fmt == "all" else (fmt,)
-    bundle.export(args.data, out, names, formats, registry, progress=progress)
+    bundle.export(args.data, out, names, formats, registry, study=STUDY, progress=progress)
     return 0
 
 

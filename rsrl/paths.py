@@ -1,18 +1,22 @@
-"""Where the checkout keeps its notebooks, and the folders a notebook opened there defaults to.
+"""The folders rsrl reads and writes by default, named once.
 
-The command line resolves `data/` and `reports/` against the working directory (`rsrl.cli`);
-these are only the defaults of a notebook opened interactively in the checkout, whose own
-working directory is `notebooks/`.
+The command line and the Python API resolve `DATA_FOLDER` (results) and `REPORTS_FOLDER`
+(pages, figures, tables) against the working directory; `DATA` is the default of a notebook
+opened interactively in the checkout, whose own working directory is `notebooks/`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+DATA_FOLDER = Path("data")
+"""Results: one parquet table per experiment, and the cache of run units."""
+REPORTS_FOLDER = Path("reports")
+"""Pages (HTML), with `figures/` and `tables/` beside them."""
 _CHECKOUT = Path(__file__).resolve().parents[1]
 PROJECT_ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
 NOTEBOOKS = PROJECT_ROOT / "notebooks"
-DATA = PROJECT_ROOT / "data"
+DATA = PROJECT_ROOT / DATA_FOLDER
 
 
 def folder(given: str | Path | None, default: Path) -> Path:

@@ -16,11 +16,13 @@ from test_style import media_box, pdf_fonts
 
 from rsrl import provenance
 from rsrl.cli import main
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.files import file_digest
-from rsrl.publish import bundle
+from rsrl.paper import STUDY
+from rsrl.publish import bundle, style
+from rsrl.publish.study import Study
 
 EXPERIMENTS = ["fig2", "fig5"]
 SEEDS, EPISODES, N_BOOT = 3, 20, 50
@@ -30,7 +32,7 @@ SEEDS, EPISODES, N_BOOT = 3, 20, 50
 def tiny_data(tmp_path_factory) -> Path:
     data = tmp_path_factory.mktemp("data")
     settings = Settings(seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=data)
-    run_experiments(select(load_registry(), EXPERIMENTS), settings)
+    run_experiments(select(STUDY.registry(), EXPERIMENTS), settings)
     return data
 
 
@@ -38,7 +40,13 @@ def tiny_data(tmp_path_factory) -> Path:
 def paper(tiny_data: Path, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("paper")
     bundle.write_bundle(
-        tiny_data, out, EXPERIMENTS, load_registry(), n_boot=N_BOOT, command=["rsrl", "test"]
+        tiny_data,
+        out,
+        EXPERIMENTS,
+        STUDY.registry(),
+        study=STUDY,
+        n_boot=N_BOOT,
+        command=["rsrl", "test"],
     )
     plt.close("all")
     return out
@@ -50,7 +58,13 @@ def source_of(data: Path, name: str) -> str:
 
 def test_export_writes_every_format_each_naming_its_data(tiny_data: Path, tmp_path: Path):
     written = bundle.export(
-        tiny_data, tmp_path, EXPERIMENTS, bundle.FORMATS, load_registry(), n_boot=N_BOOT
+        tiny_data,
+        tmp_path,
+        EXPERIMENTS,
+        bundle.FORMATS,
+        STUDY.registry(),
+        study=STUDY,
+        n_boot=N_BOOT,
     )
     assert len(written) == len(set(written)) and all(p.exists() for p in written)
     names = {p.name for p in tmp_path.iterdir()}
@@ -192,7 +206,7 @@ def test_a_new_bundle_removes_what_the_old_one_wrote_and_only_that(tiny_data, pa
     shutil.copytree(paper, out)
     (out / "notes.txt").write_text("the researcher's own")
     (out / "figures" / "mine.pdf").write_bytes(b"%PDF mine")
-    bundle.write_bundle(tiny_data, out, ["fig5"], load_registry(), n_boot=N_BOOT)
+    bundle.write_bundle(tiny_data, out, ["fig5"], STUDY.registry(), study=STUDY, n_boot=N_BOOT)
     plt.close("all")
     assert not (out / "figures" / "fig2.pdf").exists()
     assert not (out / "tables" / "fig2_convergence.tex").exists()
@@ -208,7 +222,7 @@ def test_an_experiment_on_many_maps_gets_tables_but_no_per_map_figures(tiny_data
     episodes = read_table(tiny_data / "fig5.parquet")
     metadata = read_metadata(tiny_data / "fig5.parquet")
     first = episodes[episodes["map"] == "map_a"]
-    names = [f"m{k}" for k in range(bundle.MAX_PANELS + 1)]
+    names = [f"m{k}" for k in range(style.MAX_PANELS["column"] + 1)]
     many = pd.concat(
         [first.assign(map=n, config_id=first["config_id"].str.replace("map_a", n)) for n in names]
     ).assign(experiment="many")
@@ -216,7 +230,21 @@ def test_an_experiment_on_many_maps_gets_tables_but_no_per_map_figures(tiny_data
     write_table(many, tmp_path / "data" / "many.parquet", {**metadata, "experiment": "many",
                                                            "maps": maps})  # fmt: skip
     out = tmp_path / "paper"
-    bundle.write_bundle(tmp_path / "data", out, ["many"], load_registry(), n_boot=N_BOOT)
+    bundle.write_bundle(
+        tmp_path / "data", out, ["many"], STUDY.registry(), study=STUDY, n_boot=N_BOOT
+    )
     assert not (out / "figures").exists()
     _, body = rows_of((out / "tables" / "many_convergence.tex").read_text())
     assert len(body) == len(names) * 2  # each map with RSRL and Q-learning
+
+
+def test_a_study_without_tables_or_maps_figure_gets_the_generic_bundle_only(tiny_data, tmp_path):
+    """What is the paper's (Table I, the maps figure, the claims heading) comes from its study."""
+    plain = Study("plain", "Plain", "", STUDY.registries, {}, claims_heading="Plain claims")
+    out = tmp_path / "plain"
+    bundle.write_bundle(tiny_data, out, ["fig5"], plain.registry(), study=plain, n_boot=N_BOOT)
+    plt.close("all")
+    tables = {p.name for p in (out / "tables").iterdir()}
+    assert "claims.tex" in tables and not {"table1.tex", "table1_outcomes.csv"} & tables
+    assert not any(p.name.startswith("fig1_maps") for p in (out / "figures").iterdir())
+    assert (out / "claims.md").read_text().startswith("# Plain claims\n")

@@ -9,10 +9,11 @@ import pytest
 from scipy import stats as scipy_stats
 from test_analysis import NOISE, episodes_by, fig5, runs_table, sweep
 
-from rsrl.execution.registry import RegistryError, load_registry, read_registry
+from rsrl.execution.registry import RegistryError, read_registry
+from rsrl.paper import STUDY
 from rsrl.statistics import claims
 
-PAPER_CLAIMS = [c for e in load_registry().values() for c in e.claims]
+PAPER_CLAIMS = [c for e in STUDY.registry().values() for c in e.claims]
 
 
 def decide(claim_id: str, runs: pd.DataFrame, **options) -> pd.DataFrame:

@@ -9,7 +9,6 @@ from conftest import TINY_MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rsrl.execution.registry import base_config
 from rsrl.execution.runs import greedy_path
 from rsrl.model.config import RULE_PHASE_METHODS, LearnerConfig
 from rsrl.model.engine import rule_walk_lengths, run_fast
@@ -19,6 +18,7 @@ from rsrl.model.mapstats import walk_lengths
 from rsrl.model.reference import run_reference
 from rsrl.model.rules import DOWN, PAPER_RULES, RuleChain
 from rsrl.model.rulespec import resolve_rules
+from rsrl.paper import STUDY
 
 FIELDS = ("steps", "returns", "reached_goal", "truncated", "q", "route_length")
 
@@ -82,7 +82,7 @@ PAPER_CASES = [("rsrl", "paper"), ("qlearning", "paper")]
 def test_engine_equals_reference_on_the_bundled_maps(name, case):
     grid = load_map(name)
     method, rules = case
-    config = base_config(name, method).with_changes(max_steps=3000, rules=rules)
+    config = STUDY.base_config(name, method).with_changes(max_steps=3000, rules=rules)
     if method in RULE_PHASE_METHODS:
         config = config.with_changes(ep_rule=10)
     rule = resolve_rules(rules)
@@ -97,7 +97,7 @@ def test_engine_equals_reference_on_the_bundled_maps(name, case):
 
 def test_heuristic_init_learns_the_shortest_route_of_map_a_at_once():
     grid = load_map("map_a")
-    config = base_config("map_a", "heuristic-init")
+    config = STUDY.base_config("map_a", "heuristic-init")
     routes = [run_fast(grid, config, 20, run_generator(0, i)).route_length for i in range(5)]
     assert routes == [grid.shortest_path] * 5
 
@@ -133,7 +133,7 @@ def test_a_rule_with_no_answer_is_an_error_in_the_engine_too():
 
 def test_same_seed_same_run_other_seed_other_run():
     grid = load_map("map_a")
-    config = base_config("map_a")
+    config = STUDY.base_config("map_a")
     first = run_fast(grid, config, 50, run_generator(0, 4))
     again = run_fast(grid, config, 50, run_generator(0, 4))
     other = run_fast(grid, config, 50, run_generator(0, 5))
@@ -268,7 +268,7 @@ def test_memory_rule_walks_hand_computed(python):
 @pytest.mark.parametrize("spec", ["wall-follow", "tabu"])
 def test_memory_rules_in_python_trials_equal_the_compiled_ones(spec):
     grid = load_map("map_b")
-    config = base_config("map_b").with_changes(rules=spec, ep_rule=15, max_steps=2000)
+    config = STUDY.base_config("map_b").with_changes(rules=spec, ep_rule=15, max_steps=2000)
     compiled = run_fast(grid, config, 5, run_generator(2, 0), resolve_rules(spec))
     python = run_fast(grid, config, 5, run_generator(2, 0), as_user_code(spec))
     assert_identical(compiled, python)
@@ -277,7 +277,7 @@ def test_memory_rules_in_python_trials_equal_the_compiled_ones(spec):
 @pytest.mark.parametrize("spec", ["wall-follow", "tabu"])
 def test_rule_walk_w_is_the_first_shallow_trial_of_run_w(spec):
     grid = load_map("map_b")
-    config = base_config("map_b").with_changes(rules=spec, ep_rule=1)
+    config = STUDY.base_config("map_b").with_changes(rules=spec, ep_rule=1)
     walks = walk_lengths(grid, n_walks=4, rules=resolve_rules(spec))
     trials = [run_fast(grid, config, 0, run_generator(0, w), resolve_rules(spec)).steps[0]
               for w in range(4)]  # fmt: skip

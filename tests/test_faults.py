@@ -22,8 +22,9 @@ import pandas as pd
 import pytest
 from faults import descendants, flip_bit, running
 
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
+from rsrl.paper import STUDY
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
@@ -51,7 +52,7 @@ def workload(tmp_path_factory) -> tuple[Path, dict[str, pd.DataFrame]]:
     sweep = folder / "sweep.toml"
     sweep.write_text(SWEEP)
     settings = Settings(seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=folder / "clean")
-    paths = run_experiments(select(load_registry([sweep]), NAMES), settings)
+    paths = run_experiments(select(STUDY.registry([sweep]), NAMES), settings)
     return sweep, {path.stem: pd.read_parquet(path) for path in paths}
 
 

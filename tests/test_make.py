@@ -35,5 +35,12 @@ def test_lab_allows_root_only_as_root_and_passes_lab_args():
 
 def test_paper_writes_the_bundle_into_reports_paper():
     commands = dry_run("paper", "FIGURE_WIDTH=page")
-    assert "rsrl export --bundle reports/paper fig2 fig3 fig4 fig5" in commands
-    assert "--figure-width page" in commands
+    assert "rsrl export --bundle reports/paper --figure-width page" in commands
+
+
+def test_the_makefile_names_no_experiment():
+    """The study declares its experiments; the Makefile only asks rsrl to run and render them."""
+    from rsrl.paper import STUDY
+
+    words = set((ROOT / "Makefile").read_text().replace("/", " ").split())
+    assert not words & set(STUDY.registry()), "the Makefile restates the study's experiments"

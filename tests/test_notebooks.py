@@ -16,8 +16,9 @@ from jupyter_client.kernelspec import KernelSpecManager
 
 from rsrl import paths
 from rsrl.cli import main
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
+from rsrl.paper import STUDY
 from rsrl.paper.reports import PAPER_REPORTS
 from rsrl.publish import pages
 
@@ -45,7 +46,7 @@ def tiny_data(tmp_path_factory) -> Path:
         pytest.fail(f"kernel {pages.KERNEL!r} is not installed: run `make install`")
     data = tmp_path_factory.mktemp("data")
     settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
-    run_experiments(select(load_registry(), ["all"]), settings)
+    run_experiments(select(STUDY.registry(), ["all"]), settings)
     return data
 
 
@@ -97,7 +98,7 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
     assert len(sensitivity) == len(named_maps)
     assert (sensitivity["tolerance 1.1"].to_numpy() == named_maps["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")
-    configurations = sum(len(e.configurations) for e in load_registry().values())
+    configurations = sum(len(e.configurations) for e in STUDY.registry().values())
     assert len(convergence) == configurations and {
         "ci_low",
         "ci_high",
@@ -160,9 +161,9 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
 ):
     data = tmp_path / "data"
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
-    experiments = select(load_registry(), ["fig2", "fig3", "fig4", "fig5"])
+    experiments = select(STUDY.registry(), ["fig2", "fig3", "fig4", "fig5"])
     run_experiments(experiments, settings)
-    pages.write_tables(data, tmp_path / "tables", experiments, n_boot=200)
+    pages.write_report_tables(data, tmp_path / "tables", experiments, n_boot=200)
     new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
     old = pd.read_csv(GOLDEN / "convergence.csv")
     pd.testing.assert_frame_equal(new[old.columns], old, check_exact=False, rtol=1e-12)

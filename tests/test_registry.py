@@ -6,14 +6,15 @@ from pathlib import Path
 
 import pytest
 
-from rsrl.execution.registry import RegistryError, base_config, load_registry, read_registry, select
+from rsrl.execution.registry import RegistryError, read_registry, select
 from rsrl.execution.runner import Settings, plan
+from rsrl.paper import STUDY
 
 USER_MAP = "S....\n.#.#.\n....G\n"
 
 
 def test_the_paper_registry_has_table_i_and_the_four_sweeps():
-    experiments = load_registry()
+    experiments = STUDY.registry()
     assert list(experiments) == [
         "fig2", "fig3", "fig4", "fig5",
         "c4grid", "baselines", "rules", "heat", "families", "family_rules",
@@ -34,20 +35,22 @@ def test_the_paper_registry_has_table_i_and_the_four_sweeps():
 
 
 def test_table_i_values_and_qlearning_without_rule_phase():
-    a, b = base_config("map_a"), base_config("map_b")
+    a, b = STUDY.base_config("map_a"), STUDY.base_config("map_b")
     assert (a.alpha, a.epsilon, a.gamma, a.ep_rule, a.r_rule_step) == (0.6, 0.01, 0.95, 40, 1.0)
     assert (b.alpha, b.epsilon, b.gamma, b.ep_rule, b.r_rule_step) == (0.12, 0.01, 0.95, 150, 0.1)
     assert a.r_goal == b.r_goal == 1000.0 and a.r_learn_step == b.r_learn_step == -1.0
-    fig5 = {c.config_id: c.learner for c in load_registry()["fig5"].configurations}
-    assert fig5["fig5/map_b/method=qlearning"] == base_config("map_b", "qlearning")
+    fig5 = {c.config_id: c.learner for c in STUDY.registry()["fig5"].configurations}
+    assert fig5["fig5/map_b/method=qlearning"] == STUDY.base_config("map_b", "qlearning")
     assert fig5["fig5/map_b/method=qlearning"].ep_rule == 0
     assert fig5["fig5/map_b/method=rsrl"] == b
-    assert base_config("my_own_map") == a
+    assert STUDY.base_config("my_own_map") == a
 
 
 def test_identical_configurations_across_figures_are_planned_once():
     paper = ("fig2", "fig3", "fig4", "fig5")
-    configurations = [c for n, e in load_registry().items() if n in paper for c in e.configurations]
+    configurations = [
+        c for n, e in STUDY.registry().items() if n in paper for c in e.configurations
+    ]
     assert len(configurations) == 28
     units = plan(configurations, Settings(seeds=100, episodes=600, root_seed=0, jobs=2, out=Path()))
     # Per map: Table I (in all four figures) + 3 alphas + 3 epsilons + 3 ep_rules + Q-learning.
@@ -64,7 +67,7 @@ def test_a_user_file_adds_its_own_sweep_over_any_map_and_parameter(tmp_path: Pat
         'panels = [{ map = "room.txt", set = { epsilon = 0.1 }, vary = { gamma = [0.8, 0.9], '
         'method = ["rsrl", "qlearning"] } }]\n'
     )
-    experiments = load_registry([sweep])
+    experiments = STUDY.registry([sweep])
     assert list(experiments)[-1] == "gammas"
     configurations = experiments["gammas"].configurations
     assert [c.config_id for c in configurations] == [
@@ -83,7 +86,7 @@ def test_a_user_map_without_a_base_starts_from_map_a(tmp_path: Path):
     text = '[[experiment]]\nname = "x"\npanels = [{ map = "room.txt" }]\n'
     (configuration,) = read_registry(text, "x.toml", tmp_path)["x"].configurations
     assert configuration.config_id == "x/room/base"
-    assert configuration.learner == base_config("map_a")
+    assert configuration.learner == STUDY.base_config("map_a")
 
 
 @pytest.mark.parametrize(
@@ -130,7 +133,7 @@ def test_bad_registry_entries_are_refused_with_a_clear_message(tmp_path, text, m
     path = tmp_path / "x.toml"
     path.write_text(text)
     with pytest.raises(RegistryError) as caught:
-        load_registry([path])
+        STUDY.registry([path])
     assert message in str(caught.value).replace(str(tmp_path) + "/", "")
 
 
@@ -138,7 +141,7 @@ def test_non_utf8_files_and_two_maps_with_one_name_are_refused(tmp_path: Path):
     binary = tmp_path / "b.toml"
     binary.write_bytes(b"\xff\xfe[[experiment]]")
     with pytest.raises(RegistryError, match=r"b\.toml:1:1: not text \(byte 0xff\); the exp"):
-        load_registry([binary])
+        STUDY.registry([binary])
     for folder, text in (("u1", USER_MAP), ("u2", "S.\n.G\n")):
         (tmp_path / folder).mkdir()
         (tmp_path / folder / "maze.txt").write_text(text)
@@ -148,12 +151,12 @@ def test_non_utf8_files_and_two_maps_with_one_name_are_refused(tmp_path: Path):
         "{ map = 'u2/maze.txt', set = { alpha = 0.5 } }]\n"
     )
     with pytest.raises(RegistryError, match="two different maps are named 'maze'; rename one"):
-        load_registry([two])
+        STUDY.registry([two])
 
 
 def test_an_unknown_experiment_name_is_refused():
     with pytest.raises(RegistryError, match="unknown experiment 'fig9'; allowed: fig2, fig3, fig4"):
-        select(load_registry(), ["fig9"])
+        select(STUDY.registry(), ["fig9"])
 
 
 def test_a_sweep_over_the_baselines_and_the_memory_rules(tmp_path: Path):
@@ -166,7 +169,7 @@ def test_a_sweep_over_the_baselines_and_the_memory_rules(tmp_path: Path):
         '"random-trials", "heuristic-init", "optimistic-init"] } }, '
         '{ map = "room.txt", set = { method = "optimistic-init", q_init = 20.0 } }]\n'
     )
-    learners = [c.learner for c in load_registry([sweep])["b"].configurations]
+    learners = [c.learner for c in STUDY.registry([sweep])["b"].configurations]
     assert [(c.method, c.ep_rule, c.rules) for c in learners] == [
         ("rsrl", 7, "tabu"), ("random-trials", 7, "tabu"), ("heuristic-init", 0, "tabu"),
         ("optimistic-init", 0, "tabu"), ("optimistic-init", 0, "paper"),
@@ -176,7 +179,7 @@ def test_a_sweep_over_the_baselines_and_the_memory_rules(tmp_path: Path):
         '[[experiment]]\nname = "b"\npanels = [{ map = "room.txt", set = { q_init = 20.0 } }]\n'
     )
     with pytest.raises(RegistryError, match="q_init = 20 with method rsrl"):
-        load_registry([sweep])
+        STUDY.registry([sweep])
 
 
 FAMILY_FILE = """
@@ -198,20 +201,20 @@ panels = [{ family = "tiny", vary = { method = ["rsrl", "qlearning"] } }]
 def test_a_map_family_is_generated_once_into_its_folder_and_read_back(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text(FAMILY_FILE)
-    experiment = load_registry([path])["onfamily"]
+    experiment = STUDY.registry([path])["onfamily"]
     names = sorted({c.grid.name for c in experiment.configurations})
     assert names == ["blocks-s5-000", "blocks-s5-001", "blocks-s5-002"]
     assert len(experiment.configurations) == 3 * 2
     assert {c.seeds for c in experiment.configurations} == {7}
     assert {c.family for c in experiment.configurations} == {"tiny"}
     assert (tmp_path / "maps" / "tiny" / "MANIFEST.json").is_file()
-    again = load_registry([path])["onfamily"]
+    again = STUDY.registry([path])["onfamily"]
     assert [c.grid.text for c in again.configurations] == [
         c.grid.text for c in experiment.configurations
     ]
     path.write_text(FAMILY_FILE.replace("seed = 5", "seed = 6"))
     with pytest.raises(RegistryError, match="holds another family"):
-        load_registry([path])
+        STUDY.registry([path])
 
 
 @pytest.mark.parametrize(
@@ -227,4 +230,4 @@ def test_bad_family_declarations_are_refused(tmp_path, change, message):
     path = tmp_path / "study.toml"
     path.write_text(FAMILY_FILE.replace(*change))
     with pytest.raises(RegistryError, match=message):
-        load_registry([path])
+        STUDY.registry([path])

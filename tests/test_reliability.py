@@ -21,7 +21,7 @@ from faults import flip_bit
 import rsrl.execution.runner as runner
 from rsrl.cli import main
 from rsrl.execution.cache import Cache
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, backend_problem, run_experiments
 from rsrl.execution.store import read_metadata, record_path
 from rsrl.execution.verify import VerifyError, check_combinable, unverified
@@ -31,6 +31,7 @@ from rsrl.model.engine import run_fast
 from rsrl.model.grid import parse_map
 from rsrl.model.learner import NumericError, run_generator
 from rsrl.model.reference import run_reference
+from rsrl.paper import STUDY
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
@@ -49,7 +50,7 @@ def sweep(tmp_path: Path) -> Path:
 
 
 def small(sweep: Path):
-    return select(load_registry([sweep]), ["small"])
+    return select(STUDY.registry([sweep]), ["small"])
 
 
 def settings(out: Path, **changes) -> Settings:
@@ -181,7 +182,7 @@ def test_a_foreign_file_in_a_tables_place_is_not_replaced(sweep, tmp_path, capfd
 @pytest.fixture(scope="module")
 def paper_data(tmp_path_factory) -> Path:
     data = tmp_path_factory.mktemp("paper")
-    run_experiments(select(load_registry(), ["all"]), settings(data, seeds=2, episodes=12))
+    run_experiments(select(STUDY.registry(), ["all"]), settings(data, seeds=2, episodes=12))
     return data
 
 
@@ -192,7 +193,7 @@ def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capf
         if path.is_file():
             (data / path.name).write_bytes(path.read_bytes())
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 0
-    fig2 = select(load_registry(), ["fig2"])
+    fig2 = select(STUDY.registry(), ["fig2"])
     run_experiments(fig2, settings(data, seeds=3, episodes=12))
     capfd.readouterr()
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 2
@@ -201,7 +202,7 @@ def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capf
 
 def test_report_refuses_a_table_with_no_learning_episodes(paper_data, tmp_path, capfd):
     data = tmp_path / "data"
-    run_experiments(select(load_registry(), ["all"]), settings(data, seeds=1, episodes=0))
+    run_experiments(select(STUDY.registry(), ["all"]), settings(data, seeds=1, episodes=0))
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 2
     one_line_error(capfd, "the runs have no learning episodes (--episodes 0)")
     assert not (tmp_path / "r").exists()

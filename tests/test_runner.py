@@ -17,12 +17,13 @@ import pytest
 import rsrl.execution.runner as runner
 from rsrl.cli import main
 from rsrl.execution.cache import Cache
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.runs import Chunk, run_chunk
 from rsrl.execution.store import read_metadata
 from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import parse_map
+from rsrl.paper import STUDY
 
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
@@ -49,7 +50,7 @@ def settings(out: Path, **changes) -> Settings:
 
 
 def experiments(sweep: Path, names=("small", "other")):
-    return select(load_registry([sweep]), names)
+    return select(STUDY.registry([sweep]), names)
 
 
 @pytest.fixture

@@ -6,10 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from rsrl.execution.registry import load_registry, select
+from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.runs import greedy_path, replay_run
 from rsrl.execution.store import read_metadata, read_table
+from rsrl.paper import STUDY
 from rsrl.paper.table1 import outcome_table, parameter_table
 from rsrl.statistics import summaries
 
@@ -18,7 +19,7 @@ from rsrl.statistics import summaries
 def fig5(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("data")
     settings = Settings(seeds=3, episodes=40, root_seed=0, jobs=1, out=out)
-    (path,) = run_experiments(select(load_registry(), ["fig5"]), settings)
+    (path,) = run_experiments(select(STUDY.registry(), ["fig5"]), settings)
     return path
 
 

@@ -3,18 +3,18 @@
 A registry file has ``[base.MAP]`` tables (a map's base parameters), ``[[experiment]]``
 entries, each with a `name`, a `title`, an optional `description` (Markdown, shown at the top of
 its report) and `panels`, and ``[[claim]]`` entries (`rsrl.statistics.claims.claim_from_mapping`),
-each naming the experiment whose runs decide it. The built-in file is the paper's
-(`rsrl/paper/paper.toml`: Table I, the sweeps of Figs. 2–5 and the claims C2–C5). A panel names a
-`map` (a bundled name, or a file relative to the registry file), may `set` parameters on top of the
-map's base and `vary` parameters over lists of values (their Cartesian product). A method without a
-trial phase (``qlearning``, ``heuristic-init``, ``optimistic-init``) implies ``ep_rule = 0`` unless
-ep_rule is set or varied.
+each naming the experiment whose runs decide it. A study ships its own files (`RegistryFile`;
+the paper's are `rsrl/paper/paper.toml` and `beyond.toml`) and hands them in; nothing here
+names one. A panel names a `map` (a bundled name, or a file relative to the registry file), may
+`set` parameters on top of the map's base and `vary` parameters over lists of values (their
+Cartesian product). A method without a trial phase (``qlearning``, ``heuristic-init``,
+``optimistic-init``) implies ``ep_rule = 0`` unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
 (``EXPERIMENT/MAP/base`` when nothing varies), that appears as a column of the results.
-A user's own file (``rsrl run --experiments FILE``) is read the same way, on top of the built-in
-one; a map without a ``[base.MAP]`` in any file starts from `LearnerConfig`'s defaults (which
-are the paper's map_a column of Table I), as `rsrl run --map` does.
+A user's own file (``rsrl run --experiments FILE``) is read the same way, on top of the study's
+files; a map without a ``[base.MAP]`` in any of them starts from `LearnerConfig`'s defaults, as
+`rsrl run --map` does.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import itertools
 import re
 import tomllib
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -49,11 +49,6 @@ from rsrl.model.families import (
 from rsrl.model.grid import BUNDLED_MAPS, Grid, MapError, load_map
 from rsrl.statistics.claims import ClaimError, ClaimSpec, claim_from_mapping
 
-BUILTIN_REGISTRY = "paper.toml"
-"""The built-in registry file with the base parameters, in the package `rsrl.paper`."""
-BUILTIN_REGISTRIES = (BUILTIN_REGISTRY, "beyond.toml")
-"""Every built-in registry file, read in this order before a user's."""
-PARAMETERS = FIELD_NAMES
 EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
 PANEL_KEYS = ("map", "family", "set", "vary")
 FAMILY_FOLDER_KEY = "folder"
@@ -98,37 +93,68 @@ def format_value(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def _builtin_text(name: str = BUILTIN_REGISTRY) -> str:
-    return resources.files("rsrl.paper").joinpath(name).read_text(encoding="utf-8")
+@dataclass(frozen=True)
+class RegistryFile:
+    """A registry file that a study ships: its name in messages, its text, and the folder that
+    its relative map and family paths are read against."""
+
+    name: str
+    text: str
+    folder: Path
+
+    @classmethod
+    def packaged(cls, package: str, name: str) -> RegistryFile:
+        """The file `name` shipped in the Python package `package`."""
+        folder = resources.files(package)
+        return cls(name, folder.joinpath(name).read_text(encoding="utf-8"), Path(str(folder)))
 
 
-def builtin_bases() -> dict[str, LearnerConfig]:
-    """The base configuration of each map the built-in registry names (the paper's Table I)."""
-    data = tomllib.loads(_builtin_text())
-    return {name: _learner(BUILTIN_REGISTRY, f"base.{name}", p) for name, p in data["base"].items()}
+def bases_of(files: Iterable[RegistryFile]) -> dict[str, LearnerConfig]:
+    """The ``[base.MAP]`` configurations of `files`; a later file's base of a map wins."""
+    bases: dict[str, LearnerConfig] = {}
+    for file in files:
+        try:
+            tables = tomllib.loads(file.text).get("base", {})
+        except tomllib.TOMLDecodeError as error:
+            raise RegistryError(f"{file.name}: not valid TOML ({error})") from None
+        if not isinstance(tables, Mapping):
+            raise RegistryError(f"{file.name}: 'base' must be tables [base.MAP]")
+        for name, params in tables.items():
+            bases[name] = _learner(file.name, f"base.{name}", params)
+    return bases
 
 
-def base_config(map_name: str, method: str = "rsrl") -> LearnerConfig:
-    """A map's base parameters (the defaults for a map without any), for `method`."""
-    base = builtin_bases().get(map_name, LearnerConfig())
+def base_config(
+    map_name: str, method: str = "rsrl", bases: Mapping[str, LearnerConfig] | None = None
+) -> LearnerConfig:
+    """A map's base parameters among `bases` (else `LearnerConfig`'s defaults), for `method`."""
+    base = (bases or {}).get(map_name, LearnerConfig())
     if method in RULE_PHASE_METHODS:
         return base.with_changes(method=method)
     return base.with_changes(method=method, ep_rule=0)
 
 
-def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
-    """The built-in experiments plus those of each user registry file in `extra`."""
-    folder = Path(str(resources.files("rsrl.paper")))
+def load_registry(
+    extra: Iterable[Path] = (), builtin: Sequence[RegistryFile] = ()
+) -> dict[str, Experiment]:
+    """The experiments of a study's `builtin` files plus those of each user file in `extra`.
+
+    Each file starts from the bases of the built-in files before it (a user's file: from all of
+    them), and its own ``[base.MAP]`` tables override those for its experiments.
+    """
     experiments: dict[str, Experiment] = {}
-    for name in BUILTIN_REGISTRIES:
-        experiments |= read_registry(_builtin_text(name), name, base_dir=folder)
+    for index, file in enumerate(builtin):
+        inherited = bases_of(builtin[:index])
+        experiments |= read_registry(file.text, file.name, file.folder, inherited)
+    inherited = bases_of(builtin)
     for path in extra:
         path = Path(path)
         try:
             text = read_text(path, "experiments file")
         except InputError as error:
             raise RegistryError(str(error)) from None
-        for name, experiment in read_registry(text, str(path), base_dir=path.parent).items():
+        read = read_registry(text, str(path), path.parent, inherited)
+        for name, experiment in read.items():
             if name in experiments:
                 raise RegistryError(
                     f"{path}: experiment {name!r} is already defined in {experiments[name].source}"
@@ -138,15 +164,21 @@ def load_registry(extra: Iterable[Path] = ()) -> dict[str, Experiment]:
     return experiments
 
 
-def read_registry(text: str, source: str, base_dir: Path | None) -> dict[str, Experiment]:
-    """Parse and validate one registry file's text into experiments by name."""
+def read_registry(
+    text: str,
+    source: str,
+    base_dir: Path | None,
+    inherited: Mapping[str, LearnerConfig] | None = None,
+) -> dict[str, Experiment]:
+    """Parse and validate one registry file's text into experiments by name; maps without a
+    ``[base.MAP]`` of the file's own start from `inherited` (else `LearnerConfig`'s defaults)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise RegistryError(f"{source}: not valid TOML ({error})") from None
     _only_keys(source, "the file", data, ("base", "experiment", "claim", "map_family"))
     families = _families(source, data.get("map_family", []), base_dir)
-    bases = builtin_bases() if source != BUILTIN_REGISTRY else {}
+    bases = dict(inherited or {})
     base_tables = data.get("base", {})
     if not isinstance(base_tables, Mapping):
         raise RegistryError(f"{source}: 'base' must be tables [base.MAP]")
@@ -256,9 +288,9 @@ def _panel(
         if not isinstance(table, Mapping):
             raise RegistryError(f"{source}: {where}: '{key}' must be a table of parameters")
     for key in (*fixed, *vary):
-        if key not in PARAMETERS:
+        if key not in FIELD_NAMES:
             raise RegistryError(
-                f"{source}: {where}: unknown parameter {key!r}; allowed: {', '.join(PARAMETERS)}"
+                f"{source}: {where}: unknown parameter {key!r}; allowed: {', '.join(FIELD_NAMES)}"
             )
     for key, values in vary.items():
         if not isinstance(values, list) or not values:
@@ -383,9 +415,9 @@ def _learner(source: str, where: str, params: Any) -> LearnerConfig:
     if not isinstance(params, Mapping):
         raise RegistryError(f"{source}: [{where}] is not a table")
     for key in params:
-        if key not in PARAMETERS:
+        if key not in FIELD_NAMES:
             raise RegistryError(
-                f"{source}: [{where}]: unknown parameter {key!r}; allowed: {', '.join(PARAMETERS)}"
+                f"{source}: [{where}]: unknown parameter {key!r}; allowed: {', '.join(FIELD_NAMES)}"
             )
     try:
         return LearnerConfig(**params)

@@ -1,20 +1,20 @@
 """One experiment's table with its definition, as a sweep report shows it.
 
 The table is `DATA/<experiment>.parquet`; its title, description and claims come from the
-registry (the built-in file plus the given ones) when the experiment is defined there, else
-from the table's own metadata (a run of `rsrl run --map` or of a registry file not given).
+registry (a study's files plus a user's) when the experiment is defined there, else from the
+table's own metadata (a run of `rsrl run --map` or of a registry file not given).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from rsrl.execution.registry import load_registry
+from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table
 from rsrl.statistics.claims import ClaimSpec
 
@@ -41,8 +41,8 @@ class Sweep:
         return "\n\n".join(part for part in (f"# {self.title}", self.description, size) if part)
 
 
-def load_sweep(experiment: str, data: Path, registries: Sequence[str | Path] = ()) -> Sweep:
-    """The sweep `experiment` from its table under `data` and its registry definition."""
+def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) -> Sweep:
+    """The sweep `experiment` from its table under `data` and its definition in `registry`."""
     path = Path(data) / f"{experiment}.parquet"
     if not path.is_file():
         raise FileNotFoundError(f"{data}: no {path.name}; run `rsrl run {experiment}` first")
@@ -51,7 +51,7 @@ def load_sweep(experiment: str, data: Path, registries: Sequence[str | Path] = (
     stored = set(episodes["experiment"].unique())
     if stored != {experiment}:
         raise ValueError(f"{path} holds experiment {sorted(stored)}, not {experiment!r}")
-    defined = load_registry([Path(p) for p in registries]).get(experiment)
+    defined = registry.get(experiment)
     if defined is None:
         title, description, claims = metadata.get("title", experiment), "", ()
     else:

@@ -13,14 +13,13 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from rsrl.model.config import FIELD_NAMES, PARAMETERS, LearnerConfig
+from rsrl.model.config import FIELD_NAMES, PARAMETERS, PROTOCOL, LearnerConfig
 from rsrl.model.engine import run_fast
 from rsrl.model.grid import Cell, Grid, parse_map
 from rsrl.model.learner import RunResult, run_generator
 from rsrl.model.rules import Rule
 from rsrl.model.rulespec import resolve_rules
 
-DEFAULT_ROOT_SEED = 0
 Engine = Callable[[Grid, LearnerConfig, int, np.random.Generator, Rule], RunResult]
 
 OUTCOME_COLUMNS: tuple[str, ...] = (
@@ -80,7 +79,7 @@ def run_chunk(
     config: LearnerConfig,
     seeds: range,
     episodes: int,
-    root_seed: int = DEFAULT_ROOT_SEED,
+    root_seed: int = PROTOCOL.root_seed,
     rules: Rule | None = None,
     engine: Engine = run_fast,
 ) -> Chunk:

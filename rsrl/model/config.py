@@ -38,6 +38,23 @@ MAX_SEEDS = 1_000_000
 MAX_EPISODES = 10_000_000
 MAX_STEPS = 1_000_000_000
 MAX_ROWS = max_table_rows()
+
+
+@dataclass(frozen=True)
+class RunProtocol:
+    """How many runs, of how many learning episodes, from which root seed: the defaults of the
+    command line, the Python API and every experiment that declares no seeds of its own."""
+
+    seeds: int = 100
+    """Runs (seeds) per configuration: every curve of the paper is 100 runs."""
+    episodes: int = 600
+    """Learning episodes per run, after the shallow trials (600 in the paper)."""
+    root_seed: int = 0
+    """The root of every run's stream: run i draws from ``SeedSequence(root_seed, (i,))``."""
+
+
+PROTOCOL = RunProtocol()
+"""The run protocol every face starts from."""
 """Most episode rows of one configuration: half this machine's memory at the peak bytes per row
 measured by benchmarks/bench_limits.py (`rsrl.limits.PEAK_BYTES_PER_ROW`)."""
 MAX_MAGNITUDE = 1e300
@@ -280,6 +297,21 @@ def _parameters() -> dict[str, Parameter]:
 PARAMETERS: dict[str, Parameter] = _parameters()
 """Every learner parameter by name, in field order: the one declaration the rest derives from."""
 FIELD_NAMES: tuple[str, ...] = tuple(PARAMETERS)
+
+
+def parameters_markdown() -> str:
+    """The parameter table of `docs/semantics.md`, made from the declarations (a test keeps the
+    document equal to it, so the two cannot drift)."""
+    rows = ["| parameter | symbol | default | allowed | meaning |", "|---|---|---|---|---|"]
+    for declared in fields(LearnerConfig):
+        parameter = PARAMETERS[declared.name]
+        default = declared.default
+        shown = default if isinstance(default, str) else _number(default)
+        rows.append(
+            f"| `{parameter.name}` | {parameter.symbol} | `{shown}` | {parameter.allowed()} "
+            f"| {parameter.help} |"
+        )
+    return "\n".join(rows) + "\n"
 
 
 def check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:

@@ -3,7 +3,7 @@ sweep notebook on the paper's experiments), in the order the index lists them.""
 
 from __future__ import annotations
 
-from rsrl.publish.pages import Report, sweep_report
+from rsrl.publish.study import Report, sweep_report
 
 PAPER_EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
 """The experiments of the paper's registry, whose tables its claims and Table I read."""

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import pandas as pd
 
 from rsrl.model.config import PARAMETERS
+from rsrl.publish.bundle import DataFile, Table
 from rsrl.statistics import summaries
 
 TABLE_I_ROWS = {
@@ -60,3 +63,26 @@ def outcome_table(
     }  # fmt: skip
     columns = {key: name for key, name in columns.items() if key in table}
     return table[list(columns)].rename(columns=columns).round(3)
+
+
+TABLE_I_EXPERIMENT = "fig5"
+"""The experiment run at Table I's parameters with both methods (the paper's Fig. 5)."""
+
+
+def bundle_tables(
+    files: Sequence[DataFile], episodes: pd.DataFrame, *, n_boot: int, seed: int
+) -> dict[str, Table]:
+    """Table I and the outcomes at its parameters, for a bundle that holds Fig. 5's data."""
+    for file in files:
+        if file.name != TABLE_I_EXPERIMENT:
+            continue
+        parameters = parameter_table(dict(file.metadata)).reset_index()
+        own = episodes[episodes["experiment"] == TABLE_I_EXPERIMENT]
+        outcomes = outcome_table(own, summaries.run_convergence(own), n_boot=n_boot, seed=seed)
+        return {
+            "table1": Table(parameters, "Table I: parameters of the runs", (file,), parameters),
+            "table1_outcomes": Table(
+                outcomes, "Outcomes at Table I's parameters, per map and method", (file,), outcomes
+            ),
+        }
+    return {}

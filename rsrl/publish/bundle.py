@@ -34,8 +34,8 @@ from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.model.grid import parse_map
-from rsrl.paper import table1
 from rsrl.publish import figures, latex, plots, style
+from rsrl.publish.study import Study
 from rsrl.publish.tables import write_csv
 from rsrl.statistics import claims, summaries
 from rsrl.statistics.claims import ClaimSpec
@@ -45,9 +45,6 @@ FORMATS = ("csv", "parquet", "latex")
 BUNDLE_DEPENDENCIES = (*provenance.DEPENDENCIES, "scipy", "matplotlib", "seaborn")
 """Packages whose versions the bundle's provenance lists: those that shape numbers, verdicts or
 figures."""
-MAX_PANELS = 4
-"""Experiments on more maps than this (a study over a map family) get tables but no per-map
-figures: a panel per map would not fit a page."""
 PANEL_HEIGHT = {"column": 2.6, "page": 2.7}
 """Height in inches of one panel: panels are stacked in a column figure, side by side in a page
 figure."""
@@ -151,14 +148,12 @@ def report_tables(
     episodes: pd.DataFrame,
     registry: Mapping[str, Experiment],
     *,
+    study: Study | None = None,
     n_boot: int,
     seed: int,
 ) -> dict[str, Table]:
-    """The claims decided on `episodes`, their sensitivity to the tolerance, and Table I.
-
-    Table I (the parameters, and the outcomes measured at them) comes from the first file that
-    holds both methods (the paper's fig5); it is left out when none does.
-    """
+    """The claims decided on `episodes`, their sensitivity to the tolerance, and the tables of
+    the `study`'s own (the paper's Table I, say)."""
     sources = tuple(files)
     specs = _claim_specs(registry, [f.name for f in files])
     runs = summaries.run_convergence(episodes)
@@ -166,31 +161,17 @@ def report_tables(
     if specs:
         verdicts = claims.claims_table(runs, specs, n_boot=n_boot, seed=seed)
         sensitivity = claims.claims_sensitivity(episodes, specs, n_boot=n_boot, seed=seed)
-        tables["claims"] = Table(
-            verdicts, "The paper's claims and their verdicts", sources, readable_claims(verdicts)
-        )
+        heading = study.claims_heading if study is not None else "Claims and their verdicts"
+        tables["claims"] = Table(verdicts, heading, sources, readable_claims(verdicts))
         tables["claims_sensitivity"] = Table(
             sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity
         )
-    for file in files:
-        methods = {c.get("method") for c in file.metadata.get("configurations", {}).values()}
-        if {"rsrl", "qlearning"} <= methods:
-            parameters = table1.parameter_table(dict(file.metadata)).reset_index()
-            tables["table1"] = Table(
-                parameters, "Table I: parameters of the runs", (file,), parameters
-            )
-            own = episodes[episodes["experiment"] == file.metadata.get("experiment", file.name)]
-            outcomes = table1.outcome_table(
-                own, summaries.run_convergence(own), n_boot=n_boot, seed=seed
-            )
-            tables["table1_outcomes"] = Table(
-                outcomes, "Outcomes at Table I's parameters, per map and method", (file,), outcomes
-            )
-            break
+    if study is not None and study.tables is not None:
+        tables |= study.tables(files, episodes, n_boot=n_boot, seed=seed)
     return tables
 
 
-def write_tables(
+def write_exports(
     tables: Mapping[str, Table],
     directory: Path,
     formats: Iterable[str],
@@ -226,6 +207,7 @@ def export(
     formats: Iterable[str],
     registry: Mapping[str, Experiment],
     *,
+    study: Study | None = None,
     n_boot: int = summaries.N_BOOTSTRAP,
     seed: int = 0,
     progress: Progress | None = None,
@@ -239,47 +221,32 @@ def export(
         episodes = read_table(file.path)
         frames.append(episodes)
         tables = experiment_tables(file, episodes, n_boot=n_boot, seed=seed)
-        written += write_tables(tables, out, formats, progress)
+        written += write_exports(tables, out, formats, progress)
     episodes = pd.concat(frames, ignore_index=True)
-    tables = report_tables(files, episodes, registry, n_boot=n_boot, seed=seed)
-    return written + write_tables(tables, out, formats, progress)
+    tables = report_tables(files, episodes, registry, study=study, n_boot=n_boot, seed=seed)
+    return written + write_exports(tables, out, formats, progress)
 
 
 def panel_figure(
     frame: pd.DataFrame, plot: Callable[..., Axes], width: str, **kwargs: object
 ) -> Figure:
-    """A panel per map at a journal width: stacked for ``column``, side by side for ``page``."""
-    names = list(dict.fromkeys(frame["map"]))
+    """`plots.panel_figure` at a journal width: stacked for ``column``, side by side for
+    ``page``."""
     inches, _ = style.figure_size(width)
-    rows, columns = (len(names), 1) if width == "column" else (1, len(names))
-    fig, axes = plt.subplots(
-        rows, columns, squeeze=False, layout="constrained",
-        figsize=(inches, PANEL_HEIGHT[width] * rows),
-    )  # fmt: skip
-    for letter, ax, name in zip(plots.panel_letters(), axes.flat, names, strict=False):
-        plot(frame[frame["map"] == name], ax=ax, **kwargs)
-        ax.set_title(f"({letter}) {name}")
-    return fig
+    maps = frame["map"].nunique()
+    panel = (inches if width == "column" else inches / maps, PANEL_HEIGHT[width])
+    return plots.panel_figure(frame, plot, panel_size=panel, stacked=width == "column", **kwargs)
 
 
 def _maps_figure(files: Sequence[DataFile], width: str) -> Figure | None:
-    """Every map of the data files, start and goal marked, from the map text they stored."""
+    """Every map of the data files (`figures.map_figure`), from the map text they stored."""
     texts = {}
     for file in files:
         texts.update(file.metadata.get("maps", {}))
-    if not texts or len(texts) > MAX_PANELS:
+    if not texts or len(texts) > style.MAX_PANELS[width]:
         return None
     grids = [parse_map(text, source=name, name=name) for name, text in texts.items()]
-    inches, _ = style.figure_size(width)
-    rows, columns = (len(grids), 1) if width == "column" else (1, len(grids))
-    side = inches / columns
-    fig, axes = plt.subplots(
-        rows, columns, squeeze=False, layout="constrained", figsize=(inches, (side + 0.5) * rows)
-    )
-    for letter, ax, grid in zip(plots.panel_letters(), axes.flat, grids, strict=False):
-        plots.plot_map(grid.obstacles, grid.start, grid.goal, None, ax=ax)
-        ax.set_title(f"({letter}) {grid.name}: L* = {grid.shortest_path}")
-    return fig
+    return figures.map_figure(grids, width=width)
 
 
 def _figures(
@@ -288,14 +255,17 @@ def _figures(
     width: str,
     n_boot: int,
     seed: int,
+    maps_stem: str | None,
 ) -> Iterator[tuple[str, Figure, tuple[DataFile, ...]]]:
     """(file stem, figure, the data it shows) of every figure of the reports, one at a time,
-    drawn in the journal style; experiments on more than `MAX_PANELS` maps are left out."""
-    files = [f for f in files if len(set(frames[f.name]["map"])) <= MAX_PANELS]
+    drawn in the journal style: the maps (as `maps_stem`, when given), then each experiment's;
+    experiments on more maps than `style.MAX_PANELS` allows are left out."""
+    most = style.MAX_PANELS[width]
+    files = [f for f in files if frames[f.name]["map"].nunique() <= most]
     with style.journal_style():
-        maps = _maps_figure(files, width)
+        maps = _maps_figure(files, width) if maps_stem is not None else None
         if maps is not None:
-            yield "fig1_maps", maps, tuple(files)
+            yield maps_stem, maps, tuple(files)
         for file in files:
             episodes = frames[file.name]
             curves = summaries.learning_curves(episodes, n_boot=n_boot, seed=seed)
@@ -331,6 +301,7 @@ def write_bundle(
     names: Sequence[str],
     registry: Mapping[str, Experiment],
     *,
+    study: Study | None = None,
     width: str = "column",
     n_boot: int = summaries.N_BOOTSTRAP,
     seed: int = 0,
@@ -355,15 +326,16 @@ def write_bundle(
     for file in files:
         name = f"{file.name}_convergence"
         tables[name] = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)[name]
-    tables |= report_tables(files, episodes, registry, n_boot=n_boot, seed=seed)
-    for path in write_tables(tables, out / "tables", ("csv", "latex"), progress):
+    tables |= report_tables(files, episodes, registry, study=study, n_boot=n_boot, seed=seed)
+    for path in write_exports(tables, out / "tables", ("csv", "latex"), progress):
         written[path] = tables[path.stem].sources
     texts = [(out / "tables" / f"{name}.tex").read_text() for name in tables]  # all typeset
     preview = latex.standalone_document(texts)
     path = atomic_write(out / "tables" / "preview.tex", lambda t: t.write_text(preview))
     written[path] = tuple(files)
 
-    for stem, fig, sources in _figures(files, frames, width, n_boot, seed):
+    maps_stem = study.maps_figure if study is not None else None
+    for stem, fig, sources in _figures(files, frames, width, n_boot, seed, maps_stem):
         source = "; ".join(s.describe() for s in sources)
         for path in plots.save_figure(fig, out / "figures", stem, width=width, source=source):
             written[path] = sources
@@ -410,7 +382,7 @@ def _claims_markdown(table: Table) -> str:
         f"- **{row.claim} on {row.map}: {row.verdict}.** {row.criterion} Evidence: {row.evidence}"
         for row in rows
     ]
-    return "\n".join(["# The paper's claims", "", f"Data: {table.source()}", "", *lines]) + "\n"
+    return "\n".join([f"# {table.title}", "", f"Data: {table.source()}", "", *lines]) + "\n"
 
 
 def bundle_provenance(

@@ -18,11 +18,8 @@ from pandas.io.formats.style import Styler
 from rsrl.files import atomic_write
 from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
-from rsrl.publish import plots
+from rsrl.publish import plots, style
 from rsrl.statistics import claims, inference, summaries
-
-MAX_PANELS = 8
-"""The most maps a sweep report draws panels for (its tables show every map)."""
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -149,14 +146,38 @@ def heatmap_figure(
     )  # fmt: skip
 
 
-def map_figure(grids: Sequence, paths: Sequence[dict]) -> Figure:
-    """Fig. 1: each map with start, goal and the given paths, side by side."""
-    fig, axes = plt.subplots(1, len(grids), figsize=(11.0, 6.5), squeeze=False)
-    for letter, ax, grid, drawn in zip("abcdefgh", axes[0], grids, paths, strict=False):
+def map_figure(
+    grids: Sequence[Grid], paths: Sequence[dict] | None = None, *, width: str | None = None
+) -> Figure:
+    """Each map with start, goal and the given paths (Fig. 1), titled "(a) NAME: L* = n".
+
+    Without `width`: sized for a page on screen, side by side, a legend of the paths under each
+    map. With a journal `width` (`rsrl.publish.style`: ``column`` stacks the maps, ``page``
+    sets them side by side), as the bundle draws them.
+    """
+    if width is None:
+        fig, axes = plt.subplots(1, len(grids), figsize=(11.0, 6.5), squeeze=False)
+    else:
+        inches, _ = style.figure_size(width)
+        rows, columns = (len(grids), 1) if width == "column" else (1, len(grids))
+        side = inches / columns
+        fig, axes = plt.subplots(
+            rows,
+            columns,
+            squeeze=False,
+            layout="constrained",
+            figsize=(inches, (side + 0.5) * rows),
+        )
+    drawn_paths = list(paths) if paths is not None else [None] * len(grids)
+    for letter, ax, grid, drawn in zip(
+        plots.panel_letters(), axes.flat, grids, drawn_paths, strict=False
+    ):
         plots.plot_map(grid.obstacles, grid.start, grid.goal, drawn, ax=ax)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize="small")
+        if width is None:
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize="small")
         ax.set_title(f"({letter}) {grid.name}: L* = {grid.shortest_path}")
-    fig.subplots_adjust(bottom=0.22, wspace=0.25)
+    if width is None:
+        fig.subplots_adjust(bottom=0.22, wspace=0.25)
     return fig
 
 

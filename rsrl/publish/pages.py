@@ -23,7 +23,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -41,41 +41,22 @@ from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
-from rsrl.statistics import claims, comparisons, summaries
+from rsrl.publish.study import Report, Study, sweep_report
+from rsrl.statistics import claims, comparisons, endpoints, summaries
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
 FAILED_DIR = Path(tempfile.gettempdir()) / "rsrl-failed"
 """Where a notebook that failed is saved, executed up to the failing cell."""
-SWEEP_NOTEBOOK = "sweep"
-"""The notebook that renders any experiment."""
 PACKAGE = Path(__file__).resolve().parents[1]
 """The installed `rsrl` package folder, whose files are what a page's code is."""
 TABLE_FILES = ("convergence.csv", "claims.csv", "claims_sensitivity.csv")
-"""What `write_tables` writes under the tables folder."""
+"""What `write_report_tables` writes under the tables folder."""
 STAMP = ".inputs"
 """The fingerprint of the tables' inputs, beside them."""
 FINGERPRINT = re.compile(r'<meta name="rsrl-inputs" content="([0-9a-f]+)">')
 REMOVE_TAG = "remove"
 TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
-
-
-@dataclass(frozen=True)
-class Report:
-    """A page: `notebook` executed with `parameters`, reading the tables of `experiments`."""
-
-    name: str
-    title: str
-    notebook: str
-    experiments: tuple[str, ...]
-    parameters: Mapping[str, Any] = field(default_factory=dict)
-
-
-def sweep_report(experiment: str, title: str, name: str | None = None) -> Report:
-    """The generic sweep notebook on `experiment`, as page `name` (default: the experiment's)."""
-    return Report(
-        name or experiment, title, SWEEP_NOTEBOOK, (experiment,), {"experiment": experiment}
-    )
 
 
 def resolve(
@@ -210,7 +191,7 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
-def data_files(report: Report, data: Path) -> list[Path]:
+def page_inputs(report: Report, data: Path) -> list[Path]:
     """The experiment tables `report` reads; a missing one is a `FileNotFoundError`."""
     paths = [data / f"{experiment}.parquet" for experiment in report.experiments]
     for path in paths:
@@ -282,17 +263,19 @@ def render(
     data: Path,
     parameters: Mapping[str, Any] | None = None,
     registries: Sequence[Path] = (),
+    study: str = "",
     kernel: str = KERNEL,
     force: bool = False,
 ) -> Rendered:
     """Execute `report`'s notebook into `reports/<name>.html`, unless its inputs are unchanged.
 
-    The notebook gets `report.parameters`, `parameters`, the data and figure folders and the
-    registry files it declares; the page records their fingerprint and ends with their
-    provenance. `force` renders even when the fingerprint is unchanged.
+    The notebook gets `report.parameters`, `parameters`, the data and figure folders, the
+    registry files and the study's import path (`study`), those of them it declares; the page
+    records their fingerprint and ends with their provenance. `force` renders even when the
+    fingerprint is unchanged.
     """
     started = time.perf_counter()
-    files = data_files(report, data)
+    files = page_inputs(report, data)
     notebook = notebooks / f"{report.notebook}.ipynb"
     offered = {
         **report.parameters,
@@ -300,6 +283,7 @@ def render(
         "data_dir": str(data.resolve()),
         "figures_dir": str((reports / "figures").resolve()),
         "registries": [str(Path(p).resolve()) for p in registries],
+        "study": study,
     }
     declared = declared_parameters(notebook)
     values = {name: value for name, value in offered.items() if name in declared}
@@ -341,7 +325,7 @@ def render_all(
     return [done[report.name] for report in chosen]
 
 
-def write_tables(
+def write_report_tables(
     data: Path,
     tables: Path,
     experiments: Sequence[Experiment],
@@ -412,12 +396,13 @@ def rendered_pages(reports: Path, order: Sequence[str]) -> list[tuple[str, str]]
 def write_index(
     reports: Path,
     tables: Path,
-    order: Sequence[str],
+    study: Study,
     data_files: Sequence[Path],
     families: Mapping[str, str] | None = None,
 ) -> Path:
-    """`reports/index.html`: the verdicts by endpoint and count, every claim row, the
-    verdicts' sensitivity to the convergence tolerance, then a link to every page.
+    """`reports/index.html`: the study's title and introduction, the verdicts by endpoint and
+    count, every claim row, the verdicts' sensitivity to the convergence tolerance, then a link
+    to every page rendered (the study's in its order, then the others).
 
     Claims tested map by map on a family of maps (`families`: map name -> family) are shown
     as the share of maps with each verdict; their rows are in claims.csv.
@@ -431,6 +416,8 @@ def write_index(
     )
     sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
     page = INDEX_TEMPLATE.format(
+        title=html.escape(study.title),
+        introduction=study.introduction,
         summary=_verdict_html(claims.verdict_summary(rows))
         + (
             ""
@@ -441,11 +428,14 @@ def write_index(
         rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
         links="\n".join(
             f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
-            for name, title in rendered_pages(reports, order)
+            for name, title in rendered_pages(reports, list(study.pages))
         ),
         sensitivity=_verdict_html(sensitivity),
         footer=provenance_footer(data_files),
         alpha=claims.ALPHA,
+        window=endpoints.WINDOW,
+        tolerance=endpoints.TOLERANCE,
+        plateau=endpoints.TAIL,
     )
     return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
 
@@ -469,7 +459,7 @@ def _verdict_html(frame: pd.DataFrame) -> str:
 
 
 INDEX_TEMPLATE = """<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>rsrl: the paper's results recomputed</title>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 90rem; margin: 2rem auto; padding: 0 1rem; }}
 table {{ border-collapse: collapse; font-size: small; }} td, th {{ border: 1px solid #ccc;
@@ -478,15 +468,16 @@ td.reproduced {{ color: #0072b2; font-weight: bold; }}
 td.contradicted {{ color: #d55e00; font-weight: bold; }}
 td.inconclusive {{ color: #555; font-style: italic; }}
 </style></head><body>
-<h1>Reinforcement Learning for Robots Path Planning with Rule-based Shallow-trial: recomputed</h1>
-<p>Each claim of the paper (and of any experiment declaring claims) is tested on the runs under
-<code>data/</code>: per map, under two endpoints (<i>near-optimal</i>: ten consecutive episodes
-within ⌈1.1·L*⌉ steps; <i>settling</i>: the same window against the run's own final plateau)
-and three counts (learning episodes as in the paper; episodes and environment steps including
-the shallow trials). A verdict is <b>reproduced</b> when the test supports the claim,
+<h1>{title}</h1>
+<p>{introduction} Each claim is tested per map, under two endpoints (<i>near-optimal</i>:
+{window} consecutive learning episodes within ⌈{tolerance}·L*⌉ steps; <i>settling</i>: the same
+window against the run's own final plateau, the most frequent step count of its last {plateau}
+learning episodes) and three counts (learning episodes; episodes and environment steps
+including the shallow trials). A verdict is <b>reproduced</b> when the test supports the claim,
 <b>contradicted</b> when it supports the opposite, <b>inconclusive</b> otherwise, at a
-familywise error rate of {alpha} over all rows (Holm). The tests and definitions are in the
-repository's <code>docs/statistics.md</code>; the numbers are in <code>tables/claims.csv</code>.</p>
+familywise error rate of {alpha} within each experiment (Holm over that experiment's rows).
+The tests and definitions are in the repository's <code>docs/statistics.md</code>; the numbers
+are in <code>tables/claims.csv</code>.</p>
 <h2>Claims</h2>
 {summary}
 <h2>Reports</h2>

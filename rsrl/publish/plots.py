@@ -233,23 +233,26 @@ def panel_figure(
     *,
     panels: Sequence[str] | None = None,
     panel_size: tuple[float, float] = (6.0, 4.5),
+    stacked: bool = False,
     **kwargs: object,
 ) -> Figure:
-    """One panel per map, titled "(a) NAME", "(b) NAME", ..., side by side.
+    """One panel per map, titled "(a) NAME", "(b) NAME", ..., side by side (or `stacked`).
 
     The panels are the maps present in `frame`, in order of appearance (or `panels`); each is
     ``plot(frame[frame["map"] == name], ax=panel, **kwargs)``, e.g. `plot_learning_curves` on
     curves or `plot_convergence` on a summary. No panel is drawn for a map without rows.
+    `panel_size` is one panel's (width, height) in inches.
     """
     names = list(dict.fromkeys(frame["map"])) if panels is None else list(panels)
     names = [name for name in names if (frame["map"] == name).any()]
     if not names:
         raise ValueError("nothing to draw: the frame has no rows")
     width, height = panel_size
+    rows, columns = (len(names), 1) if stacked else (1, len(names))
     fig, axes = plt.subplots(
-        1, len(names), figsize=(width * len(names), height), layout="constrained", squeeze=False
+        rows, columns, figsize=(width * columns, height * rows), layout="constrained", squeeze=False
     )
-    for letter, panel, name in zip(panel_letters(), axes[0], names, strict=False):
+    for letter, panel, name in zip(panel_letters(), axes.flat, names, strict=False):
         plot(frame[frame["map"] == name], ax=panel, **kwargs)
         panel.set_title(f"({letter}) {name}")
     return fig

@@ -20,6 +20,10 @@ PALETTE = "colorblind"
 """Seaborn palette: distinguishable with the common colour-vision deficiencies."""
 WIDTHS: Mapping[str, float] = {"column": 3.5, "page": 7.2}
 """Figure widths in inches: one journal column, the full text width."""
+MAX_PANELS: Mapping[str, int] = {"screen": 8, "column": 4, "page": 4}
+"""The most maps a figure draws a panel of, by where it is read: a page on screen, a journal
+column or page; an experiment on more maps shows the first (on screen) or none (in a journal),
+and its tables show every map."""
 DEFAULT_ASPECT = 0.75
 """Height over width of a figure unless told otherwise."""
 SVG_HASH_SALT = "rsrl"
