@@ -20,11 +20,11 @@ from rsrl.publish.study import Study
 TITLE = "Reinforcement Learning for Robots Path Planning with Rule-based Shallow-trial: recomputed"
 
 
-def _table1_tables(files: Sequence[Any], episodes: Any, *, n_boot: int, seed: int) -> Mapping:
+def _table1_tables(files: Sequence[Any], frames: Mapping, *, n_boot: int, seed: int) -> Mapping:
     """Table I and its outcomes (`table1.bundle_tables`), imported when a bundle is written."""
     from rsrl.paper.table1 import bundle_tables
 
-    return bundle_tables(files, episodes, n_boot=n_boot, seed=seed)
+    return bundle_tables(files, frames, n_boot=n_boot, seed=seed)
 
 
 STUDY = Study(

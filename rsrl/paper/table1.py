@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
@@ -70,14 +70,14 @@ TABLE_I_EXPERIMENT = "fig5"
 
 
 def bundle_tables(
-    files: Sequence[DataFile], episodes: pd.DataFrame, *, n_boot: int, seed: int
+    files: Sequence[DataFile], frames: Mapping[str, pd.DataFrame], *, n_boot: int, seed: int
 ) -> dict[str, Table]:
     """Table I and the outcomes at its parameters, for a bundle that holds Fig. 5's data."""
     for file in files:
         if file.name != TABLE_I_EXPERIMENT:
             continue
         parameters = parameter_table(dict(file.metadata)).reset_index()
-        own = episodes[episodes["experiment"] == TABLE_I_EXPERIMENT]
+        own = frames[TABLE_I_EXPERIMENT]
         outcomes = outcome_table(own, summaries.run_convergence(own), n_boot=n_boot, seed=seed)
         return {
             "table1": Table(parameters, "Table I: parameters of the runs", (file,), parameters),

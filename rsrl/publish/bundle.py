@@ -30,6 +30,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from rsrl import provenance
+from rsrl.execution import results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.files import atomic_write, file_digest
@@ -37,8 +38,7 @@ from rsrl.model.grid import parse_map
 from rsrl.publish import figures, latex, plots, style
 from rsrl.publish.study import Study
 from rsrl.publish.tables import write_csv
-from rsrl.statistics import claims, summaries
-from rsrl.statistics.claims import ClaimSpec
+from rsrl.statistics import summaries
 
 FORMATS = ("csv", "parquet", "latex")
 """What `export` can write; ``all`` on the command line means every one."""
@@ -88,10 +88,6 @@ def data_files(data: Path, names: Iterable[str]) -> list[DataFile]:
         path = Path(data) / f"{name}.parquet"
         files.append(DataFile(path, file_digest(path), read_metadata(path)))
     return files
-
-
-def _claim_specs(registry: Mapping[str, Experiment], names: Iterable[str]) -> list[ClaimSpec]:
-    return [spec for name in names if name in registry for spec in registry[name].claims]
 
 
 def experiment_tables(
@@ -145,29 +141,32 @@ def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:
 
 def report_tables(
     files: Sequence[DataFile],
-    episodes: pd.DataFrame,
+    frames: Mapping[str, pd.DataFrame],
     registry: Mapping[str, Experiment],
     *,
     study: Study | None = None,
     n_boot: int,
     seed: int,
 ) -> dict[str, Table]:
-    """The claims decided on `episodes`, their sensitivity to the tolerance, and the tables of
+    """The claims decided on each file's episodes (`frames`, by experiment) as the index
+    decides them (`results.decide`), their sensitivity to the tolerance, and the tables of
     the `study`'s own (the paper's Table I, say)."""
     sources = tuple(files)
-    specs = _claim_specs(registry, [f.name for f in files])
-    runs = summaries.run_convergence(episodes)
+    decided = [
+        results.decide(registry.get(f.name), frames[f.name], n_boot=n_boot, seed=seed)
+        for f in files
+    ]
     tables = {}
-    if specs:
-        verdicts = claims.claims_table(runs, specs, n_boot=n_boot, seed=seed)
-        sensitivity = claims.claims_sensitivity(episodes, specs, n_boot=n_boot, seed=seed)
+    verdicts = pd.concat([d.claims for d in decided], ignore_index=True)
+    if not verdicts.empty:
+        sensitivity = results.concat_sensitivity([d.sensitivity for d in decided])
         heading = study.claims_heading if study is not None else "Claims and their verdicts"
         tables["claims"] = Table(verdicts, heading, sources, readable_claims(verdicts))
         tables["claims_sensitivity"] = Table(
             sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity
         )
     if study is not None and study.tables is not None:
-        tables |= study.tables(files, episodes, n_boot=n_boot, seed=seed)
+        tables |= study.tables(files, frames, n_boot=n_boot, seed=seed)
     return tables
 
 
@@ -215,15 +214,13 @@ def export(
     """Every experiment's tables and the report tables of `names` under `out`."""
     formats = tuple(formats)
     files = data_files(data, names)
-    frames = []
+    frames = {}
     written = []
     for file in files:
-        episodes = read_table(file.path)
-        frames.append(episodes)
-        tables = experiment_tables(file, episodes, n_boot=n_boot, seed=seed)
+        frames[file.name] = read_table(file.path)
+        tables = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)
         written += write_exports(tables, out, formats, progress)
-    episodes = pd.concat(frames, ignore_index=True)
-    tables = report_tables(files, episodes, registry, study=study, n_boot=n_boot, seed=seed)
+    tables = report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
     return written + write_exports(tables, out, formats, progress)
 
 
@@ -319,14 +316,13 @@ def write_bundle(
     style.figure_size(width)  # refuse an unknown width before any work
     files = data_files(data, names)
     frames = {file.name: read_table(file.path) for file in files}
-    episodes = pd.concat(frames.values(), ignore_index=True)
     written: dict[Path, tuple[DataFile, ...]] = {}
 
     tables = {}
     for file in files:
         name = f"{file.name}_convergence"
         tables[name] = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)[name]
-    tables |= report_tables(files, episodes, registry, study=study, n_boot=n_boot, seed=seed)
+    tables |= report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
     for path in write_exports(tables, out / "tables", ("csv", "latex"), progress):
         written[path] = tables[path.stem].sources
     texts = [(out / "tables" / f"{name}.tex").read_text() for name in tables]  # all typeset

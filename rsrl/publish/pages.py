@@ -37,6 +37,7 @@ from nbconvert import HTMLExporter
 from nbconvert.preprocessors import TagRemovePreprocessor
 from traitlets.config import Config
 
+from rsrl.execution import results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table
 from rsrl.files import atomic_write, file_digest
@@ -352,19 +353,14 @@ def write_report_tables(
     configs, decided, sensitivities = [], [], []
     for experiment in experiments:  # one at a time: a family study's table is large
         episodes = read_table(data / f"{experiment.name}.parquet")
-        runs = summaries.run_convergence(episodes)
-        configs.append(summaries.config_summary(runs, n_boot=n_boot, seed=seed))
-        decided.append(claims.claims_table(runs, experiment.claims, n_boot=n_boot, seed=seed))
-        if experiment.claims and not any(c.family for c in experiment.configurations):
-            sensitivities.append(
-                claims.claims_sensitivity(episodes, experiment.claims, n_boot=n_boot, seed=seed)
-            )
+        outcome = results.decide(experiment, episodes, n_boot=n_boot, seed=seed)
+        configs.append(summaries.config_summary(outcome.runs, n_boot=n_boot, seed=seed))
+        decided.append(outcome.claims)
+        sensitivities.append(outcome.sensitivity)
     frames = {
         "convergence": summaries.convergence_table(pd.concat(configs, ignore_index=True)),
         "claims": pd.concat(decided, ignore_index=True),
-        "claims_sensitivity": pd.concat(sensitivities, ignore_index=True)
-        if sensitivities
-        else pd.DataFrame(columns=["experiment", "claim", "map", "endpoint", "count"]),
+        "claims_sensitivity": results.concat_sensitivity(sensitivities),
     }
     paths = []
     for stem, frame in frames.items():

@@ -50,7 +50,8 @@ def sweep_report(experiment: str, title: str, name: str | None = None) -> Report
 
 
 ExtraTables = Callable[..., Mapping[str, Any]]
-"""``tables(files, episodes, n_boot=, seed=)``: a study's own bundle tables (name -> Table)."""
+"""``tables(files, frames, n_boot=, seed=)``: a study's own bundle tables (name -> Table), from
+the bundle's data files and their episode frames by experiment."""
 
 
 @dataclass(frozen=True)
