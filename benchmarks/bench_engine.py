@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-from rsrl.execution.registry import base_config
 from rsrl.execution.runs import run_chunk
 from rsrl.model.config import LEARNER_NAMES
 from rsrl.model.engine import rule_walk_lengths, run_fast
@@ -33,6 +32,7 @@ from rsrl.model.grid import load_map
 from rsrl.model.learner import run_generator
 from rsrl.model.reference import run_reference
 from rsrl.model.rules import BUILTIN_RULES
+from rsrl.paper import STUDY
 
 
 def timed_steps(engine, grid, config, seeds: int, episodes: int) -> tuple[int, float]:
@@ -96,7 +96,7 @@ def learning_rate(grid, config, repeats: int = 5) -> float:
 
 def shallow_trials(grid) -> None:
     """Section 4: steps per second of the trial phase alone, per rule and for random-trials."""
-    base = base_config(grid.name)
+    base = STUDY.base_config(grid.name)
     cases = {f"rsrl, rules {name}": base.with_changes(rules=name) for name in BUILTIN_RULES}
     cases["random-trials"] = base.with_changes(method="random-trials", max_steps=1000)
     print(f"{grid.name} shallow trials only, Ep_rule {base.ep_rule} vs {10 * base.ep_rule}, "
@@ -129,7 +129,7 @@ def learning_phase(grid) -> None:
     """Section 5: steps per second of each method over 600 episodes (trials included)."""
     print(f"{grid.name} each method at Table I's parameters, 600 episodes, one job, CPU time")
     for method in ("rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init"):
-        config = base_config(grid.name, method)
+        config = STUDY.base_config(grid.name, method)
         run_chunk(grid, config, range(1), 1)  # compile
         rate = learning_rate(grid, config)
         print(f"  {method:28s} {rate / 1e6:8.1f} M steps/s")
@@ -141,7 +141,7 @@ def learners(grid) -> None:
     for method in ("rsrl", "qlearning"):
         rates = {}
         for learner in LEARNER_NAMES:
-            config = base_config(grid.name, method).with_changes(learner=learner)
+            config = STUDY.base_config(grid.name, method).with_changes(learner=learner)
             run_chunk(grid, config, range(1), 1)  # compile
             rates[learner] = learning_rate(grid, config)
         for learner, rate in rates.items():
@@ -152,7 +152,7 @@ def learners(grid) -> None:
 
 def main() -> None:
     grid = load_map("map_a")
-    config = base_config("map_a", "qlearning")
+    config = STUDY.base_config("map_a", "qlearning")
     run_fast(grid, config, 1, np.random.default_rng(0))  # compile
     fast = marginal_rate(run_fast, grid, config, small=10, large=100, episodes=600)
     plain = marginal_rate(run_reference, grid, config, small=1, large=4, episodes=600)

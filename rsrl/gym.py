@@ -21,7 +21,6 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from rsrl.execution.registry import base_config
 from rsrl.model.config import MAX_EPISODES, PARAMETERS, LearnerConfig, check_count
 from rsrl.model.env import GridWorld, RulePolicy, grid_of
 from rsrl.model.grid import Grid
@@ -32,8 +31,13 @@ ENV_ID = "rsrl/Grid-v0"
 
 
 def _base(grid: Grid) -> LearnerConfig:
-    """The map's base configuration (Table I for the bundled maps), as ``rsrl run --map`` uses."""
-    return base_config(grid.name)
+    """The map's base configuration (Table I for the bundled maps), as ``rsrl run --map`` uses.
+
+    The paper's study is imported here, on first use, as the command line does: it is slow to
+    import and only the defaults need it."""
+    from rsrl.paper import STUDY
+
+    return STUDY.base_config(grid.name)
 
 
 class GridEnv(gymnasium.Env):

@@ -18,7 +18,6 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env
 
 import rsrl.gym
-from rsrl.execution.registry import base_config
 from rsrl.execution.runs import Labels, episode_table, run_chunk
 from rsrl.model.config import ConfigError
 from rsrl.model.engine import rule_walk_lengths, run_fast
@@ -27,6 +26,7 @@ from rsrl.model.grid import MapError, load_map, parse_map
 from rsrl.model.learner import run_generator
 from rsrl.model.reference import greedy_route_length
 from rsrl.model.rulespec import resolve_rules
+from rsrl.paper import STUDY
 
 ROOM = "S....\n.....\n..#..\n.....\n....G\n"
 
@@ -78,7 +78,7 @@ def test_a_step_that_enters_the_goal_at_the_cap_is_terminated_not_truncated():
 
 def test_the_defaults_are_the_maps_base_configuration():
     world = make("map_b").unwrapped.world
-    base = base_config("map_b")
+    base = STUDY.base_config("map_b")
     assert (world.r_goal, world.r_step, world.max_steps) == (
         base.r_goal, base.r_learn_step, base.max_steps,
     )  # fmt: skip
@@ -233,7 +233,7 @@ CASES = [("map_a", "rsrl", "paper"), ("map_b", "rsrl", "paper"), ("map_b", "rsrl
 def test_q_learning_on_the_gymnasium_api_replays_the_engines_episode_table(case):
     name, method, rules = case
     grid = load_map(name)
-    config = base_config(name, method).with_changes(rules=rules, max_steps=1500)
+    config = STUDY.base_config(name, method).with_changes(rules=rules, max_steps=1500)
     if method == "rsrl":
         config = config.with_changes(ep_rule=12)
     episodes, seeds = 15, range(3)

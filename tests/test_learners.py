@@ -13,7 +13,7 @@ from conftest import ScriptedRng
 import rsrl
 from rsrl.cli import main
 from rsrl.execution.cache import unit_key
-from rsrl.execution.registry import base_config, read_registry
+from rsrl.execution.registry import read_registry
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.model.config import (
     FIELD_NAMES,
@@ -28,6 +28,7 @@ from rsrl.model.grid import load_map, parse_map
 from rsrl.model.learner import run_generator
 from rsrl.model.reference import run_episode, run_reference
 from rsrl.model.rules import PAPER_RULES
+from rsrl.paper import STUDY
 
 STRIP = parse_map("SG\n")
 LINE = parse_map("S.G\n")  # states 0 (start), 1 (middle), 2 (goal); up and down always blocked
@@ -99,7 +100,7 @@ def test_expected_sarsa_bootstraps_on_the_expectation_under_epsilon_greedy():
 @pytest.mark.parametrize("engine", [run_reference, run_fast], ids=["reference", "engine"])
 def test_expected_sarsa_at_epsilon_zero_is_q_learning_bit_for_bit(engine):
     grid = load_map("map_b")
-    config = base_config("map_b").with_changes(epsilon=0.0, ep_rule=10, max_steps=2000)
+    config = STUDY.base_config("map_b").with_changes(epsilon=0.0, ep_rule=10, max_steps=2000)
     expected = engine(grid, config, 10, run_generator(4, 0), PAPER_RULES)
     actual = engine(
         grid, config.with_changes(learner="expected-sarsa"), 10, run_generator(4, 0), PAPER_RULES
@@ -150,19 +151,19 @@ def test_double_q_acts_on_the_sum_and_draws_a_coin_but_no_greedy_action_at_the_g
 @pytest.mark.parametrize("engine", [run_reference, run_fast], ids=["reference", "engine"])
 def test_double_q_keeps_two_tables_and_reports_their_mean(engine):
     grid = load_map("map_a")
-    config = base_config("map_a").with_changes(learner="double-q", ep_rule=5)
+    config = STUDY.base_config("map_a").with_changes(learner="double-q", ep_rule=5)
     result = engine(grid, config, 20, run_generator(0, 0), PAPER_RULES)
     first, second = result.tables
     assert not np.array_equal(first, second)
     np.testing.assert_array_equal(result.q, 0.5 * (first + second))
-    single = engine(grid, base_config("map_a"), 20, run_generator(0, 0), PAPER_RULES)
+    single = engine(grid, STUDY.base_config("map_a"), 20, run_generator(0, 0), PAPER_RULES)
     assert single.tables.shape == (1, grid.n_states, 4)
     np.testing.assert_array_equal(single.q, single.tables[0])
 
 
 def test_learners_differ_on_the_same_seed():
     grid = load_map("map_b")
-    config = base_config("map_b").with_changes(max_steps=2000, ep_rule=20)
+    config = STUDY.base_config("map_b").with_changes(max_steps=2000, ep_rule=20)
     runs = {
         name: run_fast(grid, config.with_changes(learner=name), 30, run_generator(1, 0))
         for name in LEARNERS
@@ -187,7 +188,7 @@ def test_the_learner_is_declared_once_with_its_choices_and_names():
 
 def test_a_default_learner_keeps_the_cache_key_it_had_before_the_parameter_existed():
     grid = load_map("map_a")
-    config = base_config("map_a")
+    config = STUDY.base_config("map_a")
     before = {name: getattr(config, name) for name in FIELD_NAMES if name != "learner"}
     assert config.identity() == before
     assert config.with_changes(learner="sarsa").identity() == before | {"learner": "sarsa"}
@@ -205,7 +206,7 @@ panels = [{ map = "map_a", set = { max_steps = 500 }, vary = { learner = [
 
 
 def test_a_registry_sweeps_the_learner_and_runs_it(tmp_path: Path):
-    (experiment,) = read_registry(SWEEP, "learners.toml", base_dir=tmp_path).values()
+    (experiment,) = read_registry(SWEEP, "learners.toml", tmp_path, STUDY.bases).values()
     ids = [c.config_id for c in experiment.configurations]
     assert ids[:2] == ["learners/map_a/learner=q-learning,method=rsrl",
                        "learners/map_a/learner=q-learning,method=qlearning"]  # fmt: skip
@@ -230,7 +231,7 @@ def test_the_cli_runs_a_learner_and_names_its_table(tmp_path: Path):
     assert set(table["learner"]) == {"double-q"}
     expected = run_fast(
         load_map("map_a"),
-        base_config("map_a").with_changes(learner="double-q", max_steps=300),
+        STUDY.base_config("map_a").with_changes(learner="double-q", max_steps=300),
         3,
         run_generator(0, 0),
     )
@@ -257,7 +258,7 @@ def test_the_readme_sweep_over_learners_is_a_valid_registry(tmp_path: Path):
     readme = (Path(__file__).parents[1] / "README.md").read_text()
     section = readme.split("## Other learners, and your own agent", 1)[1]
     block = section.split("```toml", 1)[1].split("```", 1)[0]
-    (experiment,) = read_registry(block, "README.md", base_dir=tmp_path).values()
+    (experiment,) = read_registry(block, "README.md", tmp_path, STUDY.bases).values()
     found = {(c.grid.name, c.learner.learner, c.learner.ep_rule) for c in experiment.configurations}
     assert found == {
         (name, learner, ep_rule)
