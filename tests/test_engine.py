@@ -76,20 +76,35 @@ def test_methods_and_memory_rules_compiled_equal_reference_on_tiny_maps(tiny_gri
 
 
 PAPER_CASES = [("rsrl", "paper"), ("qlearning", "paper")]
+LEARNER_CASES = [(learner, *case) for learner in LEARNERS for case in PAPER_CASES + METHOD_CASES]
+"""Every learner with every rule phase (the paper's rules, the memory rules, random trials)
+and none, and from every initial Q."""
+GENERATED = {
+    family: generate(MapFamily(family, count=1, seed=3, walks=100))[0]
+    for family in ("blocks", "pockets")
+}
+"""One map of each random family (22 x 22, as the beyond study draws them)."""
 
 
-@pytest.mark.parametrize("name", ["map_a", "map_b"])
-@pytest.mark.parametrize("case", PAPER_CASES + METHOD_CASES, ids=lambda case: "/".join(case))
-def test_engine_equals_reference_on_the_bundled_maps(name, case):
-    grid = load_map(name)
-    method, rules = case
-    config = STUDY.base_config(name, method).with_changes(max_steps=3000, rules=rules)
+def bundled_or_generated(name):
+    return GENERATED[name] if name in GENERATED else load_map(name)
+
+
+@pytest.mark.parametrize("name", ["map_a", "map_b", *GENERATED])
+@pytest.mark.parametrize("case", LEARNER_CASES, ids=lambda case: "/".join(case))
+def test_engine_equals_reference_on_the_bundled_and_generated_maps(name, case):
+    grid = bundled_or_generated(name)
+    learner, method, rules = case
+    config = STUDY.base_config(grid.name, method).with_changes(
+        max_steps=3000, rules=rules, learner=learner
+    )
     if method in RULE_PHASE_METHODS:
         config = config.with_changes(ep_rule=10)
     rule = resolve_rules(rules)
     expected = run_reference(grid, config, 25, run_generator(11, 0), rule)
     actual = run_fast(grid, config, 25, run_generator(11, 0), rule)
     assert_identical(actual, expected)
+    assert actual.tables.shape == (2 if learner == "double-q" else 1, grid.n_states, 4)
     assert (actual.steps[actual.truncated] == config.max_steps).all()
     assert (actual.steps[~actual.truncated] <= config.max_steps).all()
     assert actual.route_length == route_of_greedy_path(grid, actual.q)
@@ -285,39 +300,6 @@ def test_rule_walk_w_is_the_first_shallow_trial_of_run_w(spec):
     assert list(walks) == trials
 
 
-RULE_CASES = [("rsrl", "paper"), ("rsrl", "wall-follow"), ("rsrl", "tabu"), ("qlearning", "paper"),
-              ("random-trials", "paper")]  # fmt: skip
-"""Each rule phase (the paper's rules, the memory rules, random trials) and none."""
-LEARNER_CASES = [(learner, *case) for learner in LEARNERS for case in RULE_CASES]
-GENERATED = {
-    family: generate(MapFamily(family, count=1, seed=3, walks=100))[0]
-    for family in ("blocks", "pockets")
-}
-"""One map of each random family (22 x 22, as the beyond study draws them)."""
-
-
-def learner_grid(name):
-    return GENERATED[name] if name in GENERATED else load_map(name)
-
-
-@pytest.mark.parametrize("name", ["map_a", "map_b", *GENERATED])
-@pytest.mark.parametrize("case", LEARNER_CASES, ids=lambda case: "/".join(case))
-def test_every_learner_with_every_rule_phase_compiled_equals_reference(name, case):
-    learner, method, rules = case
-    grid = learner_grid(name)
-    config = STUDY.base_config(grid.name, method).with_changes(
-        learner=learner, rules=rules, max_steps=2000, epsilon=0.05
-    )
-    if method in RULE_PHASE_METHODS:
-        config = config.with_changes(ep_rule=8)
-    rule = resolve_rules(rules)
-    expected = run_reference(grid, config, 20, run_generator(13, 1), rule)
-    actual = run_fast(grid, config, 20, run_generator(13, 1), rule)
-    assert_identical(actual, expected)
-    assert actual.tables.shape == (2 if learner == "double-q" else 1, grid.n_states, 4)
-    assert actual.route_length == route_of_greedy_path(grid, actual.q)
-
-
 @pytest.mark.parametrize("learner", LEARNERS)
 @pytest.mark.parametrize("spec", ["paper", "tabu"])
 def test_every_learner_after_user_rules_in_python_equals_the_compiled_run(learner, spec):
@@ -347,7 +329,7 @@ def test_every_learner_leaves_the_generator_where_the_reference_does(learner):
 @given(
     text=random_maps(),
     learner=st.sampled_from(LEARNERS),
-    case=st.sampled_from(RULE_CASES + METHOD_CASES[3:]),
+    case=st.sampled_from(PAPER_CASES + METHOD_CASES),
     epsilon=st.sampled_from([0.0, 0.1, 0.5, 1.0]),
     ep_rule=st.integers(1, 4),
     seed=st.integers(0, 2**32),

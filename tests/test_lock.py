@@ -27,7 +27,7 @@ def locked() -> dict[str, str]:
 def test_lock_pins_every_requirement_of_the_package_and_its_extras():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = project["optional-dependencies"]
-    wanted = [*project["dependencies"], *extras["dev"], *extras["dask"]]
+    wanted = [*project["dependencies"], *extras["dev"], *extras["dask"], *extras["gym"]]
     names = {normalised(re.split(r"[<>=!~\[; ]", spec, maxsplit=1)[0]) for spec in wanted}
     assert names <= set(locked())
     assert "rsrl" not in locked()

@@ -23,7 +23,7 @@ def dry_run(*arguments: str) -> str:
 
 def test_install_uses_the_lock_file():
     commands = dry_run("install")
-    assert "pip install --quiet -c requirements/lock.txt -e '.[dev,dask]'" in commands
+    assert "pip install --quiet -c requirements/lock.txt -e '.[dev,dask,gym]'" in commands
 
 
 def test_lab_allows_root_only_as_root_and_passes_lab_args():
