@@ -49,8 +49,10 @@ format: $(INSTALLED) ## ruff format and safe fixes
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-test: lint ## lint, then the test suite
-	$(BIN)/pytest -q
+# Two workers (one per core of the machines CI runs on); a module's tests stay on one worker, so
+# its fixtures are computed once.
+test: lint ## lint, then the test suite on every core
+	$(BIN)/pytest -q -n auto --dist loadscope
 
 bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (prints figures)
 	$(BIN)/python benchmarks/bench_engine.py

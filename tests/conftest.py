@@ -1,11 +1,17 @@
-"""Shared fixtures: tiny maps small enough to reason about by hand."""
+"""Shared fixtures: tiny maps small enough to reason about by hand, and the small sweeps
+the runner, reliability and fault tests run on a room of their own."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rsrl.execution.registry import select
+from rsrl.execution.runner import Settings, run_experiments
 from rsrl.model.grid import Grid, parse_map
+from rsrl.paper import STUDY
 
 TINY_MAPS = {
     # A 1x2 strip: the start is a dead end whose only move enters the goal.
@@ -38,3 +44,26 @@ class ScriptedRng:
 
 def generator(seed: int = 0) -> np.random.Generator:
     return np.random.default_rng(seed)
+
+
+ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
+"""A 7×4 room with walls, the map (`room.txt`) of the small sweeps written by `write_sweep`."""
+
+
+def write_sweep(folder: Path, registry: str) -> Path:
+    """`folder/sweep.toml` holding the registry text `registry`, beside the room it runs on."""
+    (folder / "room.txt").write_text(ROOM)
+    path = folder / "sweep.toml"
+    path.write_text(registry)
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Every experiment of the paper's study at a tiny protocol (4 runs of 30 learning episodes,
+    the families' own seed counts overridden), computed once per session. Read it; a test that
+    writes copies it first."""
+    data = tmp_path_factory.mktemp("paper_data")
+    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
+    run_experiments(select(STUDY.registry(), ["all"]), settings)
+    return data

@@ -20,13 +20,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import write_sweep
 from faults import descendants, flip_bit, running
 
 from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.paper import STUDY
 
-ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
     "[base.room]\nep_rule = 3\n"
     '[[experiment]]\nname = "faulty"\n'
@@ -48,9 +48,7 @@ GONE_WITHIN = 5.0
 def workload(tmp_path_factory) -> tuple[Path, dict[str, pd.DataFrame]]:
     """The sweep file and its tables from a clean run (in-process, one job)."""
     folder = tmp_path_factory.mktemp("workload")
-    (folder / "room.txt").write_text(ROOM)
-    sweep = folder / "sweep.toml"
-    sweep.write_text(SWEEP)
+    sweep = write_sweep(folder, SWEEP)
     settings = Settings(seeds=SEEDS, episodes=EPISODES, root_seed=0, jobs=1, out=folder / "clean")
     paths = run_experiments(select(STUDY.registry([sweep]), NAMES), settings)
     return sweep, {path.stem: pd.read_parquet(path) for path in paths}

@@ -41,24 +41,36 @@ def test_every_report_has_its_notebook_and_none_has_outputs():
 
 
 @pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory) -> Path:
+def tiny_data(paper_data: Path) -> Path:
+    """The session's tiny run of every experiment, once the kernel the pages need is there."""
     if pages.KERNEL not in KernelSpecManager().find_kernel_specs():
         pytest.fail(f"kernel {pages.KERNEL!r} is not installed: run `make install`")
-    data = tmp_path_factory.mktemp("data")
-    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
-    run_experiments(select(STUDY.registry(), ["all"]), settings)
-    return data
+    return paper_data
+
+
+RENDERED = ("fig1_maps", "table1", "fig2_learning_rate", "beyond")
+"""The pages rendered here: each notebook once (Figs. 3-5 are the sweep notebook again)."""
+
+
+def report(data: Path, reports: Path, *arguments: str) -> int:
+    return main(["report", *arguments, "--data", str(data), "--reports", str(reports)])
 
 
 @pytest.fixture(scope="module")
 def rendered(tiny_data: Path, tmp_path_factory) -> Path:
     reports = tmp_path_factory.mktemp("reports")
-    code = main(["report", "--data", str(tiny_data), "--reports", str(reports)])
-    assert code == 0
+    assert report(tiny_data, reports, *RENDERED) == 0
+    assert report(tiny_data, reports, "--tables", "--index") == 0
     return reports
 
 
-@pytest.mark.parametrize("name", sorted(PAPER_REPORTS))
+def test_the_rendered_pages_cover_every_notebook_of_the_study():
+    assert {PAPER_REPORTS[name].notebook for name in RENDERED} == {
+        page.notebook for page in PAPER_REPORTS.values()
+    }
+
+
+@pytest.mark.parametrize("name", RENDERED)
 def test_each_report_renders_with_figures_and_without_code(rendered: Path, name: str):
     page = (rendered / f"{name}.html").read_text()
     assert "data:image/png;base64" in page
@@ -83,7 +95,7 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
 
 
 def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
-    for stem in ("fig1_maps", "fig2", "fig3", "fig4", "fig5", "fig5_steps"):
+    for stem in ("fig1_maps", "fig2", "fig2_steps", "fig2_convergence"):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
@@ -110,7 +122,7 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
     index = (rendered / "index.html").read_text()
     assert index.index("<h2>Claims</h2>") < index.index("<h2>Reports</h2>")
-    for name in PAPER_REPORTS:
+    for name in RENDERED:
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
@@ -171,10 +183,10 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
 
 def test_fresh_pages_and_tables_are_not_recomputed(tiny_data: Path, rendered: Path, capfd):
     capfd.readouterr()
-    code = main(["report", "--data", str(tiny_data), "--reports", str(rendered)])
+    assert report(tiny_data, rendered, *RENDERED) == 0
+    assert report(tiny_data, rendered, "--tables", "--index") == 0
     out = capfd.readouterr().out
-    assert code == 0
-    assert out.count("fresh (inputs unchanged)") == len(PAPER_REPORTS) + 1
+    assert out.count("fresh (inputs unchanged)") == len(RENDERED) + 1
     assert "wrote" not in out.replace("wrote " + str(rendered / "index.html"), "")
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import write_sweep
 from faults import flip_bit
 
 import rsrl.execution.runner as runner
@@ -33,7 +35,6 @@ from rsrl.model.learner import NumericError, run_generator
 from rsrl.model.reference import run_reference
 from rsrl.paper import STUDY
 
-ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
     "[base.room]\nep_rule = 3\n"
     '[[experiment]]\nname = "small"\n'
@@ -43,10 +44,7 @@ SWEEP = (
 
 @pytest.fixture
 def sweep(tmp_path: Path) -> Path:
-    (tmp_path / "room.txt").write_text(ROOM)
-    path = tmp_path / "sweep.toml"
-    path.write_text(SWEEP)
-    return path
+    return write_sweep(tmp_path, SWEEP)
 
 
 def small(sweep: Path):
@@ -179,13 +177,6 @@ def test_a_foreign_file_in_a_tables_place_is_not_replaced(sweep, tmp_path, capfd
 # --- Reports read only verified tables of one protocol ----------------------------------------
 
 
-@pytest.fixture(scope="module")
-def paper_data(tmp_path_factory) -> Path:
-    data = tmp_path_factory.mktemp("paper")
-    run_experiments(select(STUDY.registry(), ["all"]), settings(data, seeds=2, episodes=12))
-    return data
-
-
 def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capfd):
     data = tmp_path / "data"
     data.mkdir()
@@ -194,10 +185,11 @@ def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capf
             (data / path.name).write_bytes(path.read_bytes())
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 0
     fig2 = select(STUDY.registry(), ["fig2"])
-    run_experiments(fig2, settings(data, seeds=3, episodes=12))
+    run_experiments(fig2, settings(data, seeds=3, episodes=30))
     capfd.readouterr()
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 2
-    one_line_error(capfd, "has seeds 2 but")
+    err = one_line_error(capfd, "has seeds ")
+    assert re.search(r"has seeds [34] but \S+ has [34];", err), err
 
 
 def test_report_refuses_a_table_with_no_learning_episodes(paper_data, tmp_path, capfd):

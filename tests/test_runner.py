@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import ROOM, write_sweep
 
 import rsrl.execution.runner as runner
 from rsrl.cli import main
@@ -25,7 +26,6 @@ from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import parse_map
 from rsrl.paper import STUDY
 
-ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
 SWEEP = (
     "[base.room]\nep_rule = 3\n"
     '[[experiment]]\nname = "small"\ntitle = "A small sweep"\n'
@@ -38,10 +38,7 @@ SWEEP = (
 
 @pytest.fixture
 def sweep(tmp_path: Path) -> Path:
-    (tmp_path / "room.txt").write_text(ROOM)
-    path = tmp_path / "sweep.toml"
-    path.write_text(SWEEP)
-    return path
+    return write_sweep(tmp_path, SWEEP)
 
 
 def settings(out: Path, **changes) -> Settings:
