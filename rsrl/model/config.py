@@ -1,5 +1,9 @@
-"""Typed, frozen, validated learner parameters, each declared once (Table I's values live in the
-paper's registry).
+"""Typed, frozen, validated learner parameters, each declared once, and the run protocol.
+
+A parameter's default is the package's, for a map that no registry gives a base of: the values
+of a configuration known to learn on an open 22×22 map (they equal the paper's Table I column
+for map_a, chosen so, not read from it). A study states its maps' own values in its registry
+file (the paper's Table I: `rsrl/paper/paper.toml`), which is what its runs and pages use.
 
 Every field of `LearnerConfig` carries a `Parameter`: its symbol in the paper's notation, its
 type, its allowed range and a help text. The command-line flags and their help, the registry's
@@ -165,7 +169,7 @@ def _declare(default: Any, **declaration: Any) -> Any:
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """Parameters of one learner (paper Table I); validated at construction.
+    """Parameters of one learner; validated at construction.
 
     RSRL runs `ep_rule` shallow-trial episodes driven by the rules with step reward
     `r_rule_step`, then continues as Q-learning on the same Q-table with step reward
