@@ -5,9 +5,10 @@ runs and caches a configuration and returns its tidy episode table; ``rsrl.load(
 results. The core types are re-exported here and imported on first use, so ``import rsrl``
 stays cheap.
 
-The model (`grid`, `rules`, `config`, `reference`, `engine`) imports nothing from the pipeline
-(`experiments`, `runner`, `cache`, `store`) or the reports (`analysis`, `claims`, `plots`,
-`figures`, `report`); the paper's own pieces are in `rsrl.paper`; `cli` parses and delegates.
+The stages are folders, each importing only those before it: the model (`rsrl.model`), the
+statistics (`rsrl.statistics`), execution (`rsrl.execution`) and publishing (`rsrl.publish`);
+the paper's own pieces are in `rsrl.paper`, which only the faces hand in
+(`tests/test_layout.py` holds them to it); `cli` parses and delegates.
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """The `rsrl` command's first step, taken before anything heavy is imported.
 
-Starting takes about a second (numpy, pyarrow, scipy, numba). A Ctrl-C or SIGTERM in that
-second would otherwise end in Python's own traceback, or silently; here it is one line and exit
-status 130 or 143, as during the command. Once the command has returned, its outcome is decided
-and its files are whole, so Ctrl-C is ignored while the interpreter finishes (a worker pool
-being joined, say) and the exit status stays the command's; SIGTERM then simply ends it.
+Starting a command can take a second (numpy, pandas and pyarrow; numba for a run). A Ctrl-C
+or SIGTERM in that second would otherwise end in Python's own traceback, or silently; here it
+is one line and exit status 130 or 143, as during the command. Once the command has returned,
+its outcome is decided and its files are whole, so Ctrl-C is ignored while the interpreter
+finishes (a worker pool being joined, say) and the exit status stays the command's; SIGTERM
+then simply ends it.
 """
 
 from __future__ import annotations

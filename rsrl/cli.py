@@ -19,10 +19,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
-import pyarrow as pa
-
-from rsrl import __version__
-from rsrl.execution.verify import VerifyError, check_report_inputs
 from rsrl.limits import MAX_WALKS, InputError, check_arguments
 from rsrl.model.config import (
     METHODS,
@@ -33,8 +29,6 @@ from rsrl.model.config import (
     check_run_size,
 )
 from rsrl.model.grid import BUNDLED_MAPS, MapError, load_map
-from rsrl.model.learner import NumericError, RuleError
-from rsrl.model.rulespec import RuleSpecError
 from rsrl.processes import Terminated, stop_workers, stopping_signals, worker_death
 
 EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
@@ -70,6 +64,23 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"rsrl: error: {message}\n")
 
 
+class Version(argparse.Action):
+    """``--version``: prints the installed version and exits, reading the package metadata
+    (a good part of a quick command's start) only when asked."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS) -> None:
+        super().__init__(
+            option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+            help="show program's version number and exit",
+        )  # fmt: skip
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
+        from rsrl import __version__
+
+        print(f"rsrl {__version__}")
+        parser.exit()
+
+
 def _add_parameter(parser: argparse.ArgumentParser, parameter: Parameter) -> None:
     """A learner flag from its declaration: type, choices, allowed range and help."""
     help_text = f"{parameter.help}; allowed: {parameter.allowed()} (default: the map's base)"
@@ -93,7 +104,7 @@ def _add_folders(parser: argparse.ArgumentParser, *, reports: bool) -> None:
 
 def build_parser() -> Parser:
     parser = Parser(prog="rsrl", description="Rule-based shallow-trial RL: runs and reports.")
-    parser.add_argument("--version", action="version", version=f"rsrl {__version__}")
+    parser.add_argument("--version", action=Version)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     run = commands.add_parser("run", help="run experiments, or one configuration on a map")
@@ -209,7 +220,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     args = build_parser().parse_args(arguments)
     args.command_line = ["rsrl", *arguments]
+    # Imported once the arguments parse, as each handler imports what it uses: `--version` and
+    # `--help` start without numpy, and no command loads scipy or numba before it needs them.
     from rsrl.execution.registry import RegistryError
+    from rsrl.execution.verify import VerifyError
+    from rsrl.model.learner import NumericError, RuleError
+    from rsrl.model.rulespec import RuleSpecError
     from rsrl.statistics.claims import ClaimError
 
     handlers = {
@@ -393,9 +409,6 @@ def _experiments(args: argparse.Namespace) -> int:
 
 
 def _maps(args: argparse.Namespace) -> int:
-    from rsrl.model.mapstats import walk_statistics
-    from rsrl.publish.figures import draw_map
-
     _check_whole("--walks", args.walks, 1)
     if args.walks > MAX_WALKS:
         raise UsageError(
@@ -404,6 +417,9 @@ def _maps(args: argparse.Namespace) -> int:
     _check_whole("--root-seed", args.root_seed, 0)
     _check_output_folder("--out", args.out)
     grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]
+    from rsrl.model.mapstats import walk_statistics  # the walks load numba, the drawing matplotlib
+    from rsrl.publish.figures import draw_map
+
     for grid in grids:
         stats = walk_statistics(grid, n_walks=args.walks, root_seed=args.root_seed)
         path = draw_map(grid, args.out)
@@ -439,9 +455,12 @@ def _generate_maps(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    import pyarrow as pa
+
     from rsrl import paths
     from rsrl.api import default_jobs
     from rsrl.execution.registry import BUILTIN_REGISTRIES, load_registry
+    from rsrl.execution.verify import check_report_inputs
     from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
     from rsrl.publish import pages
 
@@ -517,9 +536,10 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
+    import pyarrow as pa
+
     from rsrl.execution.registry import load_registry
     from rsrl.execution.store import read_metadata
-    from rsrl.publish import bundle
 
     names = args.experiment or sorted(p.stem for p in args.data.glob("*.parquet"))
     for name in names:
@@ -541,6 +561,7 @@ def _export(args: argparse.Namespace) -> int:
                 f"{args.data / name}.parquet: not readable parquet ({error})"
             ) from None
     registry = load_registry(args.experiments)
+    from rsrl.publish import bundle  # matplotlib, once the arguments are checked
 
     def progress(path: Path) -> None:
         print(f"wrote {path}", flush=True)

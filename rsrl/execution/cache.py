@@ -17,19 +17,21 @@ import sys
 import zipfile
 from pathlib import Path
 
-import numba
 import numpy as np
 
 from rsrl.execution.runs import OUTCOMES, RUN_OUTCOMES, Chunk
 from rsrl.files import atomic_write
 from rsrl.model.config import LearnerConfig
-from rsrl.model.engine import ENGINE_VERSION
 from rsrl.model.grid import Grid
 from rsrl.model.rulespec import rules_identity
 
 
 def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) -> str:
     """The cache key of a configuration's runs (without the seeds)."""
+    import numba  # the engine and its compiler, once something is to run
+
+    from rsrl.model.engine import ENGINE_VERSION
+
     identity = {
         "obstacles": hashlib.sha256(np.packbits(grid.obstacles).tobytes()).hexdigest(),
         "shape": list(grid.obstacles.shape),

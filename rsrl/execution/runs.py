@@ -14,7 +14,6 @@ import pandas as pd
 import pyarrow as pa
 
 from rsrl.model.config import FIELD_NAMES, PARAMETERS, LearnerConfig
-from rsrl.model.engine import run_fast
 from rsrl.model.grid import Cell, Grid, parse_map
 from rsrl.model.learner import RunResult, run_generator
 from rsrl.model.rules import Rule
@@ -82,12 +81,17 @@ def run_chunk(
     episodes: int,
     root_seed: int = DEFAULT_ROOT_SEED,
     rules: Rule | None = None,
-    engine: Engine = run_fast,
+    engine: Engine | None = None,
 ) -> Chunk:
     """Runs `seeds` of `config` on `grid` (run i from `run_generator(root_seed, i)`).
 
-    The rules are those `config.rules` names unless `rules` gives them.
+    The rules are those `config.rules` names unless `rules` gives them; the engine is the
+    compiled `rsrl.model.engine.run_fast` (numba loads with it) unless `engine` gives another.
     """
+    if engine is None:
+        from rsrl.model.engine import run_fast
+
+        engine = run_fast
     rules = resolve_rules(config.rules) if rules is None else rules
     results = [engine(grid, config, episodes, run_generator(root_seed, i), rules) for i in seeds]
     shape = (len(seeds), config.ep_rule + episodes)
@@ -187,6 +191,8 @@ def replay_run(table: pd.DataFrame, metadata: dict, config_id: str, run: int) ->
     config = LearnerConfig(**{k: v for k, v in stored_config.items() if k in FIELD_NAMES})
     rules = resolve_rules(config.rules)
     generator = run_generator(metadata["root_seed"], run)
+    from rsrl.model.engine import run_fast
+
     result = run_fast(grid, config, metadata["episodes"], generator, rules)
     rows = table[(table["config_id"] == config_id) & (table["seed"] == run)].sort_values("episode")
     matches = np.array_equal(rows["steps"].to_numpy(), result.steps) and np.array_equal(

@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 
 from rsrl.files import atomic_write
-from rsrl.model.engine import rule_walk_lengths
 from rsrl.model.grid import (
     BUNDLED_MAPS,
     GOAL,
@@ -384,6 +383,8 @@ def _walk_lengths(
     Batches continue one generator, so the lengths are those of a single call for all walks;
     stopping early only saves the walks of a map that is rejected anyway.
     """
+    from rsrl.model.engine import rule_walk_lengths  # numba, once maps are generated
+
     batches, failures = [], 0
     for first in range(0, spec.walks, WALK_BATCH):
         batch = rule_walk_lengths(grid, rng, min(WALK_BATCH, spec.walks - first), max_steps=cap)

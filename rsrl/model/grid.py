@@ -15,10 +15,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rsrl.limits import InputError, read_text
+
+if TYPE_CHECKING:
+    # numpy is imported where a grid is built: the command line's `--help` and `--version`
+    # read `BUNDLED_MAPS` and start without it.
+    import numpy as np
 
 ACTIONS = ("up", "down", "left", "right")
 ACTION_DELTAS = ((0, 1), (0, -1), (-1, 0), (1, 0))
@@ -58,6 +62,8 @@ class Grid:
     shortest_path: int = field(init=False)
 
     def __post_init__(self) -> None:
+        import numpy as np
+
         obstacles = np.array(self.obstacles, dtype=bool)
         obstacles.setflags(write=False)
         object.__setattr__(self, "obstacles", obstacles)
@@ -109,6 +115,8 @@ class Grid:
 
 
 def _transition_tables(obstacles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import numpy as np
+
     height, width = obstacles.shape
     next_state = np.empty((height * width, 4), dtype=np.int64)
     blocked_count = np.zeros(height * width, dtype=np.int64)
@@ -171,6 +179,8 @@ def parse_map(
         raise MapError(f"{source}:1:1: empty map; expected rows of {' '.join(ALLOWED_CELLS)}")
     if not lines[0]:
         raise MapError(f"{source}:1:1: empty first row; a map starts with its top row")
+    import numpy as np
+
     height, width = len(lines), len(lines[0])
     obstacles = np.zeros((height, width), dtype=bool)
     marks: dict[str, tuple[Cell, int, int]] = {}

@@ -30,7 +30,6 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from scipy import stats as scipy_stats
 
 from rsrl.model.config import PARAMETERS
 from rsrl.statistics import endpoints, inference, summaries
@@ -384,6 +383,8 @@ def _all_converge_rows(claim: TrendClaim, map_name: str, arms: list[_Arm]) -> li
     p-value, an intersection-union test); opposed when some configuration's test of "less"
     rejects (the smallest p-value times the number of configurations, Bonferroni).
     """
+    from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
+
     fraction = claim.all_converge
     rows = []
     for endpoint, (_, _, reached) in ENDPOINTS.items():

@@ -16,7 +16,6 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
-from scipy import stats as scipy_stats
 
 WIN, LOSS, TIE, UNDECIDABLE = "win", "loss", "tie", "undecidable"
 """The outcome of a pair, from the first configuration's side."""
@@ -130,6 +129,8 @@ def sign_test(wins: int, losses: int, alternative: SignAlternative = "greater") 
     n = wins + losses
     if n == 0:
         return SignTest(wins, losses, alternative, np.nan, 1.0)
+    from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
+
     result = scipy_stats.binomtest(wins, n, 0.5, alternative=alternative)
     return SignTest(wins, losses, alternative, wins / n, float(result.pvalue))
 
@@ -430,6 +431,8 @@ def page_trend(matrix: ArrayLike, alternative: TrendAlternative = "decreasing") 
     rows, columns = int(informative.sum()), matrix.shape[1]
     if rows < 2:
         return TrendTest(alternative, np.nan, 1.0, "none", rows, len(matrix) - rows)
+    from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
+
     ranks = scipy_stats.rankdata(matrix[informative], axis=1)
     predicted = np.arange(columns, 0, -1) if alternative == "decreasing" else None
     result = scipy_stats.page_trend_test(ranks, ranked=True, predicted_ranks=predicted)
