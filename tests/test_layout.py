@@ -254,6 +254,25 @@ def test_imports_are_found_at_every_level_and_in_every_form():
     assert ("rsrl.cli", "rsrl.paths") in found  # from rsrl import paths, inside _report
 
 
+SHARED_TYPES = ("RunResult", "RuleError", "NumericError", "check_finite", "initial_q", "new_result")
+"""What every loop shares: the run's result, its errors, its initial Q-table, the finite check."""
+
+
+def test_the_engine_takes_the_shared_types_from_the_neutral_module():
+    """`model/learner` defines them; what the engine takes from the reference loop is the loop."""
+    model = PACKAGE / "model"
+    learner = ast.parse((model / "learner.py").read_text())
+    defined = {n.name for n in learner.body if isinstance(n, ast.ClassDef | ast.FunctionDef)}
+    assert set(SHARED_TYPES) <= defined
+    from_reference = {
+        alias.name
+        for node in ast.walk(ast.parse((model / "engine.py").read_text()))
+        if isinstance(node, ast.ImportFrom) and node.module == "rsrl.model.reference"
+        for alias in node.names
+    }
+    assert not from_reference & defined
+
+
 FAKE = {
     "__init__.py": '"""A fake package."""\n\n\ndef study():\n'
     "    from importlib import import_module\n\n    return import_module('fake.paper.study')\n",
