@@ -28,12 +28,6 @@ FORBIDDEN = {
 }
 """The stages each stage may not import (a face is forbidden to every stage)."""
 PAPER = "paper"
-KNOWN: dict[tuple[str, str], str] = {
-    ("rsrl.publish.bundle", "rsrl.paper.table1"): (
-        "issue 14 item 3: the bundle decides Table I itself; the paper is to hand its tables in"
-    ),
-}
-"""Imports that break a rule today and are scheduled to go, each with the work that removes it."""
 
 
 @dataclass(frozen=True)
@@ -180,8 +174,8 @@ def _cycles(edges: dict[tuple[str, str], Import]) -> list[list[str]]:
     return sorted(groups)
 
 
-def check(package: Path, allowed: Collection[tuple[str, str]] = ()) -> list[Violation]:
-    """Every rule `package` breaks, ignoring the imports (source, target) in `allowed`."""
+def check(package: Path) -> list[Violation]:
+    """Every rule `package` breaks."""
     stages = sorted(d.name for d in package.iterdir() if (d / "__init__.py").is_file())
     found: list[Violation] = []
     top = sorted(f.stem for f in package.glob("*.py"))
@@ -214,8 +208,6 @@ def check(package: Path, allowed: Collection[tuple[str, str]] = ()) -> list[Viol
             )
     edges: dict[tuple[str, str], Import] = {}
     for item in imports(package):
-        if (item.source, item.target) in allowed:
-            continue
         violation = _rule(item, stages)
         if violation is not None:  # reported once, by its rule, and left out of the cycles
             found.append(violation)
@@ -234,15 +226,8 @@ def check(package: Path, allowed: Collection[tuple[str, str]] = ()) -> list[Viol
 
 
 def test_the_package_keeps_its_layers():
-    found = check(PACKAGE, allowed=KNOWN)
+    found = check(PACKAGE)
     assert not found, "\n".join(v.message for v in found)
-
-
-def test_each_known_exception_is_still_there():
-    """An exception that no longer occurs is removed from `KNOWN`, so none outlives its fix."""
-    present = {(i.source, i.target) for i in imports(PACKAGE)}
-    gone = [f"{s} -> {t} ({why})" for (s, t), why in KNOWN.items() if (s, t) not in present]
-    assert not gone, f"no longer imported; remove from KNOWN: {gone}"
 
 
 def test_imports_are_found_at_every_level_and_in_every_form():
@@ -333,20 +318,6 @@ def test_the_checker_counts_and_places_the_top_modules(tmp_path: Path):
     kinds = [v.kind for v in check(package)]
     assert kinds.count("too many top modules") == 1
     assert kinds.count("unplaced top module") == MAX_TOP_MODULES - 2
-
-
-def test_allowed_imports_are_left_out_of_rules_and_cycles(tmp_path: Path):
-    package = write_fake(tmp_path, FAKE)
-    allowed = {
-        ("fake.model.rules", "fake.execution.runner"),
-        ("fake.right.b", "fake.left.a"),
-        ("fake", "fake.paper.study"),
-    }
-    kinds = {v.kind for v in check(package, allowed)}
-    assert "model imports execution" not in kinds
-    assert "stage cycle" not in kinds
-    assert "paper imported" not in kinds
-    assert "statistics imports publish" in kinds
 
 
 @pytest.mark.parametrize(
