@@ -61,6 +61,7 @@ bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (p
 	$(BIN)/python benchmarks/bench_mapgen.py
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_limits.py
+	$(BIN)/python benchmarks/bench_start.py
 
 # rsrl decides what is fresh, not Make: `rsrl run all` computes only what its cache lacks and
 # leaves fresh tables alone; `rsrl report` renders only the pages whose inputs (notebook,
