@@ -49,8 +49,10 @@ format: $(INSTALLED) ## ruff format and safe fixes
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-test: lint ## lint, then the test suite
-	$(BIN)/pytest -q
+# Two workers (one per core of the machines CI runs on); a module's tests stay on one worker, so
+# its fixtures are computed once.
+test: lint ## lint, then the test suite on every core
+	$(BIN)/pytest -q -n auto --dist loadscope
 
 bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (prints figures)
 	$(BIN)/python benchmarks/bench_engine.py
@@ -59,6 +61,7 @@ bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (p
 	$(BIN)/python benchmarks/bench_mapgen.py
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_limits.py
+	$(BIN)/python benchmarks/bench_start.py
 
 # rsrl decides what is fresh, not Make: `rsrl run all` computes only what its cache lacks and
 # leaves fresh tables alone; `rsrl report` renders only the pages whose inputs (notebook,
