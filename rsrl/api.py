@@ -47,8 +47,8 @@ def run(
     are the map's base ones, as with ``rsrl run --map``. `rules` is a built-in name, an import
     path ``module:attribute`` or a module-level rule function (its source is part of the cache
     key). Results are cached under `data` and written to ``data/NAME.parquet`` (default name
-    ``MAP_METHOD``); the rows equal those of the CLI for the same configuration and seeds,
-    whatever `jobs` or `backend`.
+    ``MAP_METHOD``, or ``MAP_METHOD_LEARNER`` for a `learner` other than Q-learning); the rows
+    equal those of the CLI for the same configuration and seeds, whatever `jobs` or `backend`.
     """
     grid = map if isinstance(map, Grid) else load_map(map)
     learner = STUDY.base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)

@@ -123,7 +123,11 @@ def build_parser() -> Parser:
     learner = run.add_argument_group("learner flags (with --map)")
     for parameter in PARAMETERS.values():
         _add_parameter(learner, parameter)
-    run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
+    run.add_argument(
+        "--name",
+        default=None,
+        help="with --map: output name (default MAP_METHOD, MAP_METHOD_LEARNER for another learner)",
+    )
     run.add_argument(
         "--root-seed",
         type=int,
