@@ -14,7 +14,8 @@ LAB_ARGS ?=
 
 EXPERIMENTS := fig2 fig3 fig4 fig5 c4grid baselines rules heat families family_rules
 TABLES := $(EXPERIMENTS:%=data/%.parquet)
-NOTEBOOKS := $(wildcard notebooks/*.ipynb)
+# The notebooks live in the package (rsrl report runs them from there); notebooks/ links to them.
+NOTEBOOKS := $(wildcard rsrl/*/notebooks/*.ipynb)
 SOURCES := pyproject.toml $(shell find rsrl -name '*.py' -o -name '*.toml' -o -name '*.txt')
 
 .PHONY: help install lock test lint format bench report paper lab clean

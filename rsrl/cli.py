@@ -439,7 +439,6 @@ def _generate_maps(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from rsrl import paths
     from rsrl.api import default_jobs
     from rsrl.execution.registry import BUILTIN_REGISTRIES, load_registry
     from rsrl.paper.reports import PAPER_EXPERIMENTS, PAPER_REPORTS
@@ -502,7 +501,7 @@ def _report(args: argparse.Namespace) -> int:
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
     try:
         pages.render_all(
-            chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
+            chosen, jobs, done, reports=args.reports, data=args.data,
             registries=args.experiments, force=args.force,
         )  # fmt: skip
     except pages.NotebookError as error:  # the input was fine; the notebook's code failed

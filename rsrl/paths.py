@@ -1,8 +1,9 @@
-"""Where the checkout keeps its notebooks, and the folders a notebook opened there defaults to.
+"""The data folder a notebook opened interactively defaults to.
 
-The command line resolves `data/` and `reports/` against the working directory (`rsrl.cli`);
-these are only the defaults of a notebook opened interactively in the checkout, whose own
-working directory is `notebooks/`.
+`rsrl report` hands every notebook it executes its folders as parameters, resolved against the
+working directory (`rsrl.cli`), and the notebooks themselves ship inside the package. This is
+only the default of a person's session (`make lab`) that leaves `data_dir` unset: the
+checkout's `data/` when the package runs from the checkout, else the working directory's.
 """
 
 from __future__ import annotations
@@ -10,9 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 _CHECKOUT = Path(__file__).resolve().parents[1]
-PROJECT_ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
-NOTEBOOKS = PROJECT_ROOT / "notebooks"
-DATA = PROJECT_ROOT / "data"
+DATA = (_CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()) / "data"
 
 
 def folder(given: str | Path | None, default: Path) -> Path:

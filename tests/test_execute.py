@@ -61,7 +61,7 @@ def test_a_failing_cell_is_one_line_and_the_partial_notebook_is_kept(tmp_path, m
 def test_rsrl_report_ends_a_failing_notebook_with_one_line(tmp_path, monkeypatch, capsys):
     def failing(page, *args, **kwargs):
         raise pages.NotebookError(
-            f"{page.notebook}.ipynb: cell 3 failed (KeyError: 'x'); kept at /k"
+            f"{page.notebook.name}: cell 3 failed (KeyError: 'x'); kept at /k"
         )
 
     monkeypatch.setattr(pages, "render", failing)

@@ -14,14 +14,15 @@ import pandas as pd
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from rsrl import paths
 from rsrl.cli import main
 from rsrl.execution.registry import load_registry, select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.paper.reports import PAPER_REPORTS
 from rsrl.publish import pages
 
-NOTEBOOKS = sorted(paths.NOTEBOOKS.glob("*.ipynb"))
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = sorted((ROOT / "rsrl").glob("*/notebooks/*.ipynb"))
+"""The notebooks the package ships and the reports run."""
 GOLDEN = Path(__file__).parent / "golden"
 """The convergence table of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200
 bootstrap replicates) as the implementation before the generic pipeline wrote it (its columns
@@ -29,7 +30,7 @@ must stay the same; later columns are added after them)."""
 
 
 def test_every_report_has_its_notebook_and_none_has_outputs():
-    assert {p.stem for p in NOTEBOOKS} == {r.notebook for r in PAPER_REPORTS.values()}
+    assert {p.resolve() for p in NOTEBOOKS} == {r.notebook for r in PAPER_REPORTS.values()}
     for path in NOTEBOOKS:
         notebook = json.loads(path.read_text())
         code = [c for c in notebook["cells"] if c["cell_type"] == "code"]
@@ -296,4 +297,4 @@ def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, t
     assert (elsewhere / "reports" / "mine.html").is_file()
     assert _run_in(elsewhere, "export", "mine").returncode == 0
     assert (elsewhere / "reports" / "export" / "mine.csv").is_file()
-    assert not (paths.PROJECT_ROOT / "reports" / "mine.html").exists()
+    assert not (ROOT / "reports" / "mine.html").exists()

@@ -1,11 +1,15 @@
 """Notebooks to HTML reports, the CSV tables, and the index page, for any experiment.
 
-A `Report` names a notebook, the experiment tables it reads and the parameters it is executed
-with. Any experiment gets one from the generic sweep notebook (`sweep_report`); a client such
-as the paper (`rsrl.paper.reports`) adds notebooks of its own. Each notebook is executed
-headlessly with nbclient on the project's kernel (`KERNEL`, installed by `make install`), with
-a timeout per cell; values for its cell tagged ``parameters`` are injected in a cell right
-after it, as papermill does. The HTML hides code and ends with the provenance of what it shows.
+A `Report` names a notebook file, the experiment tables it reads and the parameters it is
+executed with. Any experiment gets one from the generic sweep notebook (`sweep_report`), which
+ships in this package (`NOTEBOOKS`); a client such as the paper (`rsrl.paper.reports`) adds
+notebooks of its own from its own package folder. So a page renders from an installed package
+as from the checkout, whose top-level `notebooks/` only links to these files for a person to
+open. Each notebook is executed headlessly with nbclient on the project's kernel (`KERNEL`,
+installed by `make install`; where it is not installed, as after `pip install`, on ipykernel's
+kernel of the interpreter running rsrl), with a timeout per cell; values for its cell tagged
+``parameters`` are injected in a cell right after it, as papermill does. The HTML hides code
+and ends with the provenance of what it shows.
 
 A page records a fingerprint of everything it was computed from (the notebook, the package's
 source, the data files' contents, the parameters, the dependency versions); rendering a page
@@ -31,6 +35,7 @@ from typing import Any
 
 import nbformat
 import pandas as pd
+from jupyter_client.kernelspec import NATIVE_KERNEL_NAME, KernelSpecManager
 from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError, CellTimeoutError
 from nbconvert import HTMLExporter
@@ -47,7 +52,10 @@ KERNEL = "rsrl"
 CELL_TIMEOUT = 600
 FAILED_DIR = Path(tempfile.gettempdir()) / "rsrl-failed"
 """Where a notebook that failed is saved, executed up to the failing cell."""
-SWEEP_NOTEBOOK = "sweep"
+NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
+"""The notebooks the publishing stage ships (package data): a real folder, not a resource
+reader, because a kernel runs each notebook with its folder as the working directory."""
+SWEEP_NOTEBOOK = NOTEBOOKS / "sweep.ipynb"
 """The notebook that renders any experiment."""
 PACKAGE = Path(__file__).resolve().parents[1]
 """The installed `rsrl` package folder, whose files are what a page's code is."""
@@ -62,11 +70,11 @@ TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
 
 @dataclass(frozen=True)
 class Report:
-    """A page: `notebook` executed with `parameters`, reading the tables of `experiments`."""
+    """A page: `notebook` (a file) executed with `parameters`, reading `experiments`' tables."""
 
     name: str
     title: str
-    notebook: str
+    notebook: Path
     experiments: tuple[str, ...]
     parameters: Mapping[str, Any] = field(default_factory=dict)
 
@@ -150,6 +158,18 @@ def _kernel_config(sockets: Path) -> Config:
     return Config({"KernelManager": {"transport": "ipc", "ip": str(sockets / "kernel")}})
 
 
+def kernel_for(name: str) -> str:
+    """`name`, or ipykernel's own kernel when `name` is `KERNEL` and that is not installed.
+
+    `make install` registers `KERNEL` for the checkout's environment (so JupyterLab offers
+    it); a `pip install` registers none, and ipykernel's kernel (``python3``) runs on the
+    interpreter that runs rsrl, which is the one the package was installed into.
+    """
+    if name != KERNEL or name in KernelSpecManager().find_kernel_specs():
+        return name
+    return NATIVE_KERNEL_NAME
+
+
 def execute(
     path: Path,
     parameters: Mapping[str, Any] | None = None,
@@ -165,7 +185,8 @@ def execute(
     inject_parameters(notebook, parameters or {})
     with tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets:
         client = NotebookClient(
-            notebook, kernel_name=kernel, timeout=timeout, config=_kernel_config(Path(sockets)),
+            notebook, kernel_name=kernel_for(kernel), timeout=timeout,
+            config=_kernel_config(Path(sockets)),
             resources={"metadata": {"path": str(path.parent)}},
         )  # fmt: skip
         try:
@@ -277,7 +298,6 @@ class Rendered:
 
 def render(
     report: Report,
-    notebooks: Path,
     reports: Path,
     data: Path,
     parameters: Mapping[str, Any] | None = None,
@@ -293,7 +313,7 @@ def render(
     """
     started = time.perf_counter()
     files = data_files(report, data)
-    notebook = notebooks / f"{report.notebook}.ipynb"
+    notebook = report.notebook
     offered = {
         **report.parameters,
         **(parameters or {}),
