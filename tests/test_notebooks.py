@@ -21,8 +21,8 @@ from rsrl.paper.reports import PAPER_REPORTS
 from rsrl.publish import pages
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = sorted((ROOT / "rsrl").glob("*/notebooks/*.ipynb"))
-"""The notebooks the package ships and the reports run."""
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+"""The notebooks as a person opens them: links into the package, where the reports run them."""
 GOLDEN = Path(__file__).parent / "golden"
 """The convergence table of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200
 bootstrap replicates) as the implementation before the generic pipeline wrote it (its columns
@@ -31,6 +31,7 @@ must stay the same; later columns are added after them)."""
 
 def test_every_report_has_its_notebook_and_none_has_outputs():
     assert {p.resolve() for p in NOTEBOOKS} == {r.notebook for r in PAPER_REPORTS.values()}
+    assert all(p.is_symlink() for p in NOTEBOOKS)  # one copy of each, inside the package
     for path in NOTEBOOKS:
         notebook = json.loads(path.read_text())
         code = [c for c in notebook["cells"] if c["cell_type"] == "code"]
