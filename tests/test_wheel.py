@@ -28,6 +28,7 @@ from pathlib import Path
 import pytest
 
 from rsrl.paper.reports import PAPER_REPORTS
+from rsrl.publish import pages
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILT_FROM = ("pyproject.toml", "README.md", "LICENSE")
@@ -110,3 +111,20 @@ def test_run_and_report_from_an_empty_folder(venv, tmp_path: Path):
     assert "Fig. 5: RSRL vs Q-learning" in page
     assert "<code>fig5.parquet</code> sha256" in page and "2 seeds (root seed 0)" in page
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "reports"]
+
+
+@pytest.mark.parametrize(
+    ("installed", "asked", "used"),
+    [
+        ({"python3", "rsrl"}, pages.KERNEL, pages.KERNEL),  # make install registered it
+        ({"python3"}, pages.KERNEL, "python3"),  # pip install registers none
+        ({"python3"}, "other", "other"),  # a kernel asked for by name is never replaced
+    ],
+)
+def test_the_project_kernel_or_else_the_running_interpreters(monkeypatch, installed, asked, used):
+    class Specs:
+        def find_kernel_specs(self) -> dict[str, str]:
+            return dict.fromkeys(installed, "/kernels")
+
+    monkeypatch.setattr(pages, "KernelSpecManager", Specs)
+    assert pages.kernel_for(asked) == used
