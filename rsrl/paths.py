@@ -1,17 +1,22 @@
-"""The data folder a notebook opened interactively defaults to.
+"""The folders rsrl reads and writes by default, named once.
 
-`rsrl report` hands every notebook it executes its folders as parameters, resolved against the
-working directory (`rsrl.cli`), and the notebooks themselves ship inside the package. This is
-only the default of a person's session (`make lab`) that leaves `data_dir` unset: the
-checkout's `data/` when the package runs from the checkout, else the working directory's.
+The command line and the Python API resolve `DATA_FOLDER` (results) and `REPORTS_FOLDER`
+(pages, figures, tables) against the working directory, and `rsrl report` hands every notebook
+it executes its folders as parameters (the notebooks ship inside the package). `DATA` is only
+the default of a person's session (`make lab`) that leaves `data_dir` unset: the checkout's
+`data/` when the package runs from the checkout, else the working directory's.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+DATA_FOLDER = Path("data")
+"""Results: one parquet table per experiment, and the cache of run units."""
+REPORTS_FOLDER = Path("reports")
+"""Pages (HTML), with `figures/` and `tables/` beside them."""
 _CHECKOUT = Path(__file__).resolve().parents[1]
-DATA = (_CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()) / "data"
+DATA = (_CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()) / DATA_FOLDER
 
 
 def folder(given: str | Path | None, default: Path) -> Path:

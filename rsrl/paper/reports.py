@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rsrl.publish.pages import Report, sweep_report
+from rsrl.publish.study import Report, sweep_report
 
 NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
 """The paper's own notebooks, shipped in its package (package data)."""
