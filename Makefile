@@ -33,7 +33,7 @@ lock: ## refresh requirements/lock.txt: the newest versions pyproject allows, fr
 	rm -rf $(LOCK_VENV)
 	$(PYTHON) -m venv $(LOCK_VENV)
 	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev,dask]'
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev,dask,gym]'
 	mkdir -p $(dir $(LOCK))
 	{ echo "# Known-good versions for make install (pip install -c). Refresh: make lock."; \
 	  $(LOCK_VENV)/bin/python -m pip freeze --exclude-editable; } > $(LOCK).tmp
@@ -78,7 +78,7 @@ paper: $(INSTALLED) ## write reports/paper/: the paper's figures, tables, claims
 	@echo "reports/paper/ is ready to copy into a paper (see its PROVENANCE.md)"
 
 $(LAB): $(INSTALLED)
-	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,notebooks]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym,notebooks]'
 	touch $@
 
 lab: $(LAB) ## start JupyterLab on notebooks/ with the project's kernel (extra options: LAB_ARGS=...)
