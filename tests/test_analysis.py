@@ -55,13 +55,6 @@ def run_frame(
     )
 
 
-def test_threshold_is_the_ceiling_without_float_error():
-    assert summaries.convergence_threshold(10) == 11
-    assert summaries.convergence_threshold(30) == 33  # 1.1 * 30 = 33.000000000000004
-    assert summaries.convergence_threshold(38) == 42
-    assert list(summaries.convergence_threshold(np.array([20, 21]), tolerance=1.0)) == [20, 21]
-
-
 def test_optimal_return_is_goal_reward_plus_step_rewards():
     assert summaries.optimal_return(38, 1000.0, -1.0) == 963.0
     assert summaries.optimal_return(1, 1000.0, -1.0) == 1000.0
@@ -171,11 +164,6 @@ def test_bootstrap_is_seeded_and_resamples_whole_runs():
     assert np.allclose([first[1][1], first[2][1]], column[1:])
 
 
-def test_percentiles_are_order_statistics():
-    low, high = summaries._percentiles(np.arange(1.0, 41.0), 0.95)
-    assert (low, high) == (1.0, 39.0)  # ceil(40 * 0.025) = 1st and ceil(40 * 0.975) = 39th
-
-
 def test_bootstrap_median_keeps_infinity():
     estimate, low, high = summaries.bootstrap_ci([1.0, 2.0, np.inf], statistic="median")
     assert estimate == 2.0
@@ -233,7 +221,9 @@ def runs_table(
 ) -> pd.DataFrame:
     """A run table as `run_convergence` gives, one run per value (NaN: censored).
 
-    The settling endpoint is the near-optimal one unless `settling` gives it.
+    The settling endpoint is the near-optimal one unless `settling` gives it. A censored run
+    could still meet its endpoint at episode `learn_episodes` + 1 at the earliest (its last
+    episode failed), after all its 50 000 steps.
     """
     episode = np.array(episodes, dtype=float)
     converged = ~np.isnan(episode)
@@ -255,6 +245,8 @@ def runs_table(
             "converged": converged,
             "convergence_episode": episode,
             "steps_to_convergence": episode * 100,
+            "convergence_bound": np.where(converged, episode, learn_episodes + 1),
+            "steps_to_convergence_bound": np.where(converged, episode * 100, 50_000),
             "rule_steps": 400,
             "total_steps": 50_000,
             "learn_episodes": learn_episodes,
@@ -263,6 +255,8 @@ def runs_table(
             "settled": ~np.isnan(settle),
             "settling_episode": settle,
             "steps_to_settling": settle * 100,
+            "settling_bound": np.where(np.isnan(settle), learn_episodes + 1, settle),
+            "steps_to_settling_bound": np.where(np.isnan(settle), 50_000, settle * 100),
             **extra,
         }
     )
@@ -378,3 +372,23 @@ def test_convergence_table_columns_and_swept_parameter():
     assert list(table.parameter) == ["alpha", "alpha", "method", "method"]
     assert list(table.value) == [0.4, 0.6, "rsrl", "qlearning"]
     assert list(table.median_convergence_episode) == [21.0, 11.0, 6.0, 60.0]
+
+
+def test_a_censored_run_is_bounded_where_a_longer_run_could_still_converge():
+    # 15 episodes over the bound, then 5 within it: no window of 10 fits, but one starting at
+    # episode 16 would complete by episode 25, so 16 is the earliest the run could converge
+    censored = run_frame([12] * 15 + [11] * 5, config_id="b", seed=0, alpha=0.7)
+    converged = run_frame([50, 50, *[11] * 18], config_id="a", seed=0, alpha=0.4)
+    runs = summaries.run_convergence(pd.concat([converged, censored]))
+    late = runs[runs.config_id == "b"].iloc[0]
+    assert not late.converged
+    assert late.convergence_bound == 16
+    assert late.steps_to_convergence_bound == 50 + 15 * 12  # rule phase, then episodes 1 … 15
+    assert late.total_steps == 50 + 15 * 12 + 5 * 11
+    early = runs[runs.config_id == "a"].iloc[0]
+    assert (early.convergence_bound, early.steps_to_convergence_bound) == (3, 150)
+    # the paired difference takes the censored run at its least value, not at E + 1 or its total
+    assert summaries.paired_difference(runs, "a", "b").estimate == 3 - 16
+    steps = summaries.paired_difference(runs, "a", "b", metric="steps_to_convergence")
+    assert steps.estimate == 150 - 230
+    assert (steps.treatment_censored, steps.control_censored) == (0, 1)

@@ -7,6 +7,7 @@ import math
 from collections import Counter
 
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import TINY_MAPS
 
@@ -98,12 +99,26 @@ def test_near_optimal_refuses_bad_input(steps, reached, kwargs, message):
 
 
 @pytest.mark.parametrize(("window", "tolerance"), [(10, 1.1), (3, 1.0), (5, 1.5)])
-def test_near_optimal_agrees_with_the_run_table_of_real_runs(window, tolerance):
+def test_the_run_table_of_real_runs_equals_plain_loops(window, tolerance):
     grid = parse_map(TINY_MAPS["detour"], source="detour.txt")
     config = LearnerConfig(alpha=0.3, epsilon=0.1, ep_rule=5)
     chunk = run_chunk(grid, config, range(12), 40)
     table = episode_table(grid, config, chunk, Labels("test", "test/detour"))
-    expected = summaries.run_convergence(table, window=window, tolerance=tolerance)
+    runs = summaries.run_convergence(table, window=window, tolerance=tolerance)
+    bound = math.ceil(round(tolerance * grid.shortest_path, 9))
+    for row, steps, reached in zip(
+        runs.itertuples(), chunk.steps.tolist(), chunk.reached_goal.tolist(), strict=True
+    ):
+        rule, learn = steps[: config.ep_rule], steps[config.ep_rule :]
+        passing = [r and s <= bound for s, r in zip(learn, reached[config.ep_rule :], strict=True)]
+        first = plain_first_window(passing, window)
+        least = plain_bound(passing, window)
+        np.testing.assert_equal(row.convergence_episode, first)
+        assert row.convergence_bound == least
+        assert row.steps_to_convergence_bound == sum(rule) + sum(learn[: least - 1])
+        np.testing.assert_equal(
+            row.steps_to_convergence, row.steps_to_convergence_bound if first == first else np.nan
+        )
     found = endpoints.near_optimal_episode(
         chunk.steps[:, config.ep_rule :],
         chunk.reached_goal[:, config.ep_rule :],
@@ -111,15 +126,53 @@ def test_near_optimal_agrees_with_the_run_table_of_real_runs(window, tolerance):
         window=window,
         tolerance=tolerance,
     )
-    np.testing.assert_array_equal(found, expected["convergence_episode"].to_numpy())
-    learn_steps = chunk.steps[:, config.ep_rule :]
-    rule_steps = chunk.steps[:, : config.ep_rule].sum(axis=1)
-    cost, censored = endpoints.steps_survival_data(
-        learn_steps, found, endpoints.window_horizon(40, window), rule_steps
-    )
-    np.testing.assert_array_equal(cost[~censored], expected["steps_to_convergence"].dropna())
+    np.testing.assert_array_equal(found, runs["convergence_episode"].to_numpy())
     if (window, tolerance) == (10, 1.1):  # the data have both kinds of run
         assert 0 < np.isnan(found).sum() < len(found)
+
+
+def plain_bound(passing: list[bool], window: int) -> int:
+    """Reference: the first window start, or the first start a longer run could complete."""
+    first = plain_first_window(passing, window)
+    if first == first:
+        return int(first)
+    stretch = 0
+    while stretch < len(passing) and passing[len(passing) - 1 - stretch]:
+        stretch += 1
+    return len(passing) + 1 - stretch
+
+
+@pytest.mark.parametrize(
+    ("passing", "expected"),
+    [
+        ([True] * 3 + [False] + [True] * 3, 4 + 1),  # 5 … 7 pass; a 4th at 8 completes it
+        ([False] * 6 + [True] * 2, 7),
+        ([True, True, True, False, True, True, False], 8),  # the last fails: E + 1
+        ([False, True, True, True, False, True], 6),
+        ([True, True, False, True, True, True, False, False], 9),
+    ],
+)
+def test_a_censored_run_is_bounded_by_its_final_stretch_of_passing_episodes(passing, expected):
+    steps = np.where(passing, 11, 30)
+    reached = np.ones(len(passing), dtype=bool)
+    assert endpoints.near_optimal_bound(steps, reached, L_STAR, window=4) == expected
+    assert np.isnan(endpoints.near_optimal_episode(steps, reached, L_STAR, window=4))
+    assert expected == plain_bound(list(passing), 4)
+
+
+def test_a_run_that_meets_the_test_is_bounded_by_its_endpoint():
+    steps, reached = run([30, *[11] * 4, 30, *[11] * 3])
+    assert endpoints.near_optimal_bound(steps, reached, L_STAR, window=4) == 2
+    block = np.array([[30, 11, 11, 11, 11], [11, 11, 11, 30, 11]])
+    np.testing.assert_array_equal(
+        endpoints.near_optimal_bound(block, np.ones_like(block, dtype=bool), L_STAR, window=4),
+        [2, 5],
+    )
+    # the settling bound holds the observed plateau (11): the same episodes pass
+    np.testing.assert_array_equal(
+        endpoints.settling_bound(block, np.ones_like(block, dtype=bool), window=4, tail=5),
+        [2, 5],
+    )
 
 
 def test_final_plateau_is_the_most_frequent_count_ties_to_the_smallest():
@@ -222,17 +275,49 @@ def test_window_horizon_is_the_last_possible_window_start():
 
 def test_steps_survival_data_costs_rule_phase_and_earlier_episodes():
     steps = np.array([[30, 20, 11, 11], [40, 12, 12, 12], [15, 15, 15, 15]])
-    endpoint = np.array([3.0, 1.0, np.nan])
-    cost, censored = endpoints.steps_survival_data(steps, endpoint, 3, np.array([100, 5, 7]))
-    # run 0: 100 + 30 + 20; run 1: 5 (nothing before episode 1); run 2 censored at episode 3
-    np.testing.assert_array_equal(cost, [150, 5, 7 + 30])
-    np.testing.assert_array_equal(censored, [False, False, True])
-    cost, _ = endpoints.steps_survival_data(steps, endpoint, 3)
-    np.testing.assert_array_equal(cost, [50, 0, 30])
-    with pytest.raises(ValueError, match="one row per endpoint"):
-        endpoints.steps_survival_data(steps[:2], endpoint, 3)
-    with pytest.raises(ValueError, match="at least horizon = 5"):
-        endpoints.steps_survival_data(steps, endpoint, 5)
+    bound = np.array([3.0, 1.0, 4.0])
+    censored = np.array([False, False, True])
+    cost, flags = endpoints.steps_survival_data(steps, bound, censored, np.array([100, 5, 7]))
+    # run 0: 100 + 30 + 20; run 1: 5 (nothing before episode 1); run 2 censored: it cannot
+    # converge before episode 4, which costs 7 + 45, so it is censored one step below that
+    np.testing.assert_array_equal(cost, [150, 5, 7 + 45 - 1])
+    np.testing.assert_array_equal(flags, censored)
+    cost, _ = endpoints.steps_survival_data(steps, [3, 1, 5], censored)
+    np.testing.assert_array_equal(cost, [50, 0, 60 - 1])  # bound E + 1: every episode paid
+    with pytest.raises(ValueError, match="one row per bound"):
+        endpoints.steps_survival_data(steps[:2], bound, censored)
+    with pytest.raises(ValueError, match=r"whole learning episodes 1 … 5"):
+        endpoints.steps_survival_data(steps, [3, 1, 6], censored)
+
+
+def test_survival_times_in_each_count():
+    runs = pd.DataFrame(
+        {
+            "convergence_episode": [5.0, np.nan],
+            "steps_to_convergence": [500.0, np.nan],
+            "converged": [True, False],
+            "convergence_bound": [5.0, 95.0],
+            "steps_to_convergence_bound": [500.0, 48_000.0],
+            "settling_episode": [5.0, np.nan],
+            "steps_to_settling": [500.0, np.nan],
+            "settled": [True, False],
+            "settling_bound": [5.0, 101.0],
+            "steps_to_settling_bound": [500.0, 50_000.0],
+            "learn_episodes": 100,
+            "ep_rule": 40,
+        }
+    )
+    times, censored = endpoints.survival_times(runs, "near-optimal", endpoints.COUNTS[0])
+    assert list(times) == [5, 91] and list(censored) == [False, True]  # 100 − 10 + 1
+    times, _ = endpoints.survival_times(runs, "near-optimal", endpoints.COUNTS[1])
+    assert list(times) == [45, 131]
+    times, censored = endpoints.survival_times(runs, "near-optimal", endpoints.COUNTS[2])
+    # censored below the least cost it could still have (48 000), not at its total steps
+    assert list(times) == [500, 47_999] and list(censored) == [False, True]
+    times, _ = endpoints.survival_times(runs, "settling", endpoints.COUNTS[2])
+    assert list(times) == [500, 49_999]
+    with pytest.raises(ValueError, match="endpoint = 'soon'"):
+        endpoints.survival_times(runs, "soon", endpoints.COUNTS[0])
 
 
 def plain_plateau(steps: list[int], reached: list[bool], tail: int) -> float:

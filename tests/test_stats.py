@@ -1,11 +1,19 @@
-"""Tests of rsrl.statistics.inference: hand-computed small cases, and scipy where it has the same
+"""Tests of rsrl.statistics.inference: hand-computed small cases, independent references
+(statsmodels, which rsrl does not use, and exact enumeration), and scipy where it has the same
 estimate."""
 
 from __future__ import annotations
 
+import itertools
+import math
+from collections import Counter
+
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
+from statsmodels.duration.survfunc import SurvfuncRight
+from statsmodels.stats.descriptivestats import sign_test as sm_sign_test
+from statsmodels.stats.multitest import multipletests
 
 from rsrl.statistics import inference
 from rsrl.statistics.inference import (
@@ -146,6 +154,30 @@ def test_kaplan_meier_agrees_with_scipy_on_random_censored_data():
     np.testing.assert_allclose(curve["survival"], reference.evaluate(curve["time"]), rtol=1e-12)
 
 
+def test_kaplan_meier_agrees_with_statsmodels():
+    rng = np.random.default_rng(21)
+    times = rng.integers(1, 20, 90).astype(float)
+    censored = rng.random(90) < 0.3
+    curve = inference.kaplan_meier(times, censored)
+    reference = SurvfuncRight(times, (~censored).astype(int))
+    np.testing.assert_allclose(curve.loc[curve.events > 0, "time"], reference.surv_times)
+    np.testing.assert_allclose(
+        curve.loc[curve.events > 0, "survival"], reference.surv_prob, rtol=1e-12
+    )
+
+
+def test_restricted_mean_is_the_area_under_statsmodels_curve():
+    rng = np.random.default_rng(22)
+    times = rng.integers(1, 40, 80).astype(float)
+    censored = rng.random(80) < 0.35
+    horizon = float(times[censored].min())
+    reference = SurvfuncRight(times, (~censored).astype(int))
+    edges = np.concatenate(([0.0], reference.surv_times[reference.surv_times < horizon], [horizon]))
+    levels = np.concatenate(([1.0], reference.surv_prob[reference.surv_times < horizon]))
+    expected = float(np.sum(levels * np.diff(edges)))
+    assert inference.restricted_mean(times, censored, horizon) == pytest.approx(expected, rel=1e-12)
+
+
 def test_restricted_mean_is_the_area_under_scipys_curve():
     rng = np.random.default_rng(12)
     times = rng.integers(1, 30, 70).astype(float)
@@ -236,9 +268,59 @@ def test_paired_comparison_combines_counts_sign_tests_and_rmst():
     assert result.counts == inference.OutcomeCounts(wins=5, losses=2, ties=0, undecidable=1)
     assert result.faster.p_value == pytest.approx((21 + 7 + 1) / 128)  # P(X ≥ 5), n = 7
     assert result.slower.p_value == pytest.approx(1 - (7 + 1) / 128)  # P(X ≤ 5)
-    assert result.rmst == inference.paired_rmst_difference(
-        t_a, c_a, t_b, c_b, 9, seed=3, n_boot=100
+    # restricted means up to 9 by hand: a's curve drops by 1/8 at 1 … 6 and is 2/8 from 6 to 9
+    rmst_a = 1 + 7 / 8 + 6 / 8 + 5 / 8 + 4 / 8 + 3 / 8 + 3 * 2 / 8
+    # b: events at 1, 2, 2, 3, 4, 5; censored at 9 (twice); S = 7/8, 5/8, 4/8, 3/8, 2/8
+    rmst_b = 1 + 7 / 8 + 5 / 8 + 4 / 8 + 3 / 8 + 4 * 2 / 8
+    assert (result.rmst.rmst_a, result.rmst.rmst_b) == (
+        pytest.approx(rmst_a),
+        pytest.approx(rmst_b),
     )
+    assert result.rmst.estimate == pytest.approx(rmst_a - rmst_b)
+    assert result.rmst.ci_low <= result.rmst.estimate <= result.rmst.ci_high
+
+
+def test_common_horizon_is_the_earliest_censoring_else_the_largest_time():
+    assert inference.common_horizon([[5.0, 7.0], [50.0, 400.0]], [flags(0, 0), flags(0, 0)]) == 400
+    assert inference.common_horizon([[5.0, 7.0], [50.0, 91.0]], [flags(0, 1), flags(0, 1)]) == 7
+    with pytest.raises(ValueError, match="each with at least one run"):
+        inference.common_horizon([[1.0], []], [flags(0), flags()])
+
+
+def test_any_event_before_the_horizon():
+    times, censored = [[9.0, 9.0], [12.0, 9.0]], [flags(1, 1), flags(0, 1)]
+    assert not inference.any_event_before(times, censored, 9)  # the only event is after it
+    assert inference.any_event_before(times, censored, 12.5)
+
+
+def test_pair_scores_count_ties_and_undecidable_pairs_as_half():
+    np.testing.assert_array_equal(
+        inference.pair_scores([WIN, LOSS, TIE, UNDECIDABLE]), [1.0, 0.0, 0.5, 0.5]
+    )
+    with pytest.raises(ValueError, match="unknown outcomes"):
+        inference.pair_scores(["draw"])
+
+
+def test_hierarchical_mean_pools_and_resamples_groups_then_values():
+    groups = [[1.0, 0.0, 1.0, 1.0], [0.0, 0.5]]
+    estimate, low, high = inference.hierarchical_mean(groups, seed=2, n_boot=300)
+    assert estimate == pytest.approx(3.5 / 6)
+    # a loop drawing groups, then values within each drawn group, from the same stream
+    rng = inference.generator(2)
+    picks = rng.integers(0, 2, size=(300, 2))
+    uniforms = rng.random((300, 2, 4))
+    replicates = []
+    for b in range(300):
+        drawn = [groups[g] for g in picks[b]]
+        values = [g[int(u * len(g))] for g, row in zip(drawn, uniforms[b], strict=True)
+                  for u in row[: len(g)]]  # fmt: skip
+        replicates.append(np.mean(values))
+    expected = inference.percentile_interval(replicates)
+    assert (low, high) == (pytest.approx(expected[0]), pytest.approx(expected[1]))
+    one = inference.hierarchical_mean([[1.0, 0.0, 1.0, 1.0]], seed=0, n_boot=300)
+    assert one[1] < one[0] < one[2]  # one group: an interval from its values, not zero width
+    with pytest.raises(ValueError, match="each with a value"):
+        inference.hierarchical_mean([[1.0], []], seed=0)
 
 
 def test_cheapest_column_when_one_column_is_cheapest_in_every_run():
@@ -264,6 +346,18 @@ def test_cheapest_column_shares_equal_a_loop_over_resampled_rows():
     np.testing.assert_allclose(result.shares, np.bincount(choices, minlength=4) / 300)
     assert result.best == int(np.argmin(result.rmst))
     assert 0 < result.shares[1] < 1 and result.shares.sum() == pytest.approx(1)
+
+
+def test_cheapest_column_ties_choose_nothing():
+    # every run censored at the horizon: each column's restricted mean is the horizon itself
+    times, censored = np.full((6, 3), 9.0), np.ones((6, 3), dtype=bool)
+    result = inference.cheapest_column(times, censored, 9, seed=0, n_boot=50)
+    assert result.best is None and result.undetermined == 1.0
+    np.testing.assert_array_equal(result.shares, [0, 0, 0])
+    # two columns equal, the third dearer: still undetermined, in every replicate
+    equal = np.array([[2.0, 2.0, 5.0], [3.0, 3.0, 6.0], [4.0, 4.0, 7.0]])
+    result = inference.cheapest_column(equal, np.zeros((3, 3), bool), 7, seed=0, n_boot=50)
+    assert (result.best, result.undetermined) == (None, 1.0)
 
 
 def test_cheapest_column_refuses_bad_input():
@@ -316,6 +410,63 @@ def test_page_trend_ties_get_mean_ranks():
     assert inference.page_trend([[30, 20, 10], [np.inf, np.inf, 5]]).statistic == 27.5
 
 
+def test_censored_ranks_are_mean_ranks_that_leave_unorderable_pairs_tied():
+    times = np.array([[3.0, 2.0, 9.0], [5.0, 1.0, 2.0], [4.0, 4.0, 1.0]])
+    censored = np.array([[0, 0, 1], [1, 0, 1], [0, 0, 0]], dtype=bool)
+    ranks = inference.censored_ranks(times, censored)
+    # row 0: the run censored at 9 is after both others: ordinary ranks
+    # row 1: censored at 5 is after the 1 but cannot be ordered against the one censored at 2,
+    #   which is itself after the 1: ranks 2 + ½(1 + 0), 2 − ½·2, 2 + ½(1 + 0)
+    # row 2: no censoring, a tie: mean ranks
+    np.testing.assert_array_equal(ranks, [[2, 1, 3], [2.5, 1, 2.5], [2.5, 2.5, 1]])
+    plain = np.array([[3.0, 2.0, 1.0], [1.0, 3.0, 2.0]])
+    np.testing.assert_array_equal(
+        inference.censored_ranks(plain, np.zeros((2, 3), bool)), scipy_stats.rankdata(plain, axis=1)
+    )
+
+
+def test_page_trend_with_censoring_uses_the_censoring_aware_ranks():
+    times = np.array([[30.0, 20.0, 5.0], [30.0, 20.0, 5.0], [25.0, 10.0, 40.0]])
+    censored = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 0]], dtype=bool)
+    # rows 0 and 1: censored at 5, below both observed times: only 30 vs 20 is ordered
+    result = inference.page_trend(times, "decreasing", censored)
+    expected = scipy_stats.page_trend_test(
+        [[2.5, 1.5, 2], [2.5, 1.5, 2], [2, 1, 3]], ranked=True, predicted_ranks=[3, 2, 1]
+    )
+    assert (result.statistic, result.p_value) == (expected.statistic, expected.pvalue)
+    everywhere = np.ones_like(censored)
+    assert inference.page_trend(times, "decreasing", everywhere).method == "none"
+
+
+def page_exact(matrix: np.ndarray) -> tuple[float, float]:
+    """Reference: Page's L with predicted ranks k … 1 and its exact one-sided p-value, by
+    enumerating every assignment of each row's ranks (untied rows)."""
+    rows, k = matrix.shape
+    weights = np.arange(k, 0, -1)
+    ranks = np.argsort(np.argsort(matrix, axis=1), axis=1) + 1
+    observed = float(np.sum(ranks * weights))
+    row_scores = [float(np.dot(p, weights)) for p in itertools.permutations(range(1, k + 1))]
+    counts = Counter(row_scores)
+    distribution = Counter({0.0: 1})
+    for _ in range(rows):
+        step = Counter()
+        for total, ways in distribution.items():
+            for score, n in counts.items():
+                step[total + score] += ways * n
+        distribution = step
+    tail = sum(n for total, n in distribution.items() if total >= observed - 1e-9)
+    return observed, tail / math.factorial(k) ** rows
+
+
+@pytest.mark.parametrize(("rows", "k", "seed"), [(3, 3, 0), (4, 4, 1), (5, 3, 2), (2, 5, 3)])
+def test_page_trend_equals_exact_enumeration(rows, k, seed):
+    matrix = np.random.default_rng(seed).random((rows, k)) - 0.3 * np.arange(k)
+    statistic, p_value = page_exact(matrix)
+    result = inference.page_trend(matrix)
+    assert result.statistic == statistic
+    assert result.p_value == pytest.approx(p_value, rel=1e-12)
+
+
 def test_page_trend_without_informative_rows_has_no_evidence():
     result = inference.page_trend([[np.inf] * 3, [2.0, 2.0, 2.0], [3.0, 2.0, 1.0]])
     assert np.isnan(result.statistic)
@@ -345,6 +496,18 @@ def test_holm_hand_computed():
     np.testing.assert_allclose(inference.holm([0.6, 0.5]), [1.0, 1.0])  # capped at 1
     np.testing.assert_allclose(inference.holm([0.02, 0.02]), [0.04, 0.04])
     assert inference.holm([]).shape == (0,)
+
+
+def test_holm_agrees_with_statsmodels():
+    p = np.random.default_rng(23).random(60) ** 4
+    np.testing.assert_allclose(inference.holm(p), multipletests(p, method="holm")[1], rtol=1e-12)
+
+
+def test_sign_test_agrees_with_statsmodels():
+    for wins, losses in ((8, 2), (30, 12), (3, 9), (50, 50)):
+        # statsmodels' sign test is two-sided, on the values' signs about 0
+        _, p = sm_sign_test(np.array([1.0] * wins + [-1.0] * losses), 0)
+        assert inference.sign_test(wins, losses, "two-sided").p_value == pytest.approx(p)
 
 
 def test_holm_is_monotone_in_the_raw_order_and_never_below_raw():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from rsrl.model.config import PARAMETERS
-from rsrl.statistics import summaries
+from rsrl.statistics import inference, summaries
 
 TABLE_I_ROWS = {
     name: PARAMETERS[name].symbol
@@ -25,7 +25,7 @@ def parameter_table(metadata: dict) -> pd.DataFrame:
 
 
 def outcome_table(
-    episodes: pd.DataFrame, runs: pd.DataFrame, n_boot: int = summaries.N_BOOTSTRAP, seed: int = 0
+    episodes: pd.DataFrame, runs: pd.DataFrame, n_boot: int = inference.N_BOOTSTRAP, seed: int = 0
 ) -> pd.DataFrame:
     """Per map and method: convergence, final return, final path length against L*, cost."""
     summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)

@@ -37,7 +37,7 @@ from rsrl.model.grid import parse_map
 from rsrl.paper import table1
 from rsrl.publish import figures, latex, plots, style
 from rsrl.publish.tables import write_csv
-from rsrl.statistics import claims, summaries
+from rsrl.statistics import claims, inference, summaries
 from rsrl.statistics.claims import ClaimSpec
 
 FORMATS = ("csv", "parquet", "latex")
@@ -226,7 +226,7 @@ def export(
     formats: Iterable[str],
     registry: Mapping[str, Experiment],
     *,
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
     progress: Progress | None = None,
 ) -> list[Path]:
@@ -332,7 +332,7 @@ def write_bundle(
     registry: Mapping[str, Experiment],
     *,
     width: str = "column",
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
     command: Sequence[str] = (),
     progress: Progress | None = None,

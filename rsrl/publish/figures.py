@@ -19,7 +19,7 @@ from rsrl.files import atomic_write
 from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots
-from rsrl.statistics import claims, inference, summaries
+from rsrl.statistics import endpoints, inference, summaries
 
 MAX_PANELS = 8
 """The most maps a sweep report draws panels for (its tables show every map)."""
@@ -96,7 +96,7 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
     """
     parts = []
     for _, group in runs.groupby("config_id", sort=False):
-        times, censored = claims.survival_times(group, endpoint, claims.COUNTS[0])
+        times, censored = endpoints.survival_times(group, endpoint, endpoints.COUNTS[0])
         curve = inference.kaplan_meier(times, censored)[["time", "survival"]]
         curve = pd.concat([pd.DataFrame({"time": [0.0], "survival": [1.0]}), curve])
         head = group.iloc[[0] * len(curve)][summaries.config_columns(group)]

@@ -41,7 +41,7 @@ from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
-from rsrl.statistics import claims, comparisons, summaries
+from rsrl.statistics import claims, comparisons, inference, summaries
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
@@ -345,7 +345,7 @@ def write_tables(
     data: Path,
     tables: Path,
     experiments: Sequence[Experiment],
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
 ) -> tuple[Path, ...]:
     """`convergence.csv`, `claims.csv` and `claims_sensitivity.csv` over `experiments`.

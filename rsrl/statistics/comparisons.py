@@ -2,20 +2,22 @@
 
 For a study beyond one map: how often a claim holds map by map (`verdict_shares`), the
 probability that one configuration reaches an endpoint before another with a CI from a
-bootstrap over maps (`improvement_probability`), the per-map effect (`per_map_differences`),
-the costs of each configuration counted three ways (`fair_counts`), and a plain-words summary
-of claim rows (`plain_summary`). Pure functions; nothing here reads files or runs anything.
+bootstrap over maps, then runs (`improvement_probability`), the per-map effect
+(`per_map_differences`), where each configuration's final route ends (`route_quality`), the
+costs of each configuration counted three ways (`fair_counts`), and plain words for claim rows
+(`plain_summary`, `family_summary`). Pure functions; nothing here reads files or runs anything.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
+from rsrl.model.config import PARAMETERS
 from rsrl.statistics import inference
-from rsrl.statistics.claims import COUNTS, ENDPOINTS, survival_times
+from rsrl.statistics.endpoints import COUNTS, ENDPOINTS, survival_times
 
 VERDICTS = (inference.REPRODUCED, inference.CONTRADICTED, inference.INCONCLUSIVE)
 
@@ -70,34 +72,26 @@ def _paired_times(
     runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
     count: str,
 ) -> Iterator[tuple[str, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]]:  # fmt: skip
-    """Per map with both configurations: (map, treatment's (times, censored), control's)."""
+    """Per map with both configurations: (map, treatment's (times, censored), control's).
+
+    Run i of one is paired with run i of the other; a map whose two configurations ran
+    different seeds is refused, as the claims refuse it.
+    """
     for map_name, group in runs.groupby("map", sort=True):
         arms = [
             group[group[parameter] == value].sort_values("seed") for value in (treatment, control)
         ]
-        if not any(arm.empty for arm in arms):
-            first, second = (survival_times(arm, endpoint, count) for arm in arms)
-            yield str(map_name), first, second
-
-
-def _pair_outcomes(
-    runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
-    count: str,
-) -> pd.DataFrame:  # fmt: skip
-    """Per map and seed, the pair's score for treatment: 1 first, 0 later, ½ tie, NaN
-    undecidable."""
-    parts = []
-    for map_name, (t_a, c_a), (t_b, c_b) in _paired_times(
-        runs, parameter, treatment, control, endpoint, count
-    ):
-        outcome = inference.paired_outcomes(t_a, c_a, t_b, c_b)
-        score = np.select(
-            [outcome == inference.WIN, outcome == inference.LOSS, outcome == inference.TIE],
-            [1.0, 0.0, 0.5],
-            np.nan,
-        )
-        parts.append(pd.DataFrame({"map": map_name, "score": score}))
-    return pd.concat(parts, ignore_index=True)
+        if any(arm.empty for arm in arms):
+            continue
+        seeds = [arm["seed"].to_numpy() for arm in arms]
+        if len(seeds[0]) != len(seeds[1]) or np.any(seeds[0] != seeds[1]):
+            raise ValueError(
+                f"map {map_name}: {parameter} = {treatment} and {control} ran different seeds "
+                f"({len(seeds[0])} and {len(seeds[1])} runs, not the same ones); pairs need "
+                "run i of both"
+            )
+        first, second = (survival_times(arm, endpoint, count) for arm in arms)
+        yield str(map_name), first, second
 
 
 def improvement_probability(
@@ -112,31 +106,34 @@ def improvement_probability(
     seed: int = 0,
     confidence: float = inference.CONFIDENCE,
 ) -> dict[str, float]:
-    """P(treatment reaches `endpoint` before control) over decidable pairs, with a CI.
+    """P(treatment reaches `endpoint` before control), with a CI, over every pair of every map.
 
-    Pairs are run i of both on one map; a win counts 1, a tie 1/2, a loss 0 and an undecidable
-    pair is left out. The CI is a percentile bootstrap over maps (whole maps resampled, so the
-    dependence between a map's seeds is kept). Returns estimate, ci_low, ci_high, maps, pairs
-    and the share of undecidable pairs.
+    Pairs are run i of both on one map; a win counts 1, a loss 0, and a tie or an undecidable
+    pair ½ (`inference.pair_scores`: which pairs the data cannot order depends on the outcome
+    when horizons differ, so none is left out). The CI is a two-stage percentile bootstrap:
+    maps with replacement, then pairs within each drawn map (`inference.hierarchical_mean`).
+    Returns estimate, ci_low, ci_high, maps, pairs and the share of undecidable pairs.
     """
-    scores = _pair_outcomes(runs, parameter, treatment, control, endpoint, count)
-    decided = scores.dropna()
-    if decided.empty:
+    outcomes = [
+        inference.paired_outcomes(*first, *second)
+        for _, first, second in _paired_times(runs, parameter, treatment, control, endpoint, count)
+    ]
+    scores = [inference.pair_scores(outcome) for outcome in outcomes]
+    if not scores:
         nan = float("nan")
         return {"estimate": nan, "ci_low": nan, "ci_high": nan, "maps": 0, "pairs": 0,
-                "undecidable": 1.0}  # fmt: skip
-    per_map = decided.groupby("map")["score"].agg(["sum", "count"])
-    sums, sizes = per_map["sum"].to_numpy(), per_map["count"].to_numpy()
-    picks = inference.generator(seed).integers(0, len(per_map), size=(n_boot, len(per_map)))
-    replicates = sums[picks].sum(axis=1) / sizes[picks].sum(axis=1)
-    low, high = inference.percentile_interval(replicates, confidence)
+                "undecidable": nan}  # fmt: skip
+    estimate, low, high = inference.hierarchical_mean(
+        scores, seed=seed, n_boot=n_boot, confidence=confidence
+    )
+    pairs = int(sum(len(s) for s in scores))
     return {
-        "estimate": float(sums.sum() / sizes.sum()),
-        "ci_low": float(low),
-        "ci_high": float(high),
-        "maps": len(per_map),
-        "pairs": int(sizes.sum()),
-        "undecidable": float(scores["score"].isna().mean()),
+        "estimate": estimate,
+        "ci_low": low,
+        "ci_high": high,
+        "maps": len(scores),
+        "pairs": pairs,
+        "undecidable": float(sum(np.sum(o == inference.UNDECIDABLE) for o in outcomes) / pairs),
     }
 
 
@@ -151,28 +148,75 @@ def per_map_differences(
 ) -> pd.DataFrame:
     """Per map, the restricted mean time of treatment − control to `endpoint` in `count`.
 
-    Each map's restricted means run to the earliest censoring time of its two arms (or their
-    last time when nothing is censored), so both are comparable. Columns: map, difference,
-    horizon.
+    Each map's restricted means run to the common horizon of its two arms
+    (`inference.common_horizon`), so both are comparable; a map where no run of either arm
+    reaches the endpoint before it has no estimate (NaN). Columns: map, difference, horizon.
     """
     rows = []
     for map_name, (t_a, c_a), (t_b, c_b) in _paired_times(
         runs, parameter, treatment, control, endpoint, count
     ):
-        ends = np.concatenate([t_a[c_a], t_b[c_b]])
-        horizon = float(ends.min()) if len(ends) else float(max(t_a.max(), t_b.max()))
-        difference = inference.restricted_mean(t_a, c_a, horizon) - inference.restricted_mean(
-            t_b, c_b, horizon
-        )
+        horizon = inference.common_horizon([t_a, t_b], [c_a, c_b])
+        difference = float("nan")
+        if inference.any_event_before([t_a, t_b], [c_a, c_b], horizon):
+            difference = inference.restricted_mean(t_a, c_a, horizon) - inference.restricted_mean(
+                t_b, c_b, horizon
+            )
         rows.append({"map": map_name, "difference": difference, "horizon": horizon})
+    return pd.DataFrame(rows, columns=["map", "difference", "horizon"])
+
+
+def route_quality(runs: pd.DataFrame, parameter: str, values: Sequence[object]) -> pd.DataFrame:
+    """Where each configuration's runs end: the share of runs whose final greedy route is a
+    shortest path, over all maps, and on how many maps that share is under one half.
+
+    Columns: value, runs, maps, optimal_route_fraction, maps_under_half. Needs the run table's
+    `route_excess`.
+    """
+    rows = []
+    for value in values:
+        chosen = runs[runs[parameter] == value]
+        per_map = (chosen["route_excess"] == 0).groupby(chosen["map"]).mean()
+        rows.append(
+            {
+                "value": value,
+                "runs": len(chosen),
+                "maps": len(per_map),
+                "optimal_route_fraction": float((chosen["route_excess"] == 0).mean()),
+                "maps_under_half": int((per_map < 0.5).sum()),
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def plain_summary(rows: pd.DataFrame, texts: Mapping[str, str]) -> list[str]:
+def route_sentence(quality: pd.DataFrame, parameter: str) -> str:
+    """`route_quality` of two configurations in words: "RSRL ends on a shortest route in 45 %
+    of runs against 79 % for Q-learning (under half its runs on 21 of 40 maps)"."""
+    first, second = (quality.iloc[k] for k in (0, 1))
+    names = [PARAMETERS[parameter].label(row["value"]) for row in (first, second)]
+    where = (
+        f" (under half its runs on {first['maps_under_half']} of {first['maps']} maps)"
+        if first["maps"] > 1
+        else ""
+    )
+    return (
+        f"{names[0]} ends on a shortest route in {first['optimal_route_fraction']:.0%} of runs "
+        f"against {second['optimal_route_fraction']:.0%} for {names[1]}{where}"
+    )
+
+
+def plain_summary(
+    rows: pd.DataFrame,
+    texts: Mapping[str, str],
+    routes: Mapping[tuple[str, str], str] | None = None,
+) -> list[str]:
     """One sentence per claim and map: its verdicts across endpoints and counts, in words.
 
-    A claim with one verdict everywhere says so; otherwise each verdict lists where it holds.
+    A claim with one verdict everywhere says so; otherwise each verdict lists where it holds,
+    and when the two endpoints disagree the sentence adds where the runs' routes end
+    (`routes`: (claim, map) -> a `route_sentence`), which is usually why.
     """
+    routes = routes or {}
     sentences = []
     for (claim, map_name), group in rows.groupby(["claim", "map"], sort=False):
         verdicts = group["verdict"].unique()
@@ -187,5 +231,48 @@ def plain_summary(rows: pd.DataFrame, texts: Mapping[str, str]) -> list[str]:
             if not chosen.empty:
                 places = "; ".join(f"{r.endpoint}, {r.count}" for r in chosen.itertuples())
                 parts.append(f"**{verdict}** ({places})")
-        sentences.append(f"**{claim}** ({text}) on {map_name}: " + "; ".join(parts) + ".")
+        sentence = f"**{claim}** ({text}) on {map_name}: " + "; ".join(parts)
+        by_endpoint = group.groupby("endpoint")["verdict"].agg(frozenset)
+        if by_endpoint.nunique() > 1 and (claim, map_name) in routes:
+            sentence += f"; {routes[claim, map_name]}"
+        sentences.append(sentence + ".")
+    return sentences
+
+
+def family_summary(
+    rows: pd.DataFrame,
+    group_of: Callable[[str], str],
+    texts: Mapping[str, str],
+    routes: Mapping[tuple[str, str], str] | None = None,
+    count: str = COUNTS[0],
+) -> list[str]:
+    """One sentence per claim and family, in `count`: the family's verdict under each endpoint
+    with its effect, how the family's maps split by verdict under each, and, when the
+    endpoints disagree, where the routes end (`routes`: (claim, family) -> text).
+
+    `rows` are claim rows of a family experiment (`rsrl.statistics.claims.claims_table` with
+    `families`): the family rows (map = the family) and the descriptive per-map rows.
+    """
+    routes = routes or {}
+    chosen = rows[rows["count"] == count]
+    per_map = chosen[chosen["map"].map(lambda name: group_of(name) is not None)]
+    decided = chosen[~chosen.index.isin(per_map.index)]
+    sentences = []
+    for (claim, family), group in decided.groupby(["claim", "map"], sort=False):
+        parts, verdicts = [], set()
+        for row in group.itertuples():
+            maps = per_map[
+                (per_map["claim"] == claim)
+                & (per_map["endpoint"] == row.endpoint)
+                & (per_map["map"].map(group_of) == family)
+            ]["verdict"].value_counts()
+            split = " / ".join(f"{int(maps.get(v, 0))} {v}" for v in VERDICTS)
+            parts.append(f"{row.endpoint}: **{row.verdict}** ({row.effect}; maps: {split})")
+            verdicts.add(row.verdict)
+        sentence = f"**{claim}** ({texts.get(claim, claim)}) on {family}, {count}: " + "; ".join(
+            parts
+        )
+        if len(verdicts) > 1 and (claim, family) in routes:
+            sentence += f"; {routes[claim, family]}"
+        sentences.append(sentence + ".")
     return sentences

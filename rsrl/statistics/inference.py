@@ -10,6 +10,7 @@ Every interval takes an explicit `seed` (an int, turned into ``SeedSequence(seed
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -58,6 +59,42 @@ def percentile_interval(
     return ordered[max(k[0], 0)], ordered[min(k[1], n - 1)]
 
 
+def hierarchical_mean(
+    groups: Sequence[ArrayLike],
+    *,
+    seed: Seed,
+    n_boot: int = N_BOOTSTRAP,
+    confidence: float = CONFIDENCE,
+) -> tuple[float, float, float]:
+    """(estimate, low, high): the pooled mean of values held in groups (e.g. pair scores per
+    map), with a two-stage percentile bootstrap.
+
+    Each replicate draws as many groups as there are, with replacement, then within each drawn
+    group as many values as it has, with replacement, and pools them: the interval carries
+    both the variation between groups and the variation within them, so one group still gives
+    an interval of nonzero width when its values differ.
+    """
+    values = [np.asarray(g, dtype=float).reshape(-1) for g in groups]
+    if not values or any(len(v) == 0 for v in values):
+        raise ValueError("hierarchical_mean needs at least one group, each with a value")
+    if n_boot < 1:
+        raise ValueError(f"n_boot = {n_boot} must be at least 1")
+    sizes = np.array([len(v) for v in values])
+    padded = np.zeros((len(values), sizes.max()))
+    for row, v in zip(padded, values, strict=True):
+        row[: len(v)] = v
+    rng = generator(seed)
+    picks = rng.integers(0, len(values), size=(n_boot, len(values)))
+    drawn = sizes[picks]
+    within = np.floor(rng.random((n_boot, len(values), sizes.max())) * drawn[..., None])
+    taken = np.arange(sizes.max()) < drawn[..., None]
+    sampled = padded[picks[..., None], within.astype(np.int64)]
+    replicates = (sampled * taken).sum(axis=(1, 2)) / taken.sum(axis=(1, 2))
+    low, high = percentile_interval(replicates, confidence)
+    estimate = float(sum(v.sum() for v in values) / sizes.sum())
+    return estimate, float(low), float(high)
+
+
 # --- paired outcomes and the sign test ---------------------------------------------------------
 
 
@@ -103,6 +140,18 @@ def count_outcomes(outcomes: ArrayLike) -> OutcomeCounts:
             f"unknown outcomes {sorted(unknown)}; allowed: {WIN}, {LOSS}, {TIE}, {UNDECIDABLE}"
         )
     return OutcomeCounts(*(int(np.sum(outcomes == o)) for o in (WIN, LOSS, TIE, UNDECIDABLE)))
+
+
+def pair_scores(outcomes: ArrayLike) -> np.ndarray:
+    """Each pair's score for its first configuration: 1 a win, 0 a loss, ½ a tie or an
+    undecidable pair (the data cannot order it, so it counts for neither side).
+
+    The mean score over pairs is the probability of improvement with unknowns split evenly;
+    leaving undecidable pairs out instead would let the censoring decide which pairs count.
+    """
+    outcomes = np.asarray(outcomes)
+    count_outcomes(outcomes)  # refuses unknown labels
+    return np.select([outcomes == WIN, outcomes == LOSS], [1.0, 0.0], 0.5)
 
 
 @dataclass(frozen=True)
@@ -178,6 +227,33 @@ def restricted_mean(times: ArrayLike, censored: ArrayLike, horizon: float) -> fl
     return float(_area(unique, survival, horizon)[0])
 
 
+def common_horizon(times: Sequence[ArrayLike], censored: Sequence[ArrayLike]) -> float:
+    """The horizon of restricted means that compare several arms: the earliest censoring time
+    over all of them, or, when no run is censored, the largest time of any arm.
+
+    Every arm's Kaplan–Meier curve is known up to it (docs/statistics.md, "Restricted mean
+    time"); beyond the earliest censoring time at least one curve is not.
+    """
+    arms = [
+        _survival(t, c, f"arm {k}") for k, (t, c) in enumerate(zip(times, censored, strict=True))
+    ]
+    if not arms or any(len(t) == 0 for t, _ in arms):
+        raise ValueError("common_horizon needs at least one arm, each with at least one run")
+    ends = np.concatenate([t[c] for t, c in arms])
+    return float(ends.min()) if len(ends) else float(max(t.max() for t, _ in arms))
+
+
+def any_event_before(
+    times: Sequence[ArrayLike], censored: Sequence[ArrayLike], horizon: float
+) -> bool:
+    """Whether some arm has an event strictly before `horizon`: else every restricted mean up to
+    it equals the horizon itself and their difference, 0, estimates nothing."""
+    return any(
+        bool(np.any(~np.asarray(c, bool) & (np.asarray(t, float) < horizon)))
+        for t, c in zip(times, censored, strict=True)
+    )
+
+
 @dataclass(frozen=True)
 class RMSTDifference:
     """Restricted mean time of a minus that of b, with a paired bootstrap interval."""
@@ -239,16 +315,32 @@ def paired_rmst_difference(
     )
 
 
+TIE_TOLERANCE = 1e-9
+"""Restricted means within this relative distance of the smallest count as tied with it."""
+
+
 @dataclass(frozen=True)
 class CheapestColumn:
     """Which column of paired times has the smallest restricted mean, and how sure that is."""
 
     rmst: np.ndarray
     """Restricted mean time of each column, shape (columns,)."""
-    best: int
-    """Index of the smallest (the first of equal ones)."""
+    best: int | None
+    """Index of the smallest; None when two or more share it (the data do not choose)."""
     shares: np.ndarray
-    """Share of bootstrap replicates in which each column is the smallest, shape (columns,)."""
+    """Share of bootstrap replicates in which each column is the only smallest, shape
+    (columns,); the rest of the replicates are `undetermined`."""
+    undetermined: float
+    """Share of replicates whose smallest restricted mean is shared by two or more columns
+    (e.g. every run censored, or no event before the horizon): they choose nothing."""
+
+
+def _unique_smallest(rmst: np.ndarray) -> np.ndarray:
+    """Per row of restricted means (replicates × columns), the index of the smallest, or −1
+    when another column is tied with it (`TIE_TOLERANCE`)."""
+    smallest = rmst.min(axis=1, keepdims=True)
+    tied = np.abs(rmst - smallest) <= TIE_TOLERANCE * np.abs(smallest)
+    return np.where(tied.sum(axis=1) == 1, np.argmin(rmst, axis=1), -1)
 
 
 def cheapest_column(
@@ -263,8 +355,9 @@ def cheapest_column(
 
     `times` and `censored` have shape (runs, columns), a row per seed and a column per
     configuration (e.g. per Ep_rule, times counted with the shallow trials). Each replicate
-    resamples whole rows, keeping the pairing, and finds its cheapest column (the first of equal
-    ones); `shares` is the distribution of that choice.
+    resamples whole rows, keeping the pairing, and finds its cheapest column; a replicate
+    whose smallest value is tied between columns chooses none (`undetermined`), and so does
+    the estimate itself (`best` is None).
     """
     times, censored = np.asarray(times, dtype=float), np.asarray(censored)
     if times.ndim != 2 or times.shape != censored.shape or 0 in times.shape:
@@ -278,9 +371,16 @@ def cheapest_column(
     rmst = np.array([restricted_mean(t, c, horizon) for t, c in columns])
     indices = generator(seed).integers(0, len(times), size=(n_boot, len(times)))
     replicates = np.column_stack([_resampled_rmst(t, c, indices, horizon) for t, c in columns])
-    choice = np.argmin(replicates, axis=1)
-    shares = np.bincount(choice, minlength=times.shape[1]) / n_boot
-    return CheapestColumn(rmst=rmst, best=int(np.argmin(rmst)), shares=shares)
+    choice = _unique_smallest(replicates)
+    chosen = choice[choice >= 0]
+    shares = np.bincount(chosen, minlength=times.shape[1]) / n_boot
+    best = int(_unique_smallest(rmst[None, :])[0])
+    return CheapestColumn(
+        rmst=rmst,
+        best=None if best < 0 else best,
+        shares=shares,
+        undetermined=float(np.mean(choice < 0)),
+    )
 
 
 @dataclass(frozen=True)
@@ -409,30 +509,41 @@ class TrendTest:
     """Rows left out because all their values are equal (they rank nothing)."""
 
 
-def page_trend(matrix: ArrayLike, alternative: TrendAlternative = "decreasing") -> TrendTest:
+def page_trend(
+    matrix: ArrayLike,
+    alternative: TrendAlternative = "decreasing",
+    censored: ArrayLike | None = None,
+) -> TrendTest:
     """Page's L test that values fall ("decreasing") or rise along the columns, row by row.
 
     `matrix` has shape (seeds, sweep values): row i holds run i's time under each value, columns
-    in increasing order of the swept value, at least 3. A censored run is +inf and ranks after
-    every observed time, which is exact when a row's censoring times are at least its observed
-    times (a common horizon); equal values (two censored runs) share their mean rank. Rows whose
-    values are all equal are left out; with fewer than two rows left there is no evidence:
-    p-value 1. Ties make the p-value conservative (scipy's null distribution assumes none).
+    in increasing order of the swept value, at least 3. Without `censored` the values are
+    ranked within each row as they are (+inf after every finite value, equal values sharing
+    their mean rank). With `censored` (booleans, same shape) a censored value is a censoring
+    time and each row is scored by `censored_ranks`: two runs that the data cannot order (both
+    censored, or one observed after the other's censoring) count as a tie, as the sign test
+    leaves such pairs out. Rows that rank nothing (all tied) are left out; with fewer than two
+    rows left there is no evidence: p-value 1. Ties make the p-value conservative (scipy's null
+    distribution assumes none).
     """
     if alternative not in ("decreasing", "increasing"):
         raise ValueError(f"alternative = {alternative!r}; allowed: decreasing, increasing")
     matrix = np.asarray(matrix, dtype=float)
     if matrix.ndim != 2 or matrix.shape[1] < 3:
         raise ValueError(f"matrix must be (seeds, ≥ 3 sweep values); got shape {matrix.shape}")
-    if np.any(np.isnan(matrix)) or np.any(matrix == -np.inf):
-        raise ValueError("matrix holds NaN or -inf; allowed: times, +inf for a censored run")
-    informative = np.any(matrix != matrix[:, :1], axis=1)
-    rows, columns = int(informative.sum()), matrix.shape[1]
+    if censored is None:
+        if np.any(np.isnan(matrix)) or np.any(matrix == -np.inf):
+            raise ValueError("matrix holds NaN or -inf; allowed: values, +inf ranked last")
+        ranks = scipy_stats.rankdata(matrix, axis=1)
+    else:
+        ranks = censored_ranks(matrix, censored)
+    columns = matrix.shape[1]
+    informative = np.any(ranks != (columns + 1) / 2, axis=1)
+    rows = int(informative.sum())
     if rows < 2:
         return TrendTest(alternative, np.nan, 1.0, "none", rows, len(matrix) - rows)
-    ranks = scipy_stats.rankdata(matrix[informative], axis=1)
     predicted = np.arange(columns, 0, -1) if alternative == "decreasing" else None
-    result = scipy_stats.page_trend_test(ranks, ranked=True, predicted_ranks=predicted)
+    result = scipy_stats.page_trend_test(ranks[informative], ranked=True, predicted_ranks=predicted)
     return TrendTest(
         alternative,
         float(result.statistic),
@@ -441,6 +552,32 @@ def page_trend(matrix: ArrayLike, alternative: TrendAlternative = "decreasing") 
         rows,
         len(matrix) - rows,
     )
+
+
+def censored_ranks(times: ArrayLike, censored: ArrayLike) -> np.ndarray:
+    """Censoring-aware mean ranks within each row of (seeds, columns) times.
+
+    Column j of row i gets ``(k + 1)/2 + ½ Σ_l s(j, l)`` with s = +1 when j's event comes after
+    l's, −1 when before, 0 when tied or undecidable (`paired_outcomes`). Without censoring this
+    is the ordinary mean rank (ties sharing theirs); a censored run ranks after every run
+    observed by its censoring time and level with the rest.
+    """
+    times, censored = np.asarray(times, dtype=float), np.asarray(censored)
+    if times.ndim != 2 or times.shape != censored.shape or censored.dtype != bool:
+        raise ValueError(
+            f"times and censored must be (seeds, columns) of one shape, censored booleans; got "
+            f"{times.shape}, {censored.shape} and dtype {censored.dtype}"
+        )
+    k = times.shape[1]
+    later = np.zeros(times.shape)
+    for j in range(k):
+        for other in range(k):
+            if other != j:
+                outcome = paired_outcomes(
+                    times[:, j], censored[:, j], times[:, other], censored[:, other]
+                )
+                later[:, j] += (outcome == LOSS).astype(float) - (outcome == WIN)
+    return (k + 1) / 2 + later / 2
 
 
 # --- multiplicity and verdicts -----------------------------------------------------------------

@@ -22,7 +22,7 @@ import pandas as pd
 from numpy.typing import ArrayLike
 
 from rsrl.model.config import PARAMETERS as LEARNER_PARAMETERS
-from rsrl.statistics import endpoints
+from rsrl.statistics import endpoints, inference
 
 PARAMETERS: tuple[str, ...] = (
     "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
@@ -36,16 +36,8 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 """Columns an episode table must have for the analysis."""
 
-CONVERGENCE_WINDOW = 10
-"""Consecutive learning episodes that must all be near-optimal for a run to count as converged."""
-CONVERGENCE_TOLERANCE = 1.1
-"""A near-optimal episode reaches the goal in at most ``ceil(CONVERGENCE_TOLERANCE * L*)`` steps."""
 FINAL_EPISODES = 50
 """The last learning episodes whose mean return is a run's final return."""
-N_BOOTSTRAP = 2000
-"""Bootstrap replicates per interval."""
-CONFIDENCE = 0.95
-"""Level of every confidence interval."""
 
 _CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
 _OPTIONAL_COLUMNS = tuple(
@@ -66,23 +58,12 @@ def optimal_return(
     return r_goal + (np.asarray(shortest_path) - 1) * r_learn_step
 
 
-def convergence_threshold(
-    shortest_path: ArrayLike, tolerance: float = CONVERGENCE_TOLERANCE
-) -> np.ndarray | np.int64:
-    """``ceil(tolerance * L*)``, the most steps a near-optimal episode may take.
-
-    The product is rounded to 9 decimals first, so float error (1.1 * 30 = 33.000000000000004)
-    cannot add a step.
-    """
-    return np.ceil(np.round(np.multiply(tolerance, shortest_path), 9)).astype(np.int64)
-
-
 def bootstrap_ci(
     values: ArrayLike,
     *,
     statistic: Statistic = "mean",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = inference.N_BOOTSTRAP,
+    confidence: float = inference.CONFIDENCE,
     seed: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(estimate, low, high) of `statistic` over axis 0 of `values`, by percentile bootstrap.
@@ -90,14 +71,14 @@ def bootstrap_ci(
     `values` has shape (n_runs,) or (n_runs, n_points). Each replicate draws n_runs run indices
     with replacement once and reuses them for every point, so a curve's band resamples whole runs.
     The results have shape ``values.shape[1:]``. With ``statistic="median"`` values may be +inf
-    (censored runs); percentiles are order statistics (`_percentiles`), so an infinite bound is
-    reported as inf, never as NaN. The mean needs finite values.
+    (censored runs); percentiles are order statistics (`inference.percentile_interval`), so an
+    infinite bound is reported as inf, never as NaN. The mean needs finite values.
     """
     values = np.asarray(values, dtype=float)
     n = values.shape[0]
     if n == 0:
         raise ValueError("bootstrap_ci needs at least one run")
-    indices = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    indices = inference.generator(seed).integers(0, n, size=(n_boot, n))
     if statistic == "mean":
         offsets = indices + n * np.arange(n_boot)[:, None]
         counts = np.bincount(offsets.ravel(), minlength=n_boot * n).reshape(n_boot, n)
@@ -108,21 +89,8 @@ def bootstrap_ci(
         estimate = np.median(values, axis=0)
     else:
         raise ValueError(f"statistic = {statistic!r} is unknown; allowed: mean, median")
-    low, high = _percentiles(replicates, confidence)
+    low, high = inference.percentile_interval(replicates, confidence)
     return estimate, low, high
-
-
-def _percentiles(replicates: np.ndarray, confidence: float) -> tuple[np.ndarray, np.ndarray]:
-    """The two-sided `confidence` percentiles over axis 0 by the inverted empirical CDF.
-
-    The q-percentile is the order statistic x_(k), k = ceil(n·q) (n·q rounded to 9 decimals
-    first, against float error): an observed value, so inf stays inf. One sort serves both.
-    """
-    n = len(replicates)
-    tail = (1 - confidence) / 2
-    k = np.ceil(np.round(n * np.array([tail, 1 - tail]), 9)).astype(np.int64) - 1
-    ordered = np.sort(replicates, axis=0)
-    return ordered[max(k[0], 0)], ordered[min(k[1], n - 1)]
 
 
 @dataclass(frozen=True)
@@ -194,22 +162,26 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
 def run_convergence(
     episodes: pd.DataFrame,
     *,
-    window: int = CONVERGENCE_WINDOW,
-    tolerance: float = CONVERGENCE_TOLERANCE,
+    window: int = endpoints.WINDOW,
+    tolerance: float = endpoints.TOLERANCE,
     last: int = FINAL_EPISODES,
 ) -> pd.DataFrame:
     """The run table: one row per (config_id, seed) of an episode table, censored runs kept.
 
     A run converges at the first learning episode e such that episodes e … e+window−1 each reach
-    the goal in at most ``convergence_threshold(L*, tolerance)`` steps (docs/statistics.md);
-    what happens after that window does not matter. Columns, besides the configuration and `seed`:
+    the goal in at most ``step_bound(L*, tolerance)`` steps (docs/statistics.md); what happens
+    after that window does not matter. Columns, besides the configuration and `seed`:
 
     - `converged` (bool); `convergence_episode` e (float, NaN when censored);
     - `steps_to_convergence`: environment steps paid before the run is converged, i.e. the whole
       rule phase plus learning episodes 1 … e−1 (NaN when censored);
+    - `convergence_bound`: the earliest learning episode at which the run can converge (its
+      convergence episode, or for a censored run `rsrl.statistics.endpoints.near_optimal_bound`)
+      and `steps_to_convergence_bound`, what the run paid before that episode;
     - `settled` (bool), `settling_episode` (the second endpoint: the same window test against
       the run's own final plateau, `rsrl.statistics.endpoints.settling_episode`, with `last` as its
-      tail) and `steps_to_settling`, as for convergence;
+      tail), `steps_to_settling`, `settling_bound` and `steps_to_settling_bound`, as for
+      convergence;
     - `rule_steps`, `total_steps` (rule phase plus all learning episodes), `learn_episodes`;
     - `mean_return` over all learning episodes and `final_return` over the last `last` (all of
       them when the run has fewer);
@@ -220,32 +192,26 @@ def run_convergence(
         raise ValueError(f"window = {window} must be at least 1")
     data = _learning(episodes)
     n_runs = len(data.runs)
-    threshold = convergence_threshold(data.runs["shortest_path"].to_numpy(), tolerance)
-    near_optimal = data.reached & (data.steps <= threshold[data.run])
-    hits = np.concatenate(([0], np.cumsum(near_optimal)))
-    start = np.arange(max(len(near_optimal) - window + 1, 0))
-    full = (hits[start + window] - hits[start] == window) & (
-        data.run[start] == data.run[start + window - 1]
-    )
-    windows = np.flatnonzero(full)
-    earliest = windows[np.diff(data.run[windows], prepend=-1) != 0]
-    converged_runs = data.run[earliest]
-    prefix = np.concatenate(([0], np.cumsum(data.steps)))
-
-    convergence_episode = np.full(n_runs, np.nan)
-    convergence_episode[converged_runs] = data.episode[earliest]
-    steps_to_convergence = np.full(n_runs, np.nan)
-    steps_to_convergence[converged_runs] = (
-        data.rule_steps[converged_runs] + prefix[earliest] - prefix[data.first[converged_runs]]
-    )
     learn_episodes = np.diff(data.first)
-    settling_episode = _settling(data, learn_episodes, window, tolerance, last)
-    settled_runs = np.flatnonzero(~np.isnan(settling_episode))
-    steps_to_settling = np.full(n_runs, np.nan)
-    settle_at = data.first[settled_runs] + settling_episode[settled_runs].astype(np.int64) - 1
-    steps_to_settling[settled_runs] = (
-        data.rule_steps[settled_runs] + prefix[settle_at] - prefix[data.first[settled_runs]]
-    )
+    prefix = np.concatenate(([0], np.cumsum(data.steps)))
+    near, settle = _bounds(data, learn_episodes, window, tolerance, last)
+    columns = {}
+    for name, bound, (episode, steps, reached) in (
+        ("convergence", near, ("convergence_episode", "steps_to_convergence", "converged")),
+        ("settling", settle, ("settling_episode", "steps_to_settling", "settled")),
+    ):
+        met = bound <= learn_episodes - window + 1
+        # steps before learning episode `bound`: the rule phase, then episodes 1 … bound − 1
+        cost = (
+            data.rule_steps
+            + prefix[data.first[:-1] + bound.astype(np.int64) - 1]
+            - prefix[data.first[:-1]]
+        )
+        columns[reached] = met
+        columns[episode] = np.where(met, bound, np.nan)
+        columns[steps] = np.where(met, cost, np.nan)
+        columns[f"{name}_bound"] = bound
+        columns[f"steps_to_{name}_bound"] = cost.astype(float)
     tail = data.episode > learn_episodes[data.run] - last
     with np.errstate(invalid="ignore"):
         mean_return = np.bincount(data.run, data.returns, n_runs) / learn_episodes
@@ -258,13 +224,11 @@ def run_convergence(
             data.runs["final_route_length"].to_numpy(np.int64),
             data.runs["shortest_path"].to_numpy(np.int64),
         )
+    order = ("converged", "convergence_episode", "steps_to_convergence", "convergence_bound",
+             "steps_to_convergence_bound", "settled", "settling_episode", "steps_to_settling",
+             "settling_bound", "steps_to_settling_bound")  # fmt: skip
     return data.runs.assign(
-        converged=~np.isnan(convergence_episode),
-        convergence_episode=convergence_episode,
-        steps_to_convergence=steps_to_convergence,
-        settled=~np.isnan(settling_episode),
-        settling_episode=settling_episode,
-        steps_to_settling=steps_to_settling,
+        **{name: columns[name] for name in order},
         rule_steps=data.rule_steps,
         total_steps=data.rule_steps + prefix[data.first[1:]] - prefix[data.first[:-1]],
         learn_episodes=learn_episodes,
@@ -274,27 +238,31 @@ def run_convergence(
     )
 
 
-def _settling(
+def _bounds(
     data: _Learning, lengths: np.ndarray, window: int, tolerance: float, tail: int
-) -> np.ndarray:
-    """The settling episode of every run, computed on blocks of runs of equal length."""
-    settling = np.full(len(lengths), np.nan)
-    for length in np.unique(lengths):
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's near-optimal and settling bounds (`rsrl.statistics.endpoints`), computed on
+    blocks of runs of equal length; a run without learning episodes has both at episode 1."""
+    near, settle = np.ones(len(lengths)), np.ones(len(lengths))
+    shortest = data.runs["shortest_path"].to_numpy()
+    for length in np.unique(lengths[lengths > 0]):
         runs = np.flatnonzero(lengths == length)
-        if length == 0:
-            continue
         rows = data.first[runs][:, None] + np.arange(length)
-        settling[runs] = endpoints.settling_episode(
-            data.steps[rows], data.reached[rows], window=window, tail=tail, tolerance=tolerance
+        steps, reached = data.steps[rows], data.reached[rows]
+        near[runs] = endpoints.near_optimal_bound(
+            steps, reached, shortest[runs], window=window, tolerance=tolerance
         )
-    return settling
+        settle[runs] = endpoints.settling_bound(
+            steps, reached, window=window, tail=tail, tolerance=tolerance
+        )
+    return near, settle
 
 
 def learning_curves(
     episodes: pd.DataFrame,
     *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = inference.N_BOOTSTRAP,
+    confidence: float = inference.CONFIDENCE,
     seed: int = 0,
 ) -> pd.DataFrame:
     """Mean return per learning episode per configuration, with a bootstrap CI over runs.
@@ -356,8 +324,8 @@ def _with_infinity(runs: pd.DataFrame, metric: str) -> np.ndarray:
 def config_summary(
     runs: pd.DataFrame,
     *,
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = inference.N_BOOTSTRAP,
+    confidence: float = inference.CONFIDENCE,
     seed: int = 0,
 ) -> pd.DataFrame:
     """One row per configuration of a run table (from `run_convergence`), in its order.
@@ -465,9 +433,10 @@ SECOND_ENDPOINT_COLUMNS = (
 class PairedDifference:
     """`statistic` of treatment − control over the seeds both configurations ran (run i − run i).
 
-    Censored runs enter as the least value they could take: `learn_episodes` + 1 for
-    `convergence_episode`, and the run's `total_steps` for `steps_to_convergence`. The
-    `*_censored` counts say how many paired runs that concerns.
+    A censored run enters as the least value it could take: for an endpoint's episode its
+    bound (`convergence_bound`, `settling_bound`: the earliest learning episode at which a
+    longer run could still meet it), for its steps the cost of that episode. The `*_censored`
+    counts say how many paired runs that concerns.
     """
 
     treatment: str
@@ -488,14 +457,19 @@ class PairedDifference:
         )
 
 
-def _paired_values(runs: pd.DataFrame, metric: str) -> pd.Series:
-    """`metric` per seed, censored runs replaced by their lower bound (see PairedDifference)."""
-    values = runs[metric].to_numpy(float)
-    if metric == "convergence_episode":
-        values = np.where(runs["converged"], values, runs["learn_episodes"] + 1)
-    elif metric == "steps_to_convergence":
-        values = np.where(runs["converged"], values, runs["total_steps"])
-    return pd.Series(values, index=runs["seed"].to_numpy())
+def _least_values(runs: pd.DataFrame, metric: str) -> tuple[pd.Series, pd.Series]:
+    """(`metric` per seed with censored runs at their least value, censored per seed)."""
+    for spec in endpoints.ENDPOINTS.values():
+        if metric in (spec.episode, spec.steps):
+            least = spec.bound if metric == spec.episode else spec.steps_bound
+            censored = ~runs[spec.reached].to_numpy(bool)
+            values = np.where(censored, runs[least], runs[metric])
+            break
+    else:
+        censored = np.zeros(len(runs), dtype=bool)
+        values = runs[metric].to_numpy(float)
+    seeds = runs["seed"].to_numpy()
+    return pd.Series(values, index=seeds, dtype=float), pd.Series(censored, index=seeds)
 
 
 def paired_difference(
@@ -505,8 +479,8 @@ def paired_difference(
     *,
     metric: str = "convergence_episode",
     statistic: Statistic = "median",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = inference.N_BOOTSTRAP,
+    confidence: float = inference.CONFIDENCE,
     seed: int = 0,
 ) -> PairedDifference:
     """Paired difference of `metric` between two configurations (by `config_id`) of a run table."""
@@ -514,7 +488,7 @@ def paired_difference(
     for name, arm in arms.items():
         if arm.empty:
             raise ValueError(f"the run table has no runs of configuration {name!r}")
-    a, b = (_paired_values(arms[name], metric) for name in (treatment, control))
+    (a, a_censored), (b, b_censored) = (_least_values(arms[name], metric) for name in arms)
     seeds = a.index.intersection(b.index).sort_values()
     if seeds.empty:
         raise ValueError(f"{treatment!r} and {control!r} share no seeds")
@@ -525,10 +499,7 @@ def paired_difference(
         confidence=confidence,
         seed=seed,
     )
-    censored = {
-        name: int((~arm.set_index("seed").loc[seeds, "converged"]).sum())
-        for name, arm in arms.items()
-    }
+    censored = {treatment: int(a_censored[seeds].sum()), control: int(b_censored[seeds].sum())}
     return PairedDifference(
         treatment=treatment,
         control=control,
@@ -550,8 +521,8 @@ def method_comparison(
     control: str = "qlearning",
     metrics: tuple[str, ...] = ("convergence_episode", "steps_to_convergence"),
     statistic: Statistic = "median",
-    n_boot: int = N_BOOTSTRAP,
-    confidence: float = CONFIDENCE,
+    n_boot: int = inference.N_BOOTSTRAP,
+    confidence: float = inference.CONFIDENCE,
     seed: int = 0,
 ) -> pd.DataFrame:
     """Paired differences treatment − control method within each experiment and map.
