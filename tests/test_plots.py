@@ -110,6 +110,28 @@ def test_convergence_points_and_censored_cap():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.4", "0.6"]
 
 
+def test_a_two_parameter_sweep_has_a_line_colour_and_legend_entry_per_value():
+    rows = [
+        {"config_id": f"{rules}/{ep}", "map": "map_b", "rules": rules, "ep_rule": ep,
+         "learn_episodes": 600, "median_convergence_episode": 100.0 + ep + k,
+         "ci_low": 90.0 + ep, "ci_high": 110.0 + ep + k}
+        for k, rules in enumerate(("paper", "wall-follow", "tabu"))
+        for ep in (10, 20, 25, 30, 40, 50, 75, 100, 150, 200, 300)
+    ]  # fmt: skip
+    ax = plots.plot_convergence_grid(
+        pd.DataFrame(rows), x="ep_rule", hue="rules", names={"tabu": "rules: tabu"}
+    )
+    lines = [line for line in ax.lines if line.get_marker() == "o"]
+    assert len(lines) == 3 and len({line.get_color() for line in lines}) == 3
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "paper", "wall-follow", "rules: tabu",
+    ]  # fmt: skip
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks == ["10", "20", "25", "30", "40", "50", "75", "100", "150", "200", "300"]
+    # each line is set apart from its neighbour by a fraction of the smallest gap (5)
+    np.testing.assert_allclose(lines[1].get_xdata()[:2] - lines[0].get_xdata()[:2], [0.75, 0.75])
+
+
 def test_map_has_origin_lower_left_and_marks_start_goal_and_paths():
     blocked = np.zeros((3, 4), dtype=bool)
     blocked[0, 3] = True  # the cell x = 3, y = 0: bottom right

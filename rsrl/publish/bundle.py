@@ -164,7 +164,14 @@ def report_tables(
     runs = summaries.run_convergence(episodes)
     tables = {}
     if specs:
-        verdicts = claims.claims_table(runs, specs, n_boot=n_boot, seed=seed)
+        families = {
+            c.grid.name: c.family
+            for f in files
+            if f.name in registry
+            for c in registry[f.name].configurations
+            if c.family
+        }
+        verdicts = claims.claims_table(runs, specs, n_boot=n_boot, seed=seed, families=families)
         sensitivity = claims.claims_sensitivity(episodes, specs, n_boot=n_boot, seed=seed)
         tables["claims"] = Table(
             verdicts, "The paper's claims and their verdicts", sources, readable_claims(verdicts)

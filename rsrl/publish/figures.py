@@ -20,6 +20,7 @@ from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots
 from rsrl.statistics import endpoints, inference, summaries
+from rsrl.statistics.endpoints import ENDPOINTS
 
 MAX_PANELS = 8
 """The most maps a sweep report draws panels for (its tables show every map)."""
@@ -62,14 +63,32 @@ def convergence_figure(
     parameters: Sequence[str] | None = None,
     endpoint: str = "near-optimal",
 ) -> Figure:
-    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI."""
+    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI.
+
+    When two parameters vary and one of them is numeric, that one is the x axis and the other
+    gets a line, a colour and a legend entry per value (`plots.plot_convergence_grid`).
+    """
     chosen = endpoint_summary(summary, endpoint)
-    fig = plots.panel_figure(
-        chosen, plots.plot_convergence, label=labels(chosen, parameters), panel_size=(6.0, 4.0)
-    )
+    names = swept(chosen) if parameters is None else list(parameters)
+    numeric = [n for n in names if PARAMETERS[n].kind is not str]
+    if len(names) == 2 and len(numeric) == 1:
+        hue = next(n for n in names if n not in numeric)
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence_grid, x=numeric[0], hue=hue,
+            names={v: PARAMETERS[hue].label(v) for v in chosen[hue].unique()},
+            panel_size=(6.0, 4.0),
+        )  # fmt: skip
+        for ax in fig.axes:
+            ax.set_xlabel(PARAMETERS[numeric[0]].symbol)
+    else:
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence, label=labels(chosen, names), panel_size=(6.0, 4.0)
+        )
     if endpoint != "near-optimal":
         for ax in fig.axes:
             ax.set_ylabel(f"{endpoint} episode (median, 95% CI)")
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
     return fig
 
 
@@ -107,7 +126,10 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
 def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figure:
     """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
     frame = survival_frame(runs, endpoint)
-    return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    fig = plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
+    return fig
 
 
 def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:

@@ -370,7 +370,12 @@ def write_tables(
         episodes = read_table(data / f"{experiment.name}.parquet")
         runs = summaries.run_convergence(episodes)
         configs.append(summaries.config_summary(runs, n_boot=n_boot, seed=seed))
-        decided.append(claims.claims_table(runs, experiment.claims, n_boot=n_boot, seed=seed))
+        families = {c.grid.name: c.family for c in experiment.configurations if c.family}
+        decided.append(
+            claims.claims_table(
+                runs, experiment.claims, n_boot=n_boot, seed=seed, families=families
+            )
+        )
         if experiment.claims and not any(c.family for c in experiment.configurations):
             sensitivities.append(
                 claims.claims_sensitivity(episodes, experiment.claims, n_boot=n_boot, seed=seed)
@@ -435,7 +440,8 @@ def write_index(
         + (
             ""
             if shares is None
-            else "<h3>On map families: share of maps by verdict</h3>"
+            else "<h3>On map families: share of maps by verdict (each map's own rows, "
+            "descriptive; the family rows above decide)</h3>"
             + shares.to_html(index=False, border=0, float_format=lambda v: f"{v:.2f}")
         ),
         rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
@@ -446,6 +452,7 @@ def write_index(
         sensitivity=_verdict_html(sensitivity),
         footer=provenance_footer(data_files),
         alpha=claims.ALPHA,
+        correction=claims.CORRECTION,
     )
     return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
 
@@ -483,9 +490,11 @@ td.inconclusive {{ color: #555; font-style: italic; }}
 <code>data/</code>: per map, under two endpoints (<i>near-optimal</i>: ten consecutive episodes
 within ⌈1.1·L*⌉ steps; <i>settling</i>: the same window against the run's own final plateau)
 and three counts (learning episodes as in the paper; episodes and environment steps including
-the shallow trials). A verdict is <b>reproduced</b> when the test supports the claim,
+the shallow trials); the settling endpoint's rows are descriptive (its plateau depends on a
+run's last episodes). A verdict is <b>reproduced</b> when the test supports the claim,
 <b>contradicted</b> when it supports the opposite, <b>inconclusive</b> otherwise, at a
-familywise error rate of {alpha} over all rows (Holm). The tests and definitions are in the
+familywise error rate of {alpha} within each set corrected together: {correction}. The tests
+and definitions are in the
 repository's <code>docs/statistics.md</code>; the numbers are in <code>tables/claims.csv</code>.</p>
 <h2>Claims</h2>
 {summary}
