@@ -623,8 +623,7 @@ def _family_rows(family: str, rows: list[_Test], options: dict[str, Any]) -> lis
             pairs = sum(len(row.scores) for row in found)
             effect = (
                 f"probability of improvement {estimate:.3f} [{low:.3f}, {high:.3f}] over "
-                f"{pairs} pairs on {len(found)} maps (bootstrap over maps, then runs; a tie or "
-                "undecidable pair counts ½)"
+                f"{pairs} pairs on {len(found)} maps"
             )
         else:
             effect = f"share of maps leaning towards the claim {towards / len(found):.3f}"
