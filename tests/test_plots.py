@@ -230,3 +230,15 @@ def test_save_figure_writes_three_identical_files(tmp_path):
     ]
     again = plots.save_figure(fig, tmp_path / "one", "fig2")
     assert [path.read_bytes() for path in again] == [path.read_bytes() for path in second]
+
+
+def test_difference_figure_leaves_out_maps_that_are_not_estimable():
+    from rsrl.publish import figures
+
+    frame = pd.DataFrame({"map": ["m1", "m2", "m3"], "difference": [-3.0, np.nan, 2.0]})
+    empty = pd.DataFrame({"map": ["m1"], "difference": [np.nan]})
+    fig = figures.difference_figure({"a − b": frame, "c − d": empty}, "episodes")
+    first, second = fig.axes
+    assert sum(patch.get_height() for patch in first.patches) == 2
+    assert first.get_title() == "a − b\n(1 of 3 maps not estimable)"
+    assert not second.patches and second.get_title() == "c − d\n(1 of 1 maps not estimable)"

@@ -143,16 +143,21 @@ def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
 def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Figure:
     """A histogram per comparison of its per-map differences (`comparisons.per_map_differences`).
 
-    Negative: the first configuration reaches the endpoint sooner on that map.
+    Negative: the first configuration reaches the endpoint sooner on that map. Maps where the
+    difference is not estimable (NaN) are left out of the histogram and counted in the title.
     """
     fig, axes = plt.subplots(
         1, len(differences), figsize=(4.0 * len(differences), 3.4), layout="constrained",
         squeeze=False,
     )  # fmt: skip
     for ax, (name, frame) in zip(axes[0], differences.items(), strict=True):
-        ax.hist(frame["difference"], bins=20, color="#0072b2", alpha=0.8)
+        estimated = frame["difference"].dropna()  # a map without events before its horizon
+        if len(estimated):
+            ax.hist(estimated, bins=20, color="#0072b2", alpha=0.8)
         ax.axvline(0, color="0.3", linestyle="--", linewidth=1)
-        ax.set_title(name, fontsize="medium")
+        missing = len(frame) - len(estimated)
+        note = f"\n({missing} of {len(frame)} maps not estimable)" if missing else ""
+        ax.set_title(name + note, fontsize="medium")
         ax.set_xlabel(f"restricted mean difference ({unit})")
         ax.set_ylabel("maps")
     return fig
