@@ -1,8 +1,10 @@
 """The folders rsrl reads and writes by default, named once.
 
 The command line and the Python API resolve `DATA_FOLDER` (results) and `REPORTS_FOLDER`
-(pages, figures, tables) against the working directory; `DATA` is the default of a notebook
-opened interactively in the checkout, whose own working directory is `notebooks/`.
+(pages, figures, tables) against the working directory, and `rsrl report` hands every notebook
+it executes its folders as parameters (the notebooks ship inside the package). `DATA` is only
+the default of a person's session (`make lab`) that leaves `data_dir` unset: the checkout's
+`data/` when the package runs from the checkout, else the working directory's.
 """
 
 from __future__ import annotations
@@ -14,9 +16,7 @@ DATA_FOLDER = Path("data")
 REPORTS_FOLDER = Path("reports")
 """Pages (HTML), with `figures/` and `tables/` beside them."""
 _CHECKOUT = Path(__file__).resolve().parents[1]
-PROJECT_ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
-NOTEBOOKS = PROJECT_ROOT / "notebooks"
-DATA = PROJECT_ROOT / DATA_FOLDER
+DATA = (_CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()) / DATA_FOLDER
 
 
 def folder(given: str | Path | None, default: Path) -> Path:

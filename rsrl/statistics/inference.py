@@ -17,7 +17,6 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
-from scipy import stats as scipy_stats
 
 WIN, LOSS, TIE, UNDECIDABLE = "win", "loss", "tie", "undecidable"
 """The outcome of a pair, from the first configuration's side."""
@@ -179,6 +178,8 @@ def sign_test(wins: int, losses: int, alternative: SignAlternative = "greater") 
     n = wins + losses
     if n == 0:
         return SignTest(wins, losses, alternative, np.nan, 1.0)
+    from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
+
     result = scipy_stats.binomtest(wins, n, 0.5, alternative=alternative)
     return SignTest(wins, losses, alternative, wins / n, float(result.pvalue))
 
@@ -526,6 +527,8 @@ def page_trend(
     rows left there is no evidence: p-value 1. Ties make the p-value conservative (scipy's null
     distribution assumes none).
     """
+    from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
+
     if alternative not in ("decreasing", "increasing"):
         raise ValueError(f"alternative = {alternative!r}; allowed: decreasing, increasing")
     matrix = np.asarray(matrix, dtype=float)
