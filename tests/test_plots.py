@@ -128,8 +128,9 @@ def test_a_two_parameter_sweep_has_a_line_colour_and_legend_entry_per_value():
     ]  # fmt: skip
     ticks = [t.get_text() for t in ax.get_xticklabels()]
     assert ticks == ["10", "20", "25", "30", "40", "50", "75", "100", "150", "200", "300"]
-    # each line is set apart from its neighbour by a fraction of the smallest gap (5)
-    np.testing.assert_allclose(lines[1].get_xdata()[:2] - lines[0].get_xdata()[:2], [0.75, 0.75])
+    # evenly spaced values, each line set a little apart from its neighbour
+    np.testing.assert_allclose(lines[1].get_xdata(), np.arange(11))
+    np.testing.assert_allclose(lines[0].get_xdata(), np.arange(11) - 0.15)
 
 
 def test_map_has_origin_lower_left_and_marks_start_goal_and_paths():

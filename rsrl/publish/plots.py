@@ -148,22 +148,24 @@ def plot_convergence_grid(
     one colour per value of `hue`, named in a legend (`names`: value -> text).
 
     For a sweep of two parameters (e.g. Ep_rule × rules), where one label per configuration
-    would crowd the axis. Points of different `hue` are set slightly apart so that their error
-    bars do not hide each other; infinite medians and bounds are drawn as in `plot_convergence`.
+    would crowd the axis. The values of `x` are evenly spaced in increasing order (a grid that
+    is fine in one place stays readable); points of different `hue` are set slightly apart so
+    that their error bars do not hide each other; infinite medians and bounds are drawn as in
+    `plot_convergence`.
     """
     ax = _axes(ax)
     groups = list(dict.fromkeys(summary[hue]))
     colours = sns.color_palette(PALETTE, len(groups))
     cap = float(summary["learn_episodes"].max() + 1)
-    values = np.sort(summary[x].unique()).astype(float)
-    gap = np.min(np.diff(values)) if len(values) > 1 else 1.0
+    values = np.sort(summary[x].unique())
+    position = {value: k for k, value in enumerate(values)}
     for k, (group, colour) in enumerate(zip(groups, colours, strict=True)):
         rows = summary[summary[hue] == group].sort_values(x)
         shown = rows[["median_convergence_episode", "ci_low", "ci_high"]].clip(upper=cap)
-        offset = (k - (len(groups) - 1) / 2) * 0.15 * gap
+        offset = (k - (len(groups) - 1) / 2) * 0.15
         median = shown["median_convergence_episode"].to_numpy()
         ax.errorbar(
-            rows[x].to_numpy(float) + offset,
+            rows[x].map(position).to_numpy(float) + offset,
             median,
             yerr=[median - shown["ci_low"].to_numpy(), shown["ci_high"].to_numpy() - median],
             fmt="o-",
@@ -173,8 +175,7 @@ def plot_convergence_grid(
         )
     if np.isinf(summary[["median_convergence_episode", "ci_high"]].to_numpy()).any():
         ax.axhline(cap, color="0.3", linestyle=":", linewidth=1, label="not converged")
-    ax.set_xticks(values, [_text(v if not float(v).is_integer() else int(v)) for v in values])
-    ax.tick_params(axis="x", labelrotation=45)
+    ax.set_xticks(range(len(values)), [_text(v) for v in values])
     ax.set_xlabel(x)
     ax.set_ylabel("convergence episode (median, 95% CI)")
     ax.legend(fontsize="small")
