@@ -110,6 +110,29 @@ def test_convergence_points_and_censored_cap():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.4", "0.6"]
 
 
+def test_a_two_parameter_sweep_has_a_line_colour_and_legend_entry_per_value():
+    rows = [
+        {"config_id": f"{rules}/{ep}", "map": "map_b", "rules": rules, "ep_rule": ep,
+         "learn_episodes": 600, "median_convergence_episode": 100.0 + ep + k,
+         "ci_low": 90.0 + ep, "ci_high": 110.0 + ep + k}
+        for k, rules in enumerate(("paper", "wall-follow", "tabu"))
+        for ep in (10, 20, 25, 30, 40, 50, 75, 100, 150, 200, 300)
+    ]  # fmt: skip
+    ax = plots.plot_convergence_grid(
+        pd.DataFrame(rows), x="ep_rule", hue="rules", names={"tabu": "rules: tabu"}
+    )
+    lines = [line for line in ax.lines if line.get_marker() == "o"]
+    assert len(lines) == 3 and len({line.get_color() for line in lines}) == 3
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "paper", "wall-follow", "rules: tabu",
+    ]  # fmt: skip
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks == ["10", "20", "25", "30", "40", "50", "75", "100", "150", "200", "300"]
+    # evenly spaced values, each line set a little apart from its neighbour
+    np.testing.assert_allclose(lines[1].get_xdata(), np.arange(11))
+    np.testing.assert_allclose(lines[0].get_xdata(), np.arange(11) - 0.15)
+
+
 def test_map_has_origin_lower_left_and_marks_start_goal_and_paths():
     blocked = np.zeros((3, 4), dtype=bool)
     blocked[0, 3] = True  # the cell x = 3, y = 0: bottom right
@@ -208,3 +231,15 @@ def test_save_figure_writes_three_identical_files(tmp_path):
     ]
     again = plots.save_figure(fig, tmp_path / "one", "fig2")
     assert [path.read_bytes() for path in again] == [path.read_bytes() for path in second]
+
+
+def test_difference_figure_leaves_out_maps_that_are_not_estimable():
+    from rsrl.publish import figures
+
+    frame = pd.DataFrame({"map": ["m1", "m2", "m3"], "difference": [-3.0, np.nan, 2.0]})
+    empty = pd.DataFrame({"map": ["m1"], "difference": [np.nan]})
+    fig = figures.difference_figure({"a − b": frame, "c − d": empty}, "episodes")
+    first, second = fig.axes
+    assert sum(patch.get_height() for patch in first.patches) == 2
+    assert first.get_title() == "a − b\n(1 of 3 maps not estimable)"
+    assert not second.patches and second.get_title() == "c − d\n(1 of 1 maps not estimable)"

@@ -80,11 +80,17 @@ class Decided:
 def decide(
     experiment: Experiment | None, episodes: pd.DataFrame, *, n_boot: int, seed: int
 ) -> Decided:
-    """`experiment`'s claims decided on its `episodes` (Holm within the experiment); an
-    experiment the registry does not define (None: a ``--map`` run's table) declares none."""
+    """`experiment`'s claims decided on its `episodes` (Holm within the experiment; on its map
+    families, family rows that decide and per-map rows that describe); an experiment the
+    registry does not define (None: a ``--map`` run's table) declares none."""
     runs = summaries.run_convergence(episodes)
     declared = experiment.claims if experiment is not None else ()
-    decided = claims.claims_table(runs, declared, n_boot=n_boot, seed=seed)
+    families = (
+        {c.grid.name: c.family for c in experiment.configurations if c.family}
+        if experiment is not None
+        else {}
+    )
+    decided = claims.claims_table(runs, declared, n_boot=n_boot, seed=seed, families=families)
     on_family = experiment is not None and any(c.family for c in experiment.configurations)
     sensitivity = (
         claims.claims_sensitivity(episodes, declared, n_boot=n_boot, seed=seed)

@@ -38,7 +38,7 @@ from rsrl.model.grid import parse_map
 from rsrl.publish import figures, latex, plots, style
 from rsrl.publish.study import Study
 from rsrl.publish.tables import write_csv
-from rsrl.statistics import summaries
+from rsrl.statistics import inference, summaries
 
 FORMATS = ("csv", "parquet", "latex")
 """What `export` can write; ``all`` on the command line means every one."""
@@ -207,7 +207,7 @@ def export(
     registry: Mapping[str, Experiment],
     *,
     study: Study | None = None,
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
     progress: Progress | None = None,
 ) -> list[Path]:
@@ -300,7 +300,7 @@ def write_bundle(
     *,
     study: Study | None = None,
     width: str = "column",
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
     command: Sequence[str] = (),
     progress: Progress | None = None,

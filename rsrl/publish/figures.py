@@ -19,7 +19,8 @@ from rsrl.files import atomic_write
 from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots, style
-from rsrl.statistics import claims, inference, summaries
+from rsrl.statistics import endpoints, inference, summaries
+from rsrl.statistics.endpoints import ENDPOINTS
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -59,14 +60,32 @@ def convergence_figure(
     parameters: Sequence[str] | None = None,
     endpoint: str = "near-optimal",
 ) -> Figure:
-    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI."""
+    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI.
+
+    When two parameters vary and one of them is numeric, that one is the x axis and the other
+    gets a line, a colour and a legend entry per value (`plots.plot_convergence_grid`).
+    """
     chosen = endpoint_summary(summary, endpoint)
-    fig = plots.panel_figure(
-        chosen, plots.plot_convergence, label=labels(chosen, parameters), panel_size=(6.0, 4.0)
-    )
+    names = swept(chosen) if parameters is None else list(parameters)
+    numeric = [n for n in names if PARAMETERS[n].kind is not str]
+    if len(names) == 2 and len(numeric) == 1:
+        hue = next(n for n in names if n not in numeric)
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence_grid, x=numeric[0], hue=hue,
+            names={v: PARAMETERS[hue].label(v) for v in chosen[hue].unique()},
+            panel_size=(6.0, 4.0),
+        )  # fmt: skip
+        for ax in fig.axes:
+            ax.set_xlabel(PARAMETERS[numeric[0]].symbol)
+    else:
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence, label=labels(chosen, names), panel_size=(6.0, 4.0)
+        )
     if endpoint != "near-optimal":
         for ax in fig.axes:
             ax.set_ylabel(f"{endpoint} episode (median, 95% CI)")
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
     return fig
 
 
@@ -93,7 +112,7 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
     """
     parts = []
     for _, group in runs.groupby("config_id", sort=False):
-        times, censored = claims.survival_times(group, endpoint, claims.COUNTS[0])
+        times, censored = endpoints.survival_times(group, endpoint, endpoints.COUNTS[0])
         curve = inference.kaplan_meier(times, censored)[["time", "survival"]]
         curve = pd.concat([pd.DataFrame({"time": [0.0], "survival": [1.0]}), curve])
         head = group.iloc[[0] * len(curve)][summaries.config_columns(group)]
@@ -104,7 +123,10 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
 def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figure:
     """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
     frame = survival_frame(runs, endpoint)
-    return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    fig = plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
+    return fig
 
 
 def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
@@ -121,16 +143,21 @@ def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
 def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Figure:
     """A histogram per comparison of its per-map differences (`comparisons.per_map_differences`).
 
-    Negative: the first configuration reaches the endpoint sooner on that map.
+    Negative: the first configuration reaches the endpoint sooner on that map. Maps where the
+    difference is not estimable (NaN) are left out of the histogram and counted in the title.
     """
     fig, axes = plt.subplots(
         1, len(differences), figsize=(4.0 * len(differences), 3.4), layout="constrained",
         squeeze=False,
     )  # fmt: skip
     for ax, (name, frame) in zip(axes[0], differences.items(), strict=True):
-        ax.hist(frame["difference"], bins=20, color="#0072b2", alpha=0.8)
+        estimated = frame["difference"].dropna()  # a map without events before its horizon
+        if len(estimated):
+            ax.hist(estimated, bins=20, color="#0072b2", alpha=0.8)
         ax.axvline(0, color="0.3", linestyle="--", linewidth=1)
-        ax.set_title(name, fontsize="medium")
+        missing = len(frame) - len(estimated)
+        note = f"\n({missing} of {len(frame)} maps not estimable)" if missing else ""
+        ax.set_title(name + note, fontsize="medium")
         ax.set_xlabel(f"restricted mean difference ({unit})")
         ax.set_ylabel("maps")
     return fig

@@ -48,7 +48,7 @@ from rsrl.execution.store import read_metadata, read_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.publish.study import Report, Study, sweep_report
-from rsrl.statistics import claims, comparisons, endpoints, summaries
+from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
@@ -347,7 +347,7 @@ def write_report_tables(
     data: Path,
     tables: Path,
     experiments: Sequence[Experiment],
-    n_boot: int = summaries.N_BOOTSTRAP,
+    n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
 ) -> tuple[Path, ...]:
     """`convergence.csv`, `claims.csv` and `claims_sensitivity.csv` over `experiments`.
@@ -435,7 +435,8 @@ def write_index(
         + (
             ""
             if shares is None
-            else "<h3>On map families: share of maps by verdict</h3>"
+            else "<h3>On map families: share of maps by verdict (each map's own rows, "
+            "descriptive; the family rows above decide)</h3>"
             + shares.to_html(index=False, border=0, float_format=lambda v: f"{v:.2f}")
         ),
         rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
@@ -449,6 +450,7 @@ def write_index(
         window=endpoints.WINDOW,
         tolerance=endpoints.TOLERANCE,
         plateau=endpoints.TAIL,
+        correction=claims.CORRECTION,
     )
     return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
 
@@ -485,10 +487,11 @@ td.inconclusive {{ color: #555; font-style: italic; }}
 <p>{introduction} Each claim is tested per map, under two endpoints (<i>near-optimal</i>:
 {window} consecutive learning episodes within ⌈{tolerance}·L*⌉ steps; <i>settling</i>: the same
 window against the run's own final plateau, the most frequent step count of its last {plateau}
-learning episodes) and three counts (learning episodes; episodes and environment steps
-including the shallow trials). A verdict is <b>reproduced</b> when the test supports the claim,
-<b>contradicted</b> when it supports the opposite, <b>inconclusive</b> otherwise, at a
-familywise error rate of {alpha} within each experiment (Holm over that experiment's rows).
+learning episodes; descriptive, since that plateau depends on what the run does last) and three
+counts (learning episodes; episodes and environment steps including the shallow trials). A
+verdict is <b>reproduced</b> when the test supports the claim, <b>contradicted</b> when it
+supports the opposite, <b>inconclusive</b> otherwise, at a familywise error rate of {alpha}
+within each set corrected together: {correction}.
 The tests and definitions are in the repository's <code>docs/statistics.md</code>; the numbers
 are in <code>tables/claims.csv</code>.</p>
 <h2>Claims</h2>
