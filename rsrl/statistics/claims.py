@@ -9,7 +9,8 @@ claims and most a user would write:
   Page's trend test on paired data (a row per seed); with two values, or a categorical sweep
   (`compare = [treatment, control]`), by a sign test on the paired outcomes (win, loss, tie or
   undecidable). `all_converge` adds a row asking every value to converge in more than that
-  fraction of runs.
+  fraction of runs. `where` restricts a claim to the runs with some parameters at given
+  values, so that a sweep of two parameters (method × learner) holds one claim per learner.
 - `NeedsMoreClaim`: one map needs more of a parameter than another, measured by the
   cost-optimal value on a common grid (fewest episodes or steps to the endpoint, shallow trials
   included) and its bootstrap distribution.
@@ -31,7 +32,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from rsrl.model.config import PARAMETERS
+from rsrl.model.config import PARAMETERS, ConfigError
 from rsrl.statistics import endpoints, inference, summaries
 
 REPRODUCED, CONTRADICTED, INCONCLUSIVE = (
@@ -70,6 +71,9 @@ class TrendClaim:
     compare: tuple[str, str] | None = None
     """(treatment, control) of a categorical sweep; a numeric one goes by increasing value."""
     text: str = ""
+    where: tuple[tuple[str, Any], ...] = ()
+    """(parameter, value) pairs: the claim is decided on the runs that have them all (e.g.
+    ``(("learner", "sarsa"),)`` in a sweep over method and learner); empty: every run."""
 
 
 @dataclass(frozen=True)
@@ -523,6 +527,9 @@ def _shares(shares: np.ndarray) -> str:
 def check(runs: pd.DataFrame, claim: ClaimSpec, boot: dict[str, Any]) -> list[_Test]:
     """`claim` tested on the runs of its experiment in `runs` (no rows when it has none)."""
     subset = runs[runs["experiment"] == claim.experiment]
+    if isinstance(claim, TrendClaim):
+        for name, value in claim.where:
+            subset = subset[subset[name] == value]
     if subset.empty:
         return []
     if isinstance(claim, TrendClaim):
@@ -667,9 +674,29 @@ def claim_from_mapping(table: Mapping[str, Any], source: str) -> ClaimSpec:
     fraction = values.get("all_converge")
     if fraction is not None and not (isinstance(fraction, int | float) and 0 < fraction < 1):
         raise ClaimError(f"{where}: all_converge = {fraction!r}; allowed: 0 < all_converge < 1")
+    if "where" in values:
+        values["where"] = _where(where, values["where"], values["parameter"])
     compare = values.get("compare")
     if compare is not None:
         if not (isinstance(compare, list) and len(compare) == 2):
             raise ClaimError(f"{where}: compare must be [treatment, control]")
         values["compare"] = tuple(compare)
     return TrendClaim(**values)
+
+
+def _where(where: str, table: Any, parameter: str) -> tuple[tuple[str, Any], ...]:
+    """A claim's `where` table as (parameter, value) pairs, each value checked like a run's."""
+    if not isinstance(table, Mapping) or not table:
+        raise ClaimError(f"{where}: where must be a table of parameters, e.g. {{ learner = ... }}")
+    pairs = []
+    for name, value in table.items():
+        if name not in PARAMETERS or name == parameter:
+            raise ClaimError(
+                f"{where}: where.{name} is not allowed; allowed: a parameter other than "
+                f"{parameter}: {', '.join(n for n in PARAMETERS if n != parameter)}"
+            )
+        try:
+            pairs.append((name, PARAMETERS[name].check(value)))
+        except ConfigError as error:
+            raise ClaimError(f"{where}: where.{error}") from None
+    return tuple(pairs)
