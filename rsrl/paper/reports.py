@@ -12,7 +12,10 @@ NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
 
 PAPER_EXPERIMENTS = ("fig2", "fig3", "fig4", "fig5")
 """The experiments of the paper's registry, whose tables its claims and Table I read."""
-BEYOND_EXPERIMENTS = ("c4grid", "baselines", "rules", "heat", "families", "family_rules")
+BEYOND_EXPERIMENTS = (
+    "c4grid", "baselines", "rules", "heat", "families", "family_rules", "learners",
+    "family_learners",
+)  # fmt: skip
 """The experiments of `beyond.toml`, the study that goes past the paper."""
 
 PAPER_REPORTS: dict[str, Report] = {

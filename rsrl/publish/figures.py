@@ -7,11 +7,12 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pandas as pd
+import seaborn as sns
 from matplotlib.figure import Figure
 from pandas.io.formats.style import Styler
 
@@ -19,7 +20,7 @@ from rsrl.files import atomic_write
 from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots, style
-from rsrl.statistics import claims, inference, summaries
+from rsrl.statistics import claims, comparisons, inference, summaries
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -134,6 +135,145 @@ def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Fig
         ax.set_xlabel(f"restricted mean difference ({unit})")
         ax.set_ylabel("maps")
     return fig
+
+
+def paired_effects(
+    runs: pd.DataFrame,
+    parameter: str,
+    treatment: object,
+    control: object,
+    *,
+    by: str,
+    group_of: Callable[[str], str] | None = None,
+    counts: Sequence[str] = claims.COUNTS[:2],
+    n_boot: int = inference.N_BOOTSTRAP,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Per value of `by`, map group, endpoint and count: treatment − control with a 95 % CI.
+
+    The effect is the restricted-mean difference of `comparisons.per_map_differences` (negative:
+    the treatment reaches the endpoint sooner). A group of one map (`group_of` maps a map to
+    its group; default: each map its own) gets the paired bootstrap over runs
+    (`inference.paired_rmst_difference`); a group of several maps, the mean over its maps with a
+    percentile bootstrap over maps. Columns: `by`, group, maps, endpoint, count, estimate,
+    ci_low, ci_high.
+    """
+    group_of = group_of or str
+    rows = []
+    for value, chosen in runs.groupby(by, sort=False):
+        for group, members in chosen.groupby(chosen["map"].map(group_of), sort=False):
+            for endpoint in claims.ENDPOINTS:
+                for count in counts:
+                    differences = comparisons.per_map_differences(
+                        members, parameter, treatment, control, endpoint=endpoint, count=count
+                    )
+                    estimate, low, high = _effect(
+                        members, differences, parameter, (treatment, control), endpoint, count,
+                        n_boot, seed,
+                    )  # fmt: skip
+                    rows.append(
+                        {by: value, "group": group, "maps": len(differences), "endpoint": endpoint,
+                         "count": count, "estimate": estimate, "ci_low": low, "ci_high": high}
+                    )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _effect(
+    runs: pd.DataFrame,
+    differences: pd.DataFrame,
+    parameter: str,
+    arms: tuple[object, object],
+    endpoint: str,
+    count: str,
+    n_boot: int,
+    seed: int,
+) -> tuple[float, float, float]:
+    """(estimate, ci_low, ci_high): over runs on one map, over maps on several."""
+    if len(differences) == 1:
+        t_a, c_a, t_b, c_b = (
+            part
+            for value in arms
+            for part in claims.survival_times(
+                runs[runs[parameter] == value].sort_values("seed"), endpoint, count
+            )
+        )
+        horizon = float(differences["horizon"].iloc[0])
+        found = inference.paired_rmst_difference(
+            t_a, c_a, t_b, c_b, horizon, seed=seed, n_boot=n_boot
+        )
+        return found.estimate, found.ci_low, found.ci_high
+    values = differences["difference"].dropna().to_numpy(float)
+    picks = inference.generator(seed).integers(0, len(values), size=(n_boot, len(values)))
+    low, high = inference.percentile_interval(values[picks].mean(axis=1))
+    return float(values.mean()), float(low), float(high)
+
+
+def effect_figure(effects: pd.DataFrame, by: str, what: str) -> Figure:
+    """A panel per endpoint and count: each group's effect per value of `by`, with its CI.
+
+    `effects` is a `paired_effects` frame; `what` names the difference on the y axis (e.g.
+    "RSRL − the same learner without rules"). Below zero: the first is faster.
+    """
+    endpoints = list(dict.fromkeys(effects["endpoint"]))
+    counts = list(dict.fromkeys(effects["count"]))
+    values = list(dict.fromkeys(effects[by]))
+    groups = list(dict.fromkeys(effects["group"]))
+    fig, axes = plt.subplots(
+        len(endpoints), len(counts), figsize=(5.2 * len(counts), 3.6 * len(endpoints)),
+        layout="constrained", squeeze=False,
+    )  # fmt: skip
+    colours = sns.color_palette(plots.PALETTE, len(values))
+    width = 0.8 / len(values)
+    letters = plots.panel_letters()
+    for row, endpoint in enumerate(endpoints):
+        for column, count in enumerate(counts):
+            ax = axes[row][column]
+            for index, (value, colour) in enumerate(zip(values, colours, strict=True)):
+                chosen = (
+                    effects[
+                        (effects["endpoint"] == endpoint)
+                        & (effects["count"] == count)
+                        & (effects[by] == value)
+                    ]
+                    .set_index("group")
+                    .reindex(groups)
+                )
+                x = [g + (index - (len(values) - 1) / 2) * width for g in range(len(groups))]
+                below = chosen["estimate"] - chosen["ci_low"]
+                above = chosen["ci_high"] - chosen["estimate"]
+                ax.errorbar(
+                    x, chosen["estimate"], yerr=[below, above], fmt="o", color=colour, capsize=3,
+                    label=PARAMETERS[by].label(value),
+                )  # fmt: skip
+            ax.axhline(0, color="0.3", linestyle="--", linewidth=1)
+            ax.set_xticks(range(len(groups)), groups)
+            ax.set_title(f"({next(letters)}) {endpoint}, {count}", fontsize="medium")
+            ax.set_ylabel(f"{what} ({'steps' if count == claims.COUNTS[2] else 'episodes'})")
+    axes[0][-1].legend(fontsize="small", loc="best")
+    return fig
+
+
+def tally_sentence(
+    subject: str, rows: pd.DataFrame, group_of: Callable[[str], str | None] | None = None
+) -> str:
+    """One sentence: how many of `subject`'s claim rows gave each verdict, place by place.
+
+    A place is a map, or a group of maps (`group_of`: map -> group, None for a map of its
+    own); a test is one row (an endpoint and a count on one map). For example "SARSA: on map_a
+    reproduced in 6 of 6 tests; on blocks40 (10 maps) reproduced in 50, inconclusive in 10 of
+    60 tests."
+    """
+    places = rows["map"].map(lambda name: (group_of(name) if group_of else None) or name)
+    parts = []
+    for place, chosen in rows.groupby(places, sort=False):
+        found = chosen["verdict"].value_counts()
+        tally = ", ".join(
+            f"{verdict} in {found[verdict]}" for verdict in comparisons.VERDICTS if verdict in found
+        )
+        maps = chosen["map"].nunique()
+        where = f"{place} ({maps} maps)" if maps > 1 else str(place)
+        parts.append(f"on {where} {tally} of {len(chosen)} tests")
+    return f"{subject}: " + "; ".join(parts) + "."
 
 
 def heatmap_figure(

@@ -420,12 +420,15 @@ def config_summary(
 def swept_parameters(configs: pd.DataFrame) -> list[str]:
     """The columns that vary across `configs` (rows of one experiment and map).
 
-    ``["method"]`` when the method varies (a Q-learning baseline differs in `ep_rule` by
-    definition), otherwise the varying learner parameters, in declaration order.
+    The varying learner parameters, in declaration order. When the method varies, it comes
+    first, and another parameter counts only if it varies among the configurations of one
+    method: a Q-learning baseline differs in `ep_rule` by definition, while a method × learner
+    sweep gives ``["method", "learner"]``.
     """
-    if configs["method"].nunique() > 1:
-        return ["method"]
     present = [name for name in LEARNER_PARAMETERS if name in configs and name != "method"]
+    if configs["method"].nunique() > 1:
+        within = configs.groupby("method", sort=False)[present].nunique().max()
+        return ["method", *(name for name in present if within[name] > 1)]
     return [name for name in present if configs[name].nunique() > 1]
 
 
