@@ -1,6 +1,6 @@
 """The per-learner study: a method × learner sweep keeps both in its labels, a claim restricted
-to one learner (`where`) decides on that learner's runs alone, a family panel can take its first
-maps, and the effect per learner is the hand-computed restricted-mean difference with its CI."""
+to one learner (`where`) decides on that learner's runs alone, and the effect per learner is the
+hand-computed restricted-mean difference with its CI."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import numpy as np
 import pandas as pd
 import pytest
 from test_analysis import runs_table
-from test_registry import FAMILY_FILE
 
 from rsrl.execution.registry import RegistryError, read_registry
 from rsrl.paper import STUDY
@@ -125,33 +124,6 @@ def test_where_is_read_from_the_registry():
 def test_bad_where_is_refused_naming_the_field(where: str, message: str):
     with pytest.raises(RegistryError, match=message):
         read_registry(USER_FILE + f"where = {where}\n", "my.toml", base_dir=None)
-
-
-def test_a_family_panel_takes_its_first_maps(tmp_path):
-    path = tmp_path / "study.toml"
-    path.write_text(FAMILY_FILE.replace('{ family = "tiny",', '{ family = "tiny", first = 2,'))
-    experiment = STUDY.registry([path])["onfamily"]
-    assert sorted({c.grid.name for c in experiment.configurations}) == [
-        "blocks-s5-000", "blocks-s5-001",
-    ]  # fmt: skip
-    assert {c.family for c in experiment.configurations} == {"tiny"}
-
-
-@pytest.mark.parametrize(
-    ("change", "message"),
-    [
-        (('{ family = "tiny",', '{ family = "tiny", first = 4,'), r"first = 4 is out of range; "
-         r"allowed: 1 <= first <= 3"),
-        (('{ family = "tiny",', '{ family = "tiny", first = 0,'), "first = 0 is out of range"),
-        (('{ family = "tiny",', '{ family = "tiny", first = true,'), "first = True is out of"),
-        (('{ family = "tiny",', '{ map = "map_a", first = 2,'), "first applies to a family panel"),
-    ],
-)  # fmt: skip
-def test_bad_first_is_refused(tmp_path, change, message):
-    path = tmp_path / "study.toml"
-    path.write_text(FAMILY_FILE.replace(*change))
-    with pytest.raises(RegistryError, match=message):
-        STUDY.registry([path])
 
 
 def test_paired_effects_on_one_map_and_on_a_group_of_maps():

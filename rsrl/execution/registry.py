@@ -7,9 +7,7 @@ each naming the experiment whose runs decide it. A study ships its own files (`R
 the paper's are `rsrl/paper/paper.toml` and `beyond.toml`) and hands them in; nothing here
 names one. A panel names a `map` (a bundled name, or a file relative to the registry file), may
 `set` parameters on top of the map's base and `vary` parameters over lists of values (their
-Cartesian product). A panel may name a `family` instead of a map (each of its maps), and then
-``first = N`` for only the family's first N maps (the same maps, by name, as the whole
-family's). A method without a trial phase (``qlearning``, ``heuristic-init``,
+Cartesian product). A method without a trial phase (``qlearning``, ``heuristic-init``,
 ``optimistic-init``) implies ``ep_rule = 0`` unless ep_rule is set or varied.
 
 Each configuration gets a stable id, ``EXPERIMENT/MAP/PARAM=VALUE[,PARAM=VALUE]``
@@ -53,7 +51,7 @@ from rsrl.model.grid import BUNDLED_MAPS, Grid, MapError, load_map
 from rsrl.statistics.claims import ClaimError, ClaimSpec, claim_from_mapping
 
 EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
-PANEL_KEYS = ("map", "family", "first", "set", "vary")
+PANEL_KEYS = ("map", "family", "set", "vary")
 FAMILY_FOLDER_KEY = "folder"
 EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
@@ -355,9 +353,7 @@ def _panel_maps(
                 f"{source}: {where}: family {name!r} is not declared; declared: "
                 f"{', '.join(families) or 'none'}"
             )
-        return families[name][: _first(source, where, panel, len(families[name]))]
-    if "first" in panel:
-        raise RegistryError(f"{source}: {where}: first applies to a family panel only")
+        return families[name]
     map_spec = panel["map"]
     if not isinstance(map_spec, str):
         raise RegistryError(f"{source}: {where}: map must be a name or a file")
@@ -367,17 +363,6 @@ def _panel_maps(
         return [load_map(map_spec)]
     except MapError as error:
         raise RegistryError(f"{source}: {where}: {error}") from None
-
-
-def _first(source: str, where: str, panel: Mapping[str, Any], count: int) -> int:
-    """How many of the family's `count` maps the panel takes: its ``first``, else all."""
-    first = panel.get("first", count)
-    if isinstance(first, bool) or not isinstance(first, int) or not 1 <= first <= count:
-        raise RegistryError(
-            f"{source}: {where}: first = {first!r} is out of range; allowed: 1 <= first <= "
-            f"{count} (the family's maps)"
-        )
-    return first
 
 
 def _families(source: str, entries: Any, base_dir: Path | None) -> dict[str, list[Grid]]:
