@@ -94,21 +94,26 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig1 = (rendered / "fig1_maps.html").read_text()
     assert "matches the stored run episode for episode: True" in fig1
     assert "median walk" in fig1
+    beyond = (rendered / "beyond.html").read_text()
+    for learner in ("Q-learning", "SARSA", "Expected SARSA", "Double Q-learning"):
+        assert f"{learner}: on map_a " in beyond  # a sentence per learner
+    assert "on blocks40 (40 maps) " in beyond
 
 
 def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
-    for stem in ("fig1_maps", "fig2", "fig2_steps", "fig2_convergence"):
+    for stem in ("fig1_maps", "fig2", "fig2_steps", "fig2_convergence", "beyond_learners"):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
     paper = {"C2", "C2 (all converge)", "C3", "C3 route", "C4", "C4 maps", "C5"}
     beyond = {"B1", "B2", "B3", "R1", "R2", "F1", "F2", "F3", "F4", "F5", "F6"}
+    beyond |= {f"{family}L{k}" for family in ("", "F") for k in range(1, 5)}  # per learner
     assert set(claims["claim"]) == paper | beyond
     assert set(claims["verdict"]) <= {"reproduced", "contradicted", "inconclusive"}
     assert set(claims["endpoint"]) >= {"near-optimal", "settling", "mean-return", "route-excess"}
     sensitivity = pd.read_csv(rendered / "tables" / "claims_sensitivity.csv")
     assert list(sensitivity.columns[:5]) == ["experiment", "claim", "map", "endpoint", "count"]
-    named_maps = claims[~claims["experiment"].isin(["families", "family_rules"])]
+    named_maps = claims[~claims["experiment"].isin(["families", "family_rules", "family_learners"])]
     assert len(sensitivity) == len(named_maps)
     assert (sensitivity["tolerance 1.1"].to_numpy() == named_maps["verdict"].to_numpy()).all()
     convergence = pd.read_csv(rendered / "tables" / "convergence.csv")

@@ -157,19 +157,27 @@ def test_paired_effects_on_one_map_and_on_a_group_of_maps():
 def test_the_effect_figure_has_a_panel_per_endpoint_and_count_and_a_point_per_learner():
     runs = learner_runs(
         {
-            ("rsrl", "sarsa"): [5, 6, 7],
-            ("qlearning", "sarsa"): [50, 60, 70],
             ("rsrl", "double-q"): [8, 9, 10],
             ("qlearning", "double-q"): [9, np.nan, 11],
+            ("rsrl", "sarsa"): [5, 6, 7],
+            ("qlearning", "sarsa"): [50, 60, 70],
+            ("rsrl", "expected-sarsa"): [np.nan] * 3,
+            ("qlearning", "expected-sarsa"): [np.nan] * 3,
         }
     )
     effects = figures.paired_effects(runs, "method", "rsrl", "qlearning", by="learner", n_boot=50)
+    assert list(dict.fromkeys(effects["learner"])) == ["sarsa", "expected-sarsa", "double-q"]
+    never = effects[effects["learner"] == "expected-sarsa"]
+    assert never["estimate"].isna().all() and set(never["maps"]) == {0}  # not estimable
     fig = figures.effect_figure(effects, "learner", "RSRL − without rules")
     assert len(fig.axes) == 4
     _, names = fig.axes[1].get_legend_handles_labels()
-    assert names == ["SARSA", "Double Q-learning"]
+    assert names == ["SARSA", "Expected SARSA", "Double Q-learning"]
     assert fig.axes[0].get_xticklabels()[0].get_text() == "map_a"
     assert "(episodes)" in fig.axes[0].get_ylabel()
+    assert (
+        "not estimable" in fig.get_supxlabel() and "Expected SARSA on map_a" in fig.get_supxlabel()
+    )
 
 
 def test_a_tally_sentence_counts_verdicts_per_map_and_per_group():
