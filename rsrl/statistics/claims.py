@@ -10,7 +10,8 @@ claims and most a user would write:
   also hold between neighbouring values; with two values, or a categorical sweep (which needs
   `compare = [treatment, control]`), by a sign test on the paired outcomes (win, loss, tie or
   undecidable). `all_converge` adds a row asking every value to converge in more than that
-  fraction of runs.
+  fraction of runs. `where` restricts a claim to the runs with some parameters at given
+  values, so that a sweep of two parameters (method × learner) holds one claim per learner.
 - `NeedsMoreClaim`: one map needs more of a parameter than another, measured by the
   cost-optimal value on a common grid (fewest episodes or steps to the endpoint, shallow trials
   included) and its bootstrap distribution; tied or uninformative choices decide nothing.
@@ -34,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from rsrl.model.config import PARAMETERS
+from rsrl.model.config import PARAMETERS, ConfigError
 from rsrl.statistics import inference, summaries
 from rsrl.statistics.endpoints import COUNTS, ENDPOINTS, survival_times
 
@@ -73,6 +74,9 @@ class TrendClaim:
     """(treatment, control); a categorical sweep needs it, a numeric one goes by increasing
     value."""
     text: str = ""
+    where: tuple[tuple[str, Any], ...] = ()
+    """(parameter, value) pairs: the claim is decided on the runs that have them all (e.g.
+    ``(("learner", "sarsa"),)`` in a sweep over method and learner); empty: every run."""
 
 
 @dataclass(frozen=True)
@@ -845,6 +849,9 @@ def check(
 ) -> list[_Test]:
     """`claim` tested on the runs of its experiment in `runs` (no rows when it has none)."""
     subset = runs[runs["experiment"] == claim.experiment]
+    if isinstance(claim, TrendClaim):
+        for name, value in claim.where:
+            subset = subset[subset[name] == value]
     if subset.empty:
         return []
     if isinstance(claim, TrendClaim):
@@ -1025,6 +1032,8 @@ def claim_from_mapping(table: Mapping[str, Any], source: str) -> ClaimSpec:
     fraction = values.get("all_converge")
     if fraction is not None and not (isinstance(fraction, int | float) and 0 < fraction < 1):
         raise ClaimError(f"{where}: all_converge = {fraction!r}; allowed: 0 < all_converge < 1")
+    if "where" in values:
+        values["where"] = _where(where, values["where"], values["parameter"])
     compare = values.get("compare")
     if compare is not None:
         if not (isinstance(compare, list) and len(compare) == 2):
@@ -1036,3 +1045,21 @@ def claim_from_mapping(table: Mapping[str, Any], source: str) -> ClaimSpec:
             "needs compare = [treatment, control]"
         )
     return TrendClaim(**values)
+
+
+def _where(where: str, table: Any, parameter: str) -> tuple[tuple[str, Any], ...]:
+    """A claim's `where` table as (parameter, value) pairs, each value checked like a run's."""
+    if not isinstance(table, Mapping) or not table:
+        raise ClaimError(f"{where}: where must be a table of parameters, e.g. {{ learner = ... }}")
+    pairs = []
+    for name, value in table.items():
+        if name not in PARAMETERS or name == parameter:
+            raise ClaimError(
+                f"{where}: where.{name} is not allowed; allowed: a parameter other than "
+                f"{parameter}: {', '.join(n for n in PARAMETERS if n != parameter)}"
+            )
+        try:
+            pairs.append((name, PARAMETERS[name].check(value)))
+        except ConfigError as error:
+            raise ClaimError(f"{where}: where.{error}") from None
+    return tuple(pairs)
