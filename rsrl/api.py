@@ -2,7 +2,9 @@
 
 ``rsrl.run(map, ...)`` is ``rsrl run --map ...`` from Python: the same experiment, the same
 cache under `data`, the same parallel runner, the same tidy table; ``rsrl.load(path)`` reads
-one results file or a folder of them.
+one results file or a folder of them. Both give the episode rows, or (``table="runs"``,
+``"curves"``) the run table or the learning curves derived from them once and stored beside
+them (`rsrl.execution.derived`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from rsrl.execution import derived
 from rsrl.execution.registry import single
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.store import read_table
@@ -39,9 +42,11 @@ def run(
     scheduler: str | None = None,
     force: bool = False,
     progress: bool | None = None,
+    table: str = "episodes",
     **parameters: Any,
 ) -> pd.DataFrame:
-    """Runs `seeds` of one configuration on `map`; the tidy episode table (one row per episode).
+    """Runs `seeds` of one configuration on `map`; the tidy episode table (one row per episode),
+    or its run table or learning curves (`table`, as `load` takes it).
 
     `map` is a bundled name, a map file or a `Grid`. Parameters not given (``alpha=0.3``, ...)
     are the map's base ones, as with ``rsrl run --map``. `rules` is a built-in name, an import
@@ -50,6 +55,7 @@ def run(
     ``MAP_METHOD``); the rows equal those of the CLI for the same configuration and seeds,
     whatever `jobs` or `backend`.
     """
+    _check_table(table)
     grid = map if isinstance(map, Grid) else load_map(map)
     learner = STUDY.base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)
     check_run_size(seeds, episodes, learner.ep_rule)
@@ -59,20 +65,40 @@ def run(
         backend=backend, scheduler=scheduler, force=force, progress=progress,
     )  # fmt: skip
     (path,) = run_experiments([experiment], settings)
-    return read_table(path)
+    return _read(path, table)
 
 
-def load(path: str | Path) -> pd.DataFrame:
-    """The episode table of a results file, or of every ``*.parquet`` in a folder, as one."""
+TABLES = ("episodes", "runs", "curves")
+"""What `load` and `run` give: the episode rows, the run table
+(`rsrl.statistics.summaries.run_convergence` of them) or the learning curves
+(`summaries.learning_curves`, 95 % bootstrap bands of 2000 replicates)."""
+
+
+def load(path: str | Path, table: str = "episodes") -> pd.DataFrame:
+    """The `table` (one of `TABLES`) of a results file, or of every ``*.parquet`` in a folder,
+    as one. The run table and the curves are read from where they were stored when the results
+    were written (computed then, or now if they are missing or out of date)."""
+    _check_table(table)
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob("*.parquet"))
         if not files:
             raise FileNotFoundError(f"{path}: no results files (*.parquet)")
-        return pd.concat([read_table(f) for f in files], ignore_index=True)
+        return pd.concat([_read(f, table) for f in files], ignore_index=True)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file or folder")
-    return read_table(path)
+    return _read(path, table)
+
+
+def _check_table(table: str) -> None:
+    if table not in TABLES:
+        raise ValueError(f"table = {table!r} is unknown; allowed: {', '.join(TABLES)}")
+
+
+def _read(path: Path, table: str) -> pd.DataFrame:
+    if table == "episodes":
+        return read_table(path)
+    return derived.runs(path) if table == "runs" else derived.curves(path)
 
 
 def default_jobs() -> int:

@@ -404,6 +404,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"{state} {path} ({path.stat().st_size / 1e6:.1f} MB)")
     if not written:
         print(f"nothing computed: every table is fresh and its runs are cached in {args.data}")
+    print(f"run tables and learning curves of each: {args.data / 'derived'}/NAME.*.parquet")
     print(f"{total_steps(paths):,} environment steps in {len(paths)} table(s)")
     return 0
 
@@ -541,6 +542,7 @@ def _report(args: argparse.Namespace) -> int:
         print(f"{state} {rendered.path} ({rendered.seconds:.1f} s)", flush=True)
 
     if chosen:
+        pages.refresh_derived(chosen, args.data, registry)
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
     try:
         pages.render_all(

@@ -1,10 +1,11 @@
 """One experiment's table with its definition, as a sweep report shows it.
 
-`decide` is what every reader of an experiment's claims computes from its episodes (the
-index's tables, the bundle, the export): its run table, its claims decided, their sensitivity.
-The table is `DATA/<experiment>.parquet`; its title, description and claims come from the
-registry (a study's files plus a user's) when the experiment is defined there, else from the
-table's own metadata (a run of `rsrl run --map` or of a registry file not given).
+`decide` is what every reader of an experiment's claims computes (the index's tables, the
+bundle, the export): its claims decided on its run table, and their sensitivity, both read
+from the table's derived tables (`rsrl.execution.derived`), not from its episodes. The table
+is `DATA/<experiment>.parquet`; its title, description and claims come from the registry (a
+study's files plus a user's) when the experiment is defined there, else from the table's own
+metadata (a run of `rsrl run --map` or of a registry file not given).
 """
 
 from __future__ import annotations
@@ -16,28 +17,35 @@ from typing import Any
 
 import pandas as pd
 
+from rsrl.execution import derived
 from rsrl.execution.registry import Experiment
-from rsrl.execution.store import read_metadata, read_table
-from rsrl.statistics import claims, summaries
+from rsrl.execution.store import read_metadata
+from rsrl.statistics import claims
 from rsrl.statistics.claims import ClaimSpec
 
 
 @dataclass(frozen=True)
 class Sweep:
-    """An experiment's episode table, metadata, title, description and declared claims."""
+    """An experiment's table (`path`) with its run table, metadata, title, description and
+    declared claims; its learning curves on demand (`curves`)."""
 
     name: str
-    episodes: pd.DataFrame
+    path: Path
+    runs: pd.DataFrame
     metadata: dict[str, Any]
     title: str
     description: str
     claims: tuple[ClaimSpec, ...]
 
+    def curves(self, n_boot: int, seed: int) -> pd.DataFrame:
+        """The learning curves (`derived.curves`: stored at the default bootstrap)."""
+        return derived.curves(self.path, n_boot=n_boot, seed=seed)
+
     def heading(self) -> str:
         """Markdown: the title, the description, and what the table holds."""
-        maps = ", ".join(dict.fromkeys(self.episodes["map"]))
+        maps = ", ".join(dict.fromkeys(self.runs["map"]))
         size = (
-            f"{self.episodes['config_id'].nunique()} configurations on {maps}, "
+            f"{self.runs['config_id'].nunique()} configurations on {maps}, "
             f"{self.metadata.get('seeds', '?')} runs each, {self.metadata.get('episodes', '?')} "
             f"learning episodes per run (root seed {self.metadata.get('root_seed', '?')})."
         )
@@ -50,8 +58,8 @@ def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) 
     if not path.is_file():
         raise FileNotFoundError(f"{data}: no {path.name}; run `rsrl run {experiment}` first")
     metadata = read_metadata(path)
-    episodes = read_table(path)
-    stored = set(episodes["experiment"].unique())
+    runs = derived.runs(path)
+    stored = set(runs["experiment"].unique())
     if stored != {experiment}:
         raise ValueError(f"{path} holds experiment {sorted(stored)}, not {experiment!r}")
     defined = registry.get(experiment)
@@ -59,7 +67,7 @@ def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) 
         title, description, claims = metadata.get("title", experiment), "", ()
     else:
         title, description, claims = defined.title, defined.description, defined.claims
-    return Sweep(experiment, episodes, metadata, title, description, claims)
+    return Sweep(experiment, path, runs, metadata, title, description, claims)
 
 
 SENSITIVITY_KEYS = ["experiment", "claim", "map", "endpoint", "count"]
@@ -77,18 +85,43 @@ class Decided:
     on a map family (whose claims would be decided again at every tolerance, map by map)."""
 
 
-def decide(
-    experiment: Experiment | None, episodes: pd.DataFrame, *, n_boot: int, seed: int
-) -> Decided:
-    """`experiment`'s claims decided on its `episodes` (Holm within the experiment); an
-    experiment the registry does not define (None: a ``--map`` run's table) declares none."""
-    runs = summaries.run_convergence(episodes)
+def on_family(experiment: Experiment | None) -> bool:
+    """Whether `experiment` runs on a family of maps."""
+    return experiment is not None and any(c.family for c in experiment.configurations)
+
+
+def has_sensitivity(experiment: Experiment | None) -> bool:
+    """Whether `experiment`'s claims are decided under each tolerance too: when it declares
+    claims and is not on a map family (whose claims would be decided again at every tolerance,
+    map by map)."""
+    return experiment is not None and bool(experiment.claims) and not on_family(experiment)
+
+
+def derived_kinds(experiment: Experiment | None) -> tuple[str, ...]:
+    """The derived tables `experiment`'s readers need: its run table; the run tables of the
+    claims' sensitivity when that is decided (`has_sensitivity`); the learning curves, except
+    on map families (dozens of maps, drawn a few at a time: their curves are computed when
+    first read)."""
+    kinds = [derived.RUNS]
+    if has_sensitivity(experiment):
+        kinds.append(derived.SENSITIVITY)
+    if not on_family(experiment):
+        kinds.append(derived.CURVES)
+    return tuple(kinds)
+
+
+def decide(experiment: Experiment | None, table: Path, *, n_boot: int, seed: int) -> Decided:
+    """`experiment`'s claims decided on the run table of its results `table` (Holm within the
+    experiment); an experiment the registry does not define (None: a ``--map`` run's table)
+    declares none."""
+    runs = derived.runs(table)
     declared = experiment.claims if experiment is not None else ()
     decided = claims.claims_table(runs, declared, n_boot=n_boot, seed=seed)
-    on_family = experiment is not None and any(c.family for c in experiment.configurations)
     sensitivity = (
-        claims.claims_sensitivity(episodes, declared, n_boot=n_boot, seed=seed)
-        if declared and not on_family
+        claims.claims_sensitivity(
+            derived.runs_by_tolerance(table), declared, n_boot=n_boot, seed=seed
+        )
+        if has_sensitivity(experiment)
         else None
     )
     return Decided(runs, decided, sensitivity)

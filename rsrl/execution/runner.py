@@ -29,14 +29,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
 from joblib import Parallel, delayed, parallel_config
 from tqdm import tqdm
 
+from rsrl.execution import derived, results
 from rsrl.execution.cache import Cache, unit_key
 from rsrl.execution.registry import Configuration, Experiment
-from rsrl.execution.runs import Chunk, Labels, episode_arrow, run_chunk
+from rsrl.execution.runs import Chunk, Labels, as_read, episode_arrow, run_chunk
 from rsrl.execution.store import read_metadata, write_tables
-from rsrl.execution.verify import check_replaceable, unverified
+from rsrl.execution.verify import check_replaceable, recorded_digest, unverified
 from rsrl.files import remove_stale_temporaries
 from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import Grid
@@ -316,18 +318,22 @@ def _write_experiment(
     configuration in memory at a time."""
     path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
+    kinds = results.derived_kinds(experiment)
     if not settings.force and _is_fresh(path, metadata["table_key"]):
+        derived.refresh(path, kinds)
         return path, False
-    tables = (
-        episode_arrow(
-            c.grid,
-            c.learner,
-            _load_chunks(c, settings, cache, computed),
-            Labels(c.experiment, c.config_id),
-        )
-        for c in experiment.configurations
-    )
-    return write_tables(tables, path, metadata | provenance()), True
+    deriver = derived.Deriver(kinds)
+
+    def tables() -> Iterator[pa.Table]:
+        for c in experiment.configurations:
+            chunk = _load_chunks(c, settings, cache, computed)
+            table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
+            deriver.add(as_read(table))
+            yield table
+
+    write_tables(tables(), path, metadata | provenance())
+    deriver.store(path, recorded_digest(path))
+    return path, True
 
 
 def _is_fresh(path: Path, table_key: str) -> bool:

@@ -143,7 +143,12 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
 
 def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Labels) -> pd.DataFrame:
     """`episode_arrow` as a pandas DataFrame (text columns as strings, as read from parquet)."""
-    table = episode_arrow(grid, config, chunk, labels)
+    return as_read(episode_arrow(grid, config, chunk, labels))
+
+
+def as_read(table: pa.Table) -> pd.DataFrame:
+    """An episode table built in Arrow as pandas reads it back from its parquet file: the
+    dictionary-encoded text columns as plain strings."""
     plain = [pa.string() if pa.types.is_dictionary(f.type) else f.type for f in table.schema]
     return table.cast(
         pa.schema([pa.field(f.name, t) for f, t in zip(table.schema, plain, strict=True)])

@@ -43,6 +43,22 @@ def unverified(table: Path) -> str | None:
     return None
 
 
+def recorded_digest(table: Path) -> str:
+    """The SHA-256 of `table`'s bytes, refused (VerifyError) when it has a content record that
+    they do not match; a table copied in without one is hashed as it is."""
+    actual = file_digest(table)
+    try:
+        recorded = record_path(table).read_text(encoding="ascii").split(maxsplit=1)[0]
+    except (OSError, UnicodeDecodeError, IndexError):
+        return actual
+    if recorded != actual:
+        raise VerifyError(
+            f"{table}: not the table rsrl wrote (its bytes differ from those recorded when it "
+            f"was written); rerun `rsrl run {Path(table).stem}`"
+        )
+    return actual
+
+
 def check_verified(table: Path, remedy: str) -> dict[str, Any]:
     """The metadata of `table` once its bytes are verified; else VerifyError saying `remedy`."""
     reason = unverified(table)

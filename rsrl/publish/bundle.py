@@ -1,7 +1,8 @@
 """Exports for papers: tables as CSV, parquet and LaTeX, and the bundle a paper's repository takes.
 
 `export` writes, per experiment, its episode rows, its run table (one row per configuration and
-run, with the convergence endpoints) and its convergence table, and the report tables (claims,
+run, with the convergence endpoints: the derived table stored beside it, `rsrl.execution.derived`)
+and its convergence table, and the report tables (claims,
 their sensitivity to the convergence tolerance, Table I) in the formats asked for. CSV and
 LaTeX are rounded to what the numbers mean (`rsrl.publish.tables`); parquet keeps full precision.
 Every file names the data it came from: a ``# source:`` line in CSV, a ``% source:`` line in
@@ -30,7 +31,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from rsrl import provenance
-from rsrl.execution import results
+from rsrl.execution import derived, results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.files import atomic_write, file_digest
@@ -91,15 +92,18 @@ def data_files(data: Path, names: Iterable[str]) -> list[DataFile]:
 
 
 def experiment_tables(
-    file: DataFile, episodes: pd.DataFrame, *, n_boot: int, seed: int
+    file: DataFile, *, n_boot: int, seed: int, episodes: bool = True
 ) -> dict[str, Table]:
-    """NAME (episode rows), NAME_runs (run table) and NAME_convergence of one experiment."""
-    runs = summaries.run_convergence(episodes)
+    """NAME (episode rows, when `episodes`), NAME_runs (run table) and NAME_convergence of one
+    experiment; the run table is its derived one (`rsrl.execution.derived`)."""
+    runs = derived.runs(file.path)
     summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)
     convergence = summaries.convergence_table(summary)
     title = file.metadata.get("title", file.name)
-    return {
-        file.name: Table(episodes, f"{title}: episodes", (file,), typeset=None),
+    rows = {}
+    if episodes:
+        rows[file.name] = Table(read_table(file.path), f"{title}: episodes", (file,))
+    return rows | {
         f"{file.name}_runs": Table(runs, f"{title}: runs", (file,), typeset=None),
         f"{file.name}_convergence": Table(
             convergence,
@@ -108,6 +112,23 @@ def experiment_tables(
             typeset=readable_convergence(convergence),
         ),
     }
+
+
+class Episodes(Mapping[str, pd.DataFrame]):
+    """The episode tables of data files by experiment, each read when asked for and not kept:
+    what needs episode rows (a study's own tables) reads them; the rest reads derived tables."""
+
+    def __init__(self, files: Sequence[DataFile]) -> None:
+        self._paths = {file.name: file.path for file in files}
+
+    def __getitem__(self, name: str) -> pd.DataFrame:
+        return read_table(self._paths[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._paths)
+
+    def __len__(self) -> int:
+        return len(self._paths)
 
 
 CLAIM_COLUMNS = {
@@ -141,20 +162,18 @@ def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:
 
 def report_tables(
     files: Sequence[DataFile],
-    frames: Mapping[str, pd.DataFrame],
     registry: Mapping[str, Experiment],
     *,
     study: Study | None = None,
     n_boot: int,
     seed: int,
 ) -> dict[str, Table]:
-    """The claims decided on each file's episodes (`frames`, by experiment) as the index
-    decides them (`results.decide`), their sensitivity to the tolerance, and the tables of
-    the `study`'s own (the paper's Table I, say)."""
+    """The claims decided on each file's run table as the index decides them
+    (`results.decide`), their sensitivity to the tolerance, and the tables of the `study`'s
+    own (the paper's Table I, say, given the files' episode tables)."""
     sources = tuple(files)
     decided = [
-        results.decide(registry.get(f.name), frames[f.name], n_boot=n_boot, seed=seed)
-        for f in files
+        results.decide(registry.get(f.name), f.path, n_boot=n_boot, seed=seed) for f in files
     ]
     tables = {}
     verdicts = pd.concat([d.claims for d in decided], ignore_index=True)
@@ -166,7 +185,7 @@ def report_tables(
             sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity
         )
     if study is not None and study.tables is not None:
-        tables |= study.tables(files, frames, n_boot=n_boot, seed=seed)
+        tables |= study.tables(files, Episodes(files), n_boot=n_boot, seed=seed)
     return tables
 
 
@@ -214,13 +233,11 @@ def export(
     """Every experiment's tables and the report tables of `names` under `out`."""
     formats = tuple(formats)
     files = data_files(data, names)
-    frames = {}
     written = []
-    for file in files:
-        frames[file.name] = read_table(file.path)
-        tables = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)
+    for file in files:  # one at a time: the episode rows of a family study are large
+        tables = experiment_tables(file, n_boot=n_boot, seed=seed)
         written += write_exports(tables, out, formats, progress)
-    tables = report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
+    tables = report_tables(files, registry, study=study, n_boot=n_boot, seed=seed)
     return written + write_exports(tables, out, formats, progress)
 
 
@@ -248,7 +265,6 @@ def _maps_figure(files: Sequence[DataFile], width: str) -> Figure | None:
 
 def _figures(
     files: Sequence[DataFile],
-    frames: Mapping[str, pd.DataFrame],
     width: str,
     n_boot: int,
     seed: int,
@@ -258,15 +274,14 @@ def _figures(
     drawn in the journal style: the maps (as `maps_stem`, when given), then each experiment's;
     experiments on more maps than `style.MAX_PANELS` allows are left out."""
     most = style.MAX_PANELS[width]
-    files = [f for f in files if frames[f.name]["map"].nunique() <= most]
+    files = [f for f in files if derived.runs(f.path)["map"].nunique() <= most]
     with style.journal_style():
         maps = _maps_figure(files, width) if maps_stem is not None else None
         if maps is not None:
             yield maps_stem, maps, tuple(files)
         for file in files:
-            episodes = frames[file.name]
-            curves = summaries.learning_curves(episodes, n_boot=n_boot, seed=seed)
-            runs = summaries.run_convergence(episodes)
+            curves = derived.curves(file.path, n_boot=n_boot, seed=seed)
+            runs = derived.runs(file.path)
             summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)
             label = figures.labels(curves)
             yield (
@@ -315,14 +330,14 @@ def write_bundle(
     """
     style.figure_size(width)  # refuse an unknown width before any work
     files = data_files(data, names)
-    frames = {file.name: read_table(file.path) for file in files}
     written: dict[Path, tuple[DataFile, ...]] = {}
 
     tables = {}
     for file in files:
         name = f"{file.name}_convergence"
-        tables[name] = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)[name]
-    tables |= report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
+        made = experiment_tables(file, n_boot=n_boot, seed=seed, episodes=False)
+        tables[name] = made[name]
+    tables |= report_tables(files, registry, study=study, n_boot=n_boot, seed=seed)
     for path in write_exports(tables, out / "tables", ("csv", "latex"), progress):
         written[path] = tables[path.stem].sources
     texts = [(out / "tables" / f"{name}.tex").read_text() for name in tables]  # all typeset
@@ -331,7 +346,7 @@ def write_bundle(
     written[path] = tuple(files)
 
     maps_stem = study.maps_figure if study is not None else None
-    for stem, fig, sources in _figures(files, frames, width, n_boot, seed, maps_stem):
+    for stem, fig, sources in _figures(files, width, n_boot, seed, maps_stem):
         source = "; ".join(s.describe() for s in sources)
         for path in plots.save_figure(fig, out / "figures", stem, width=width, source=source):
             written[path] = sources

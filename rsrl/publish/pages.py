@@ -7,9 +7,11 @@ headlessly with nbclient on the project's kernel (`KERNEL`, installed by `make i
 a timeout per cell; values for its cell tagged ``parameters`` are injected in a cell right
 after it, as papermill does. The HTML hides code and ends with the provenance of what it shows.
 
-A page records a fingerprint of everything it was computed from (the notebook, the package's
-source, the data files' contents, the parameters, the dependency versions); rendering a page
-whose fingerprint is unchanged does nothing. Independent pages render in parallel processes.
+A page records a fingerprint of everything it was computed from (the notebook, the package code
+it runs: the modules it imports, transitively, not the rest of the package; the data files'
+contents and the analysis version of their derived tables, the parameters, the dependency
+versions); rendering a page whose fingerprint is unchanged does nothing. Independent pages
+render in parallel processes.
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ import html
 import json
 import os
 import re
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from functools import cache
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -35,11 +37,12 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError, CellTimeoutError
 from nbconvert import HTMLExporter
 from nbconvert.preprocessors import TagRemovePreprocessor
+from tqdm import tqdm
 from traitlets.config import Config
 
-from rsrl.execution import results
+from rsrl.execution import derived, results, sources
 from rsrl.execution.registry import Experiment
-from rsrl.execution.store import read_metadata, read_table
+from rsrl.execution.store import read_metadata
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.publish.study import Report, Study, sweep_report
@@ -181,15 +184,29 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
     return body.replace("</body>", f"{footer}\n</body>", 1)
 
 
-@cache
-def source_digest() -> str:
-    """A hash of the package's own files (code, registry, maps): what a page's code is."""
-    digest = hashlib.sha256()
-    for path in sorted(PACKAGE.rglob("*")):
-        if path.suffix in (".py", ".toml", ".txt") and "__pycache__" not in path.parts:
-            digest.update(str(path.relative_to(PACKAGE)).encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()
+def page_code(notebook: Path, study: str = "") -> str:
+    """A hash of the package code `notebook` runs: the modules its cells import, transitively
+    (read with ast, `rsrl.execution.sources`), with the `study` it is given (an import path the
+    notebook loads by name) and the study's own modules; the package's other files do not count."""
+    cells = nbformat.read(notebook, as_version=4).cells
+    roots = sources.notebook_imports(c.source for c in cells if c.cell_type == "code")
+    studied = [study.partition(":")[0]] if study else []
+    packages = {PACKAGE.name, *(name.split(".")[0] for name in studied)}
+    return sources.code_digest(sources.module_files({*roots, *studied}, packages))
+
+
+def module_code(module: str) -> str:
+    """A hash of the package code module `module` runs (its imports, transitively)."""
+    return sources.code_digest(sources.module_files([module], [PACKAGE.name]))
+
+
+def refresh_derived(
+    chosen: Sequence[Report], data: Path, registry: Mapping[str, Experiment]
+) -> None:
+    """Bring the derived tables of every table the `chosen` pages read up to date, here and
+    once, before the pages render in parallel (each would otherwise compute them itself)."""
+    for path in dict.fromkeys(path for report in chosen for path in page_inputs(report, data)):
+        derived.refresh(path, results.derived_kinds(registry.get(path.stem)))
 
 
 def page_inputs(report: Report, data: Path) -> list[Path]:
@@ -223,18 +240,20 @@ def provenance_footer(files: Sequence[Path]) -> str:
 
 
 def fingerprint(
-    notebook: Path, files: Sequence[Path], parameters: Mapping[str, Any], extra: Sequence[Path]
+    code: str, files: Sequence[Path], parameters: Mapping[str, Any], extra: Sequence[Path]
 ) -> str:
-    """A hash of everything a page is computed from; equal fingerprints give equal pages."""
+    """A hash of everything a page is computed from: the package `code` it runs (`page_code`),
+    the data `files` and the version of the analysis their derived tables hold, the `extra`
+    files it reads (registries), its parameters and the dependencies' versions; equal
+    fingerprints give equal pages."""
     identity = {
-        "notebook": file_digest(notebook),
-        "source": source_digest(),
+        "code": code,
         "data": [file_digest(path) for path in files],
+        "analysis": derived.analysis_version(),
         "extra": [file_digest(path) for path in extra],
         "parameters": {k: str(v) for k, v in parameters.items()},
         "dependencies": dependency_versions(),
         "version": package_version(),
-        "commit": git_commit(),
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
 
@@ -288,7 +307,8 @@ def render(
     }
     declared = declared_parameters(notebook)
     values = {name: value for name, value in offered.items() if name in declared}
-    stamp = fingerprint(notebook, files, values, registries)
+    code = page_code(notebook.resolve(), study if "study" in declared else "")
+    stamp = fingerprint(f"{file_digest(notebook)}:{code}", files, values, registries)
     page = reports / f"{report.name}.html"
     if not force and _recorded(page, FINGERPRINT) == stamp:
         return Rendered(page, True, time.perf_counter() - started)
@@ -307,23 +327,35 @@ def render_all(
     chosen: Sequence[Report],
     jobs: int,
     on_done: Callable[[Report, Rendered], None],
+    progress: bool | None = None,
     **arguments: Any,
 ) -> list[Rendered]:
-    """`render` every report, `jobs` at a time in separate processes; `on_done` as each ends."""
-    if jobs <= 1 or len(chosen) <= 1:
-        results = []
-        for report in chosen:
-            results.append(render(report, **arguments))
-            on_done(report, results[-1])
-        return results
-    workers = min(jobs, len(chosen))
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {report.name: pool.submit(render, report, **arguments) for report in chosen}
-        done = {}
-        for report in chosen:  # in order, so that messages read as a list
-            done[report.name] = futures[report.name].result()
-            on_done(report, done[report.name])
-    return [done[report.name] for report in chosen]
+    """`render` every report, `jobs` at a time in separate processes; `on_done` as each ends.
+
+    With `progress` (default: when stderr is a terminal) a bar on stderr shows the pages done
+    of all, the time taken and the time left; `on_done`'s lines are written around it."""
+    show = sys.stderr.isatty() if progress is None else progress
+    with tqdm(total=len(chosen), unit="page", disable=not show, desc="rsrl report") as bar:
+
+        def finished(report: Report, rendered: Rendered) -> None:
+            with bar.external_write_mode():
+                on_done(report, rendered)
+            bar.update()
+
+        if jobs <= 1 or len(chosen) <= 1:
+            results = []
+            for report in chosen:
+                results.append(render(report, **arguments))
+                finished(report, results[-1])
+            return results
+        workers = min(jobs, len(chosen))
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = {report.name: pool.submit(render, report, **arguments) for report in chosen}
+            done = {}
+            for report in chosen:  # in order, so that messages read as a list
+                done[report.name] = futures[report.name].result()
+                finished(report, done[report.name])
+        return [done[report.name] for report in chosen]
 
 
 def write_report_tables(
@@ -345,15 +377,15 @@ def write_report_tables(
     declared = [claim for experiment in experiments for claim in experiment.claims]
     stamp_path = tables / STAMP
     stamp = fingerprint(
-        Path(__file__).resolve(), files, {"claims": declared, "n_boot": n_boot, "seed": seed}, ()
+        module_code(__name__), files, {"claims": declared, "n_boot": n_boot, "seed": seed}, ()
     )
     outputs = tuple(tables / name for name in TABLE_FILES)
     if all(p.is_file() for p in outputs) and _read_stamp(stamp_path) == stamp:
         return ()
     configs, decided, sensitivities = [], [], []
-    for experiment in experiments:  # one at a time: a family study's table is large
-        episodes = read_table(data / f"{experiment.name}.parquet")
-        outcome = results.decide(experiment, episodes, n_boot=n_boot, seed=seed)
+    for experiment in experiments:
+        table = data / f"{experiment.name}.parquet"
+        outcome = results.decide(experiment, table, n_boot=n_boot, seed=seed)
         configs.append(summaries.config_summary(outcome.runs, n_boot=n_boot, seed=seed))
         decided.append(outcome.claims)
         sensitivities.append(outcome.sensitivity)

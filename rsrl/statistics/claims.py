@@ -568,18 +568,25 @@ SENSITIVITY_TOLERANCES = (1.0, 1.1, 1.2, 1.5)
 
 
 def claims_sensitivity(
-    episodes: pd.DataFrame,
+    episodes: pd.DataFrame | Mapping[float, pd.DataFrame],
     claims: Sequence[ClaimSpec],
     *,
     tolerances: Sequence[float] = SENSITIVITY_TOLERANCES,
     n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
 ) -> pd.DataFrame:
-    """The verdict of each claim row under each tolerance of both endpoints' window tests."""
+    """The verdict of each claim row under each tolerance of both endpoints' window tests.
+
+    `episodes` is an episode table, or its run tables by tolerance (computed once, beside the
+    results table: `rsrl.execution.derived.runs_by_tolerance`)."""
     columns = {}
     key = ["experiment", "claim", "map", "endpoint", "count"]
     for tolerance in tolerances:
-        runs = summaries.run_convergence(episodes, tolerance=tolerance)
+        runs = (
+            episodes[tolerance]
+            if isinstance(episodes, Mapping)
+            else summaries.run_convergence(episodes, tolerance=tolerance)
+        )
         table = claims_table(runs, claims, n_boot=n_boot, seed=seed)
         columns[f"tolerance {tolerance:g}"] = table.set_index(key)["verdict"]
     return pd.DataFrame(columns).reset_index()

@@ -1,0 +1,252 @@
+"""Derived tables: what every reader of a results table computes from its episodes, computed once.
+
+Each results table ``DATA/NAME.parquet`` has, beside it under ``DATA/derived/``:
+
+- ``NAME.runs.parquet``: the run table, `summaries.run_convergence` of the episodes;
+- ``NAME.sensitivity.parquet``: the run table at each tolerance of
+  `claims.SENSITIVITY_TOLERANCES` (column `tolerance`), what the claims' sensitivity reads;
+- ``NAME.curves.parquet``: the learning curves, `summaries.learning_curves` at the default
+  bootstrap (`inference.N_BOOTSTRAP` replicates, seed `CURVES_SEED`).
+
+They are written whole with a SHA-256 record beside them, like the results tables
+(`rsrl.execution.store`), and carry the SHA-256 of the episode table they come from and the
+`analysis_version`: a hash of the source of the statistics they call and everything those
+import (`rsrl.execution.sources`), so an edit of a definition recomputes them and nothing else
+does. A derived table is used only if its bytes match its record and both keys match; else it
+is computed again from the episodes and stored, by whoever asks first.
+
+The statistics are called one configuration at a time: every row of a run table or a curve is
+a function of one configuration's runs, and the order of the configurations is the one the
+same function gives on the first run of each (so the result is the function's own on the whole
+table, `tests/test_derived.py`), in a few hundred MB for the largest study. The runner derives
+what a table's readers need as it writes the table (`Deriver`), from the arrays in memory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from functools import cache, partial
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from rsrl.execution import sources
+from rsrl.execution.store import read_metadata, read_table, write_table
+from rsrl.execution.verify import recorded_digest, unverified
+from rsrl.provenance import provenance
+from rsrl.statistics import claims, inference, summaries
+
+FOLDER = "derived"
+"""The folder, beside the results tables, of their derived tables."""
+FORMAT = 1
+"""Version of the derived files' layout: part of `analysis_version`."""
+ANALYSIS_MODULES = ("rsrl.statistics.summaries", "rsrl.statistics.claims")
+"""The statistics the derived tables are computed by (and, through their imports, everything
+those run): the roots of `analysis_version`."""
+CURVES_SEED = 0
+"""Seed of the stored curves' bootstrap (the pages' default)."""
+RUNS, SENSITIVITY, CURVES = "runs", "sensitivity", "curves"
+KINDS = (RUNS, SENSITIVITY, CURVES)
+
+
+@cache
+def analysis_version() -> str:
+    """A hash of `FORMAT` and of the source of `ANALYSIS_MODULES` and all they import."""
+    code = sources.code_digest(sources.module_files(ANALYSIS_MODULES))
+    return hashlib.sha256(f"{FORMAT}:{code}".encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One function of the episodes that a derived table is made of."""
+
+    compute: Callable[[pd.DataFrame], pd.DataFrame]
+    ordering: Callable[[pd.DataFrame], pd.DataFrame]
+    """The same function where only the order of its configurations is wanted, at less cost
+    (one bootstrap replicate instead of thousands)."""
+
+
+def _parts(kind: str) -> dict[str, _Part]:
+    """The functions of the episodes a derived table of `kind` is made of, by part name."""
+    if kind == RUNS:
+        return {RUNS: _Part(summaries.run_convergence, summaries.run_convergence)}
+    if kind == SENSITIVITY:
+        return {
+            f"{tolerance:g}": _Part(
+                partial(summaries.run_convergence, tolerance=tolerance),
+                partial(summaries.run_convergence, tolerance=tolerance),
+            )
+            for tolerance in claims.SENSITIVITY_TOLERANCES
+        }
+    curves = partial(summaries.learning_curves, seed=CURVES_SEED)
+    return {CURVES: _Part(partial(curves, n_boot=inference.N_BOOTSTRAP), partial(curves, n_boot=1))}
+
+
+def derived_path(table: Path, kind: str) -> Path:
+    """Where the derived table `kind` of results table `table` lives."""
+    table = Path(table)
+    return table.parent / FOLDER / f"{table.stem}.{kind}.parquet"
+
+
+BATCH_ROWS = 500_000
+"""Episode rows the statistics are given at once: enough configurations that the calls are
+few, few enough that their memory stays at a few hundred MB."""
+
+
+@dataclass
+class Deriver:
+    """Derived tables of one results table, fed one configuration's episodes at a time."""
+
+    kinds: tuple[str, ...]
+    _pieces: dict[tuple[str, str], dict[str, pd.DataFrame]] = field(default_factory=dict)
+    _batch: list[pd.DataFrame] = field(default_factory=list)
+    _firsts: list[pd.DataFrame] = field(default_factory=list)
+
+    def add(self, episodes: pd.DataFrame) -> None:
+        """Take the episodes of one configuration (all its runs)."""
+        self._batch.append(episodes)
+        self._firsts.append(episodes[episodes["seed"] == episodes["seed"].iloc[0]])
+        if sum(len(frame) for frame in self._batch) >= BATCH_ROWS:
+            self._compute()
+
+    def _compute(self) -> None:
+        """Every part on the configurations taken since the last call, kept per configuration."""
+        if not self._batch:
+            return
+        batch = pd.concat(self._batch, ignore_index=True)
+        self._batch = []
+        for kind in self.kinds:
+            for name, part in _parts(kind).items():
+                pieces = self._pieces.setdefault((kind, name), {})
+                for config_id, piece in part.compute(batch).groupby("config_id", sort=False):
+                    pieces[config_id] = piece
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """Each kind's table, configurations in the order its functions give them."""
+        if not self._firsts:
+            raise ValueError("no configuration was given")
+        self._compute()
+        sample = pd.concat(self._firsts, ignore_index=True)
+        made = {}
+        for kind in self.kinds:
+            frames = []
+            for name, part in _parts(kind).items():
+                pieces = self._pieces[kind, name]
+                order = part.ordering(sample)["config_id"].unique()
+                frame = pd.concat([pieces[c] for c in order], ignore_index=True)
+                frames.append(frame.assign(tolerance=float(name)) if kind == SENSITIVITY else frame)
+            made[kind] = pd.concat(frames, ignore_index=True)
+        return made
+
+    def store(self, table: Path, table_sha256: str) -> list[Path]:
+        """Write every kind beside `table`, keyed by its SHA-256; the paths written."""
+        return [_write(table, kind, frame, table_sha256) for kind, frame in self.tables().items()]
+
+
+def _write(table: Path, kind: str, frame: pd.DataFrame, table_sha256: str) -> Path:
+    metadata = {
+        "derived": kind,
+        "table": Path(table).name,
+        "table_sha256": table_sha256,
+        "analysis_version": analysis_version(),
+        **({"n_boot": inference.N_BOOTSTRAP, "seed": CURVES_SEED} if kind == CURVES else {}),
+        **provenance(),
+    }
+    return write_table(frame, derived_path(table, kind), metadata)
+
+
+def is_fresh(table: Path, kind: str, table_sha256: str) -> bool:
+    """Whether the stored `kind` of `table` is whole, of these episodes and this analysis."""
+    path = derived_path(table, kind)
+    if not path.is_file() or unverified(path) is not None:
+        return False
+    try:
+        metadata = read_metadata(path)
+    except (OSError, pa.ArrowException):
+        return False
+    return (
+        metadata.get("table_sha256") == table_sha256
+        and metadata.get("analysis_version") == analysis_version()
+    )
+
+
+def configurations(table: Path) -> Iterator[pd.DataFrame]:
+    """The episode rows of `table`, one configuration at a time, read a row group at a time (rsrl
+    writes a table one configuration after the other); a table whose configurations are not
+    contiguous (not written by rsrl) is given whole, as one."""
+    ids = pq.ParquetFile(table, read_dictionary=["config_id"]).read(columns=["config_id"])
+    codes = ids.unify_dictionaries().column(0).combine_chunks().indices
+    codes = codes.to_numpy(zero_copy_only=False)
+    starts = np.flatnonzero(np.diff(codes, prepend=-1) != 0)
+    if len(np.unique(codes[starts])) < len(starts):
+        yield read_table(table)
+        return
+    handle = pq.ParquetFile(table)
+    pending: list[pd.DataFrame] = []
+    for group in range(handle.num_row_groups):
+        rows = handle.read_row_group(group).to_pandas()
+        ids = rows["config_id"].to_numpy()
+        cuts = [0, *np.flatnonzero(ids[1:] != ids[:-1]) + 1, len(rows)]
+        for low, high in pairwise(cuts):
+            piece = rows.iloc[low:high]
+            if pending and pending[0]["config_id"].iloc[0] != piece["config_id"].iloc[0]:
+                yield pd.concat(pending, ignore_index=True)
+                pending = []
+            pending.append(piece)
+    if pending:
+        yield pd.concat(pending, ignore_index=True)
+
+
+def refresh(table: Path, kinds: Iterable[str] = KINDS) -> list[Path]:
+    """Compute and store the `kinds` of `table` that are not fresh (and any other stored one
+    gone stale with them, read in the same pass); the paths written."""
+    digest = recorded_digest(table)
+    stale = [kind for kind in kinds if not is_fresh(table, kind, digest)]
+    if not stale:
+        return []
+    stale += [
+        kind
+        for kind in KINDS
+        if kind not in stale
+        and derived_path(table, kind).exists()
+        and not is_fresh(table, kind, digest)
+    ]
+    deriver = Deriver(tuple(stale))
+    for episodes in configurations(table):
+        deriver.add(episodes)
+    return deriver.store(table, digest)
+
+
+def _read(table: Path, kind: str) -> pd.DataFrame:
+    refresh(table, (kind,))
+    return read_table(derived_path(table, kind))
+
+
+def runs(table: Path) -> pd.DataFrame:
+    """The run table of results table `table` (`summaries.run_convergence` of its episodes)."""
+    return _read(table, RUNS)
+
+
+def runs_by_tolerance(table: Path) -> dict[float, pd.DataFrame]:
+    """The run table of `table` at each tolerance of `claims.SENSITIVITY_TOLERANCES`."""
+    frame = _read(table, SENSITIVITY)
+    return {
+        tolerance: group.drop(columns="tolerance").reset_index(drop=True)
+        for tolerance, group in frame.groupby("tolerance", sort=False)
+    }
+
+
+def curves(
+    table: Path, *, n_boot: int = inference.N_BOOTSTRAP, seed: int = CURVES_SEED
+) -> pd.DataFrame:
+    """The learning curves of `table` (`summaries.learning_curves`); stored ones at the default
+    bootstrap, others computed from the episodes and not stored."""
+    if (n_boot, seed) == (inference.N_BOOTSTRAP, CURVES_SEED):
+        return _read(table, CURVES)
+    return summaries.learning_curves(read_table(table), n_boot=n_boot, seed=seed)

@@ -1,0 +1,158 @@
+"""The package code a computation runs: the modules it imports, transitively, read with ast.
+
+A page is computed by its notebook's imports, a derived table by the statistics it calls; each
+is fresh as long as the source of those modules is unchanged, whatever else in the package was
+edited. `module_files` follows the imports of the named modules without importing anything: every
+``import`` and ``from ... import`` anywhere in a module (inside functions too), relative imports,
+and the parent packages an import runs (``a.b.c`` runs ``a`` and ``a.b``). A module imported by
+a name computed at run time (``importlib.import_module``, as a study or a user's rules are) is
+not seen: the caller names it as a root. Only the packages named as `packages` are followed;
+other libraries count by their versions (`rsrl.provenance.dependency_versions`). A package's
+data files (`DATA_SUFFIXES`: registries, maps, manifests) count as its code: a change of
+``paper.toml`` changes what ``rsrl.paper`` computes.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import re
+from collections.abc import Iterable
+from functools import cache
+from pathlib import Path
+
+DATA_SUFFIXES = (".toml", ".txt", ".json")
+"""Files of a package folder (outside its subpackages) that its modules read as data."""
+
+
+@cache
+def package_folder(top: str) -> Path | None:
+    """The folder of top-level package `top`, or None when it is not an installed package."""
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    return Path(next(iter(spec.submodule_search_locations))).resolve()
+
+
+def module_file(name: str) -> Path | None:
+    """The source file of module `name` of a package found by `package_folder`, or None."""
+    top, *rest = name.split(".")
+    folder = package_folder(top)
+    if folder is None:
+        return None
+    base = folder.joinpath(*rest)
+    for candidate in (base.with_suffix(".py") if rest else None, base / "__init__.py"):
+        if candidate is not None and candidate.is_file():
+            return candidate
+    return None
+
+
+def _imports(path: Path, name: str) -> frozenset[str]:
+    """The module names `path` (module `name`) imports, anywhere in it."""
+    return _parsed_imports(path, name, path.stat().st_mtime_ns)
+
+
+@cache
+def _parsed_imports(path: Path, name: str, modified: int) -> frozenset[str]:
+    """`_imports` of `path` as it was at time `modified` (a file edited since is read again)."""
+    tree = ast.parse(path.read_bytes(), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                anchor = ".".join(parts[: len(parts) - node.level + 1])
+                base = f"{anchor}.{base}" if base else anchor
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names if alias.name != "*")
+    return frozenset(found)
+
+
+def notebook_imports(sources: Iterable[str]) -> set[str]:
+    """The modules the code cells `sources` import (IPython's ``%``/``!`` lines left out).
+
+    A cell that is not Python even so (a cell magic) is searched for ``import NAME`` and
+    ``from NAME`` as text.
+    """
+    found: set[str] = set()
+    for source in sources:
+        text = "\n".join(
+            line for line in source.splitlines() if not line.lstrip().startswith(("%", "!"))
+        )
+        try:
+            tree = ast.parse(text)
+        except SyntaxError:
+            found.update(re.findall(r"(?:from|import)\s+([A-Za-z_][\w.]*)", source))
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                found.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                found.add(node.module)
+                found.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return found
+
+
+def module_files(roots: Iterable[str], packages: Iterable[str] = ("rsrl",)) -> list[Path]:
+    """Source files of the modules `roots` and of every module of `packages` they import,
+    transitively, with those packages' data files; sorted, each once.
+
+    Roots outside `packages` (a library) count nothing; a name under a followed package that
+    is no module (an attribute imported from it) is left out.
+    """
+    followed = set(packages)
+    seen: dict[str, Path] = {}
+    pending = [name for name in roots if name.split(".")[0] in followed]
+    while pending:
+        name = pending.pop()
+        if name in seen:
+            continue
+        parts = name.split(".")
+        pending += [".".join(parts[:end]) for end in range(1, len(parts))]
+        path = module_file(name)
+        if path is None:
+            continue
+        seen[name] = path
+        pending += [n for n in _imports(path, name) if n.split(".")[0] in followed]
+    files = set(seen.values())
+    for path in list(files):
+        if path.name == "__init__.py":
+            files.update(_data_files(path.parent))
+    return sorted(files)
+
+
+def _data_files(folder: Path) -> list[Path]:
+    """`DATA_SUFFIXES` files under `folder`, not descending into subpackages."""
+    found = []
+    for entry in sorted(folder.iterdir()):
+        if entry.is_dir() and not (entry / "__init__.py").exists() and entry.name != "__pycache__":
+            found += _data_files(entry)
+        elif entry.is_file() and entry.suffix in DATA_SUFFIXES:
+            found.append(entry)
+    return found
+
+
+def code_digest(files: Iterable[Path]) -> str:
+    """SHA-256 of `files`: each one's path (relative to its top-level package's parent) and bytes.
+
+    The relative path keeps the digest the same in another checkout of the same code.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(files):
+        digest.update(_relative(path).encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _relative(path: Path) -> str:
+    """`path` from the folder that holds its outermost package."""
+    packages = [parent for parent in path.parents if (parent / "__init__.py").exists()]
+    return path.relative_to(packages[-1].parent).as_posix() if packages else path.name
