@@ -123,7 +123,11 @@ def build_parser() -> Parser:
     learner = run.add_argument_group("learner flags (with --map)")
     for parameter in PARAMETERS.values():
         _add_parameter(learner, parameter)
-    run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
+    run.add_argument(
+        "--name",
+        default=None,
+        help="with --map: output name (default MAP_METHOD, MAP_METHOD_LEARNER for another learner)",
+    )
     run.add_argument(
         "--root-seed",
         type=int,
@@ -482,7 +486,6 @@ def _generate_maps(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     import pyarrow as pa
 
-    from rsrl import paths
     from rsrl.api import default_jobs
     from rsrl.execution.verify import check_report_inputs
     from rsrl.paper import STUDY
@@ -546,7 +549,7 @@ def _report(args: argparse.Namespace) -> int:
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
     try:
         pages.render_all(
-            chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
+            chosen, jobs, done, reports=args.reports, data=args.data,
             registries=args.experiments, study=STUDY.name, force=args.force,
         )  # fmt: skip
     except pages.NotebookError as error:  # the input was fine; the notebook's code failed

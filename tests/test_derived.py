@@ -20,6 +20,7 @@ from rsrl.execution.store import read_table, record_path, write_table
 from rsrl.execution.verify import VerifyError
 from rsrl.paper.reports import BEYOND_EXPERIMENTS, PAPER_EXPERIMENTS
 from rsrl.publish import pages
+from rsrl.publish.study import SWEEP_NOTEBOOK
 from rsrl.statistics import claims, summaries
 
 EXPERIMENTS = (*PAPER_EXPERIMENTS, *BEYOND_EXPERIMENTS)
@@ -212,8 +213,7 @@ def test_a_cell_that_is_not_python_is_searched_for_imports_as_text():
 
 
 def test_the_sweep_page_runs_the_statistics_and_plots_but_not_the_runner():
-    notebook = pages.PACKAGE.parent / "notebooks" / "sweep.ipynb"
-    cells = nbformat.read(notebook, as_version=4).cells
+    cells = nbformat.read(SWEEP_NOTEBOOK, as_version=4).cells
     roots = sources.notebook_imports(c.source for c in cells if c.cell_type == "code")
     files = {sources._relative(p) for p in sources.module_files({*roots, "rsrl.paper"})}
     assert {"rsrl/publish/plots.py", "rsrl/statistics/claims.py", "rsrl/paper/paper.toml"} <= files

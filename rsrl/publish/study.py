@@ -27,17 +27,20 @@ from rsrl.execution.registry import (
 )
 from rsrl.model.config import LearnerConfig
 
-SWEEP_NOTEBOOK = "sweep"
+NOTEBOOKS = Path(__file__).resolve().parent / "notebooks"
+"""The notebooks the publishing stage ships (package data): a real folder, not a resource
+reader, because a kernel runs each notebook with its folder as the working directory."""
+SWEEP_NOTEBOOK = NOTEBOOKS / "sweep.ipynb"
 """The generic notebook that renders any experiment as a page."""
 
 
 @dataclass(frozen=True)
 class Report:
-    """A page: `notebook` executed with `parameters`, reading the tables of `experiments`."""
+    """A page: `notebook` (a file) executed with `parameters`, reading `experiments`' tables."""
 
     name: str
     title: str
-    notebook: str
+    notebook: Path
     experiments: tuple[str, ...]
     parameters: Mapping[str, Any] = field(default_factory=dict)
 
