@@ -93,7 +93,7 @@ def _two_configurations() -> dict[str, list]:
     for config, alpha in (("x/a", 0.1), ("x/b", 0.2)):
         for seed in (0, 1):
             for episode, steps in enumerate((9, 5 + seed, 4), start=1):
-                values = dict.fromkeys(summaries.PARAMETERS, 0.0)
+                values = dict.fromkeys(summaries.CONTRACT_PARAMETERS, 0.0)
                 values |= {"alpha": alpha, "epsilon": 0.1, "gamma": 0.9, "ep_rule": 0}
                 values |= {"r_goal": 10.0, "r_rule_step": 1.0, "r_learn_step": -1.0}
                 values |= {"experiment": "x", "config_id": config, "map": "m", "method": "rsrl"}

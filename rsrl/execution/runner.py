@@ -320,7 +320,8 @@ def _write_experiment(
     metadata = _metadata(experiment, settings)
     kinds = results.derived_kinds(experiment)
     if not settings.force and _is_fresh(path, metadata["table_key"]):
-        derived.refresh(path, kinds)
+        if settings.episodes > 0:
+            derived.refresh(path, kinds)
         return path, False
     deriver = derived.Deriver(kinds)
 
@@ -332,7 +333,8 @@ def _write_experiment(
             yield table
 
     write_tables(tables(), path, metadata | provenance())
-    deriver.store(path, recorded_digest(path))
+    if settings.episodes > 0:  # the analysis needs learning episodes; readers refuse such a table
+        deriver.store(path, recorded_digest(path))
     return path, True
 
 

@@ -24,24 +24,24 @@ from numpy.typing import ArrayLike
 from rsrl.model.config import PARAMETERS as LEARNER_PARAMETERS
 from rsrl.statistics import endpoints, inference
 
-PARAMETERS: tuple[str, ...] = (
+CONTRACT_PARAMETERS: tuple[str, ...] = (
     "alpha", "epsilon", "gamma", "ep_rule", "r_goal", "r_rule_step", "r_learn_step",
 )  # fmt: skip
 """The learner parameters every episode table has (the data contract); the others
 (`max_steps`, `rules`, ...) are carried along when present."""
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
-    "experiment", "config_id", "map", "method", *PARAMETERS, "seed", "episode", "phase", "steps",
-    "return", "reached_goal", "shortest_path",
+    "experiment", "config_id", "map", "method", *CONTRACT_PARAMETERS, "seed", "episode", "phase",
+    "steps", "return", "reached_goal", "shortest_path",
 )  # fmt: skip
 """Columns an episode table must have for the analysis."""
 
 FINAL_EPISODES = 50
 """The last learning episodes whose mean return is a run's final return."""
 
-_CONFIG_ORDER = ("experiment", "map", "method", *PARAMETERS, "config_id")
+_CONFIG_ORDER = ("experiment", "map", "method", *CONTRACT_PARAMETERS, "config_id")
 _OPTIONAL_COLUMNS = tuple(
-    name for name in LEARNER_PARAMETERS if name not in PARAMETERS and name != "method"
+    name for name in LEARNER_PARAMETERS if name not in CONTRACT_PARAMETERS and name != "method"
 )
 Statistic = Literal["mean", "median"]
 PER_RUN_COLUMNS = ("final_route_length",)
@@ -121,7 +121,15 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
     first_row = np.empty(len(uniques), dtype=np.int64)
     first_row[codes[::-1]] = np.arange(len(codes))[::-1]  # each configuration's first row
     optional = [column for column in _OPTIONAL_COLUMNS if column in episodes]
-    meta = ["experiment", "config_id", "map", "method", *PARAMETERS, *optional, "shortest_path"]
+    meta = [
+        "experiment",
+        "config_id",
+        "map",
+        "method",
+        *CONTRACT_PARAMETERS,
+        *optional,
+        "shortest_path",
+    ]
     configs = episodes[meta].iloc[first_row].reset_index(drop=True)
     rank = np.argsort(configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy())
     config = rank[codes]
