@@ -88,6 +88,17 @@ def test_a_claim_where_one_learner_is_decided_on_that_learners_runs_alone():
     assert claims.claims_table(runs, [LEARNER_CLAIMS["L4"]], n_boot=100).empty
 
 
+def test_a_table_without_the_learner_column_is_all_q_learning():
+    runs = pd.concat(
+        runs_table(f"learners/map_a/method={method}", episodes, experiment="learners",
+                   method=method, ep_rule=40 if method == "rsrl" else 0)
+        for method, episodes in (("rsrl", [5, 6, 7]), ("qlearning", [50, 60, 70]))
+    ).drop(columns="learner", errors="ignore")  # fmt: skip
+    assert "learner" not in runs
+    table = claims.claims_table(runs, [LEARNER_CLAIMS["L1"], LEARNER_CLAIMS["L2"]], n_boot=50)
+    assert set(table["claim"]) == {"L1"} and set(table["wins"]) <= {3}
+
+
 USER_FILE = """
 [[experiment]]
 name = "mine"

@@ -17,7 +17,8 @@ def test_the_paper_registry_has_table_i_and_the_four_sweeps():
     experiments = STUDY.registry()
     assert list(experiments) == [
         "fig2", "fig3", "fig4", "fig5",
-        "c4grid", "baselines", "rules", "heat", "families", "family_rules",
+        "c4grid", "baselines", "rules", "heat", "families", "family_rules", "learners",
+        "family_learners",
     ]  # fmt: skip
     ids = [c.config_id for c in experiments["fig2"].configurations]
     assert ids == [

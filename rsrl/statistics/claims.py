@@ -32,7 +32,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from rsrl.model.config import PARAMETERS, ConfigError
+from rsrl.model.config import PARAMETER_DEFAULTS, PARAMETERS, ConfigError
 from rsrl.statistics import endpoints, inference, summaries
 
 REPRODUCED, CONTRADICTED, INCONCLUSIVE = (
@@ -529,7 +529,10 @@ def check(runs: pd.DataFrame, claim: ClaimSpec, boot: dict[str, Any]) -> list[_T
     subset = runs[runs["experiment"] == claim.experiment]
     if isinstance(claim, TrendClaim):
         for name, value in claim.where:
-            subset = subset[subset[name] == value]
+            if name in subset:
+                subset = subset[subset[name] == value]
+            elif value != PARAMETER_DEFAULTS[name]:  # a table from before `name`: its default
+                subset = subset.iloc[:0]
     if subset.empty:
         return []
     if isinstance(claim, TrendClaim):
