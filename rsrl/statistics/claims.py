@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from rsrl.model.config import PARAMETERS, ConfigError
+from rsrl.model.config import PARAMETER_DEFAULTS, PARAMETERS, ConfigError
 from rsrl.statistics import inference, summaries
 from rsrl.statistics.endpoints import COUNTS, ENDPOINTS, survival_times
 
@@ -851,7 +851,10 @@ def check(
     subset = runs[runs["experiment"] == claim.experiment]
     if isinstance(claim, TrendClaim):
         for name, value in claim.where:
-            subset = subset[subset[name] == value]
+            if name in subset:
+                subset = subset[subset[name] == value]
+            elif value != PARAMETER_DEFAULTS[name]:  # a table from before `name`: its default
+                subset = subset.iloc[:0]
     if subset.empty:
         return []
     if isinstance(claim, TrendClaim):
