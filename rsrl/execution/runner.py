@@ -318,7 +318,8 @@ def _write_experiment(
     configuration in memory at a time."""
     path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
-    kinds = results.derived_kinds(experiment)
+    # Runs without learning episodes have nothing to analyse (the reports refuse them).
+    kinds = results.derived_kinds(experiment) if settings.episodes > 0 else ()
     if not settings.force and _is_fresh(path, metadata["table_key"]):
         derived.refresh(path, kinds)
         return path, False
@@ -328,11 +329,13 @@ def _write_experiment(
         for c in experiment.configurations:
             chunk = _load_chunks(c, settings, cache, computed)
             table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
-            deriver.add(as_read(table))
+            if kinds:
+                deriver.add(as_read(table))
             yield table
 
     write_tables(tables(), path, metadata | provenance())
-    deriver.store(path, recorded_digest(path))
+    if kinds:
+        deriver.store(path, recorded_digest(path))
     return path, True
 
 
