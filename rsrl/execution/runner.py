@@ -318,10 +318,10 @@ def _write_experiment(
     configuration in memory at a time."""
     path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
-    kinds = results.derived_kinds(experiment)
+    # Runs without learning episodes have nothing to analyse (the reports refuse them).
+    kinds = results.derived_kinds(experiment) if settings.episodes > 0 else ()
     if not settings.force and _is_fresh(path, metadata["table_key"]):
-        if settings.episodes > 0:
-            derived.refresh(path, kinds)
+        derived.refresh(path, kinds)
         return path, False
     deriver = derived.Deriver(kinds)
 
@@ -329,11 +329,12 @@ def _write_experiment(
         for c in experiment.configurations:
             chunk = _load_chunks(c, settings, cache, computed)
             table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
-            deriver.add(as_read(table))
+            if kinds:
+                deriver.add(as_read(table))
             yield table
 
     write_tables(tables(), path, metadata | provenance())
-    if settings.episodes > 0:  # the analysis needs learning episodes; readers refuse such a table
+    if kinds:
         deriver.store(path, recorded_digest(path))
     return path, True
 
