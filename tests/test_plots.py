@@ -101,12 +101,12 @@ def summary_frame() -> pd.DataFrame:
 
 def test_convergence_points_and_censored_cap():
     ax = plots.plot_convergence(summary_frame(), label="alpha")
-    points = [line for line in ax.lines if line.get_marker() == "o"]
-    assert [list(p.get_ydata()) for p in points] == [[12.0], [601.0]]
+    points = [line for line in ax.lines if line.get_marker() in ("o", "^")]
+    assert [list(p.get_ydata()) for p in points] == [[12.0], [600.0]]
     assert [list(p.get_xdata()) for p in points] == [[0], [1]]
-    assert points[1].get_markerfacecolor() == "none"
+    assert points[1].get_markerfacecolor() == "none"  # censored: beyond the runs' end
     (cap,) = [line for line in ax.lines if line.get_linestyle() == ":"]
-    assert list(cap.get_ydata()) == [601.0, 601.0]
+    assert list(cap.get_ydata()) == [600.0, 600.0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.4", "0.6"]
 
 

@@ -71,6 +71,7 @@ def convergence_figure(
 
 
 _SETTLING_COLUMNS = {
+    "settled_fraction": "converged_fraction",
     "median_settling_episode": "median_convergence_episode",
     "settling_ci_low": "ci_low",
     "settling_ci_high": "ci_high",
@@ -81,8 +82,21 @@ def endpoint_summary(summary: pd.DataFrame, endpoint: str) -> pd.DataFrame:
     """`summary` with the `endpoint`'s median and CI in the columns the convergence plots read."""
     if endpoint == "near-optimal":
         return summary
-    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()))
+    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()), errors="ignore")
     return chosen.rename(columns=_SETTLING_COLUMNS)
+
+
+REACHED_COLUMNS = {"near-optimal": "converged_fraction", "settling": "settled_fraction"}
+"""The column of a `config_summary` holding the share of runs that reached each endpoint."""
+
+
+def mostly_censored(summary: pd.DataFrame, endpoint: str = "near-optimal") -> bool:
+    """Whether half or more of the runs of some configuration never reached `endpoint`.
+
+    Their median is then infinite and says little; the Kaplan–Meier curve is the picture to
+    show first.
+    """
+    return bool((summary[REACHED_COLUMNS[endpoint]] <= 0.5).any())
 
 
 def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.DataFrame:
@@ -202,10 +216,11 @@ def panel_names(frame: pd.DataFrame) -> str:
 
 
 def show(fig: Figure) -> None:
-    """Display `fig` now (so text after it follows it) and close it."""
+    """Display `fig` now (so text after it follows it) and close it; tick labels that would
+    overlap are turned or thinned first (`plots.tidy_ticks`)."""
     from IPython.display import display
 
-    display(fig)
+    display(plots.tidy_ticks(fig))
     plt.close(fig)
 
 

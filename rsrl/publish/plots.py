@@ -8,6 +8,8 @@ run.
 
 from __future__ import annotations
 
+import io
+import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import partial
 from pathlib import Path
@@ -19,9 +21,12 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.axes import Axes
+from matplotlib.axis import Axis
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
+from matplotlib.transforms import Bbox
 
 from rsrl.files import atomic_write
 from rsrl.publish import style
@@ -102,38 +107,82 @@ def plot_learning_curves(
 
 
 def plot_convergence(
-    summary: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
+    summary: pd.DataFrame,
+    *,
+    label: Label = "config_id",
+    reached: str = "converged_fraction",
+    ax: Axes | None = None,
 ) -> Axes:
-    """Median convergence episode per configuration with its CI as error bars.
+    """Median convergence episode per configuration with its 95 % CI, censoring drawn as such.
 
-    `summary` is a frame of `rsrl.statistics.summaries.config_summary`. An infinite median or bound
-    (half or more of the runs censored) is drawn at learning episodes + 1, marked by a dotted line
-    "not converged"; a censored median gets a hollow marker.
+    `summary` is a frame of `rsrl.statistics.summaries.config_summary`. The axis starts at 0
+    episodes and ends a little above the censoring limit, the runs' last learning episode
+    (dotted, its tick marked "(end)"). A median that is infinite (half or more of the runs
+    never converged) is a hollow triangle at the limit with an arrow upwards: it lies beyond
+    the runs. A CI whose upper end is infinite is drawn dashed up to the limit with the same
+    arrow: it is open. Beside each
+    point, how many runs reached the endpoint (the `reached` column as a share of ``runs``).
     """
     ax = _axes(ax)
     labels = _labels(summary, label)
     colours = sns.color_palette(PALETTE, len(labels))
-    cap = float(summary["learn_episodes"].max() + 1)
-    shown = summary[["median_convergence_episode", "ci_low", "ci_high"]].clip(upper=cap)
-    for k, (row, colour) in enumerate(zip(shown.itertuples(), colours, strict=True)):
-        median = row.median_convergence_episode
-        ax.errorbar(
-            [k],
-            [median],
-            yerr=[[median - row.ci_low], [row.ci_high - median]],
-            fmt="o",
-            color=colour,
-            markerfacecolor="none" if median == cap else colour,
-            capsize=4,
-        )
-    if np.isinf(summary[["median_convergence_episode", "ci_high"]].to_numpy()).any():
-        ax.axhline(cap, color="0.3", linestyle=":", linewidth=1, label="not converged")
-        ax.legend(fontsize="small")
+    limit = float(summary["learn_episodes"].max())
+    columns = ["median_convergence_episode", "ci_low", "ci_high"]
+    for k, (row, colour) in enumerate(zip(summary.itertuples(), colours, strict=True)):
+        median, low, high = (float(getattr(row, c)) for c in columns)
+        _censored_interval(ax, k, median, low, high, limit, colour)
+        if reached in summary:
+            ax.annotate(
+                _reached_text(getattr(row, reached), getattr(row, "runs", None)),
+                (k, min(median, limit)), xytext=(9, 0), textcoords="offset points",
+                va="center", fontsize="small", color="0.25",
+            )  # fmt: skip
+    _limit_axis(ax, limit)
+    ax.set_xlim(-0.5, len(labels) - 0.5)
     ax.set_xticks(range(len(labels)), list(labels.values()))
     if isinstance(label, str) and label != "config_id":
         ax.set_xlabel(label)
     ax.set_ylabel("convergence episode (median, 95% CI)")
     return ax
+
+
+def _limit_axis(ax: Axes, limit: float) -> None:
+    """A y axis from 0 to just above `limit`, the runs' end: a dotted line there and a tick
+    labelled ``600 (end)``; regular ticks too close under it are left out."""
+    ax.axhline(limit, color="0.3", linestyle=":", linewidth=1)
+    ticks = [t for t in MaxNLocator(nbins=6, integer=True).tick_values(0, limit) if t < limit * 0.9]
+    ax.set_yticks([*ticks, limit], [f"{t:g}" for t in ticks] + [f"{limit:g} (end)"])
+    ax.set_ylim(0, limit * CENSORED_HEADROOM)
+
+
+CENSORED_HEADROOM = 1.12
+"""The top of a convergence axis over the censoring limit: room for the arrows above it."""
+
+
+def _reached_text(fraction: float, runs: float | None) -> str:
+    """``96/100 reached`` (or ``96% reached`` when the number of runs is unknown)."""
+    if runs is None or not np.isfinite(runs):
+        return f"{fraction:.0%} reached"
+    return f"{round(fraction * runs):d}/{int(runs)} reached"
+
+
+def _censored_interval(
+    ax: Axes, x: float, median: float, low: float, high: float, limit: float, colour: object
+) -> None:
+    """A median with its CI at `x`; what lies beyond `limit` (infinite) is drawn as open."""
+    arrow = {"arrowstyle": "-|>", "color": colour, "linewidth": 1.0, "shrinkA": 0, "shrinkB": 0}
+    top = limit * (1 + (CENSORED_HEADROOM - 1) * 0.8)
+    if np.isfinite(low):
+        ax.plot([x, x], [low, min(high, limit)], color=colour, linewidth=1.2,
+                linestyle="-" if np.isfinite(high) else "--")  # fmt: skip
+        ends = [low, high] if np.isfinite(high) else [low]
+        ax.plot([x] * len(ends), ends, "_", color=colour, markersize=9, markeredgewidth=1.2)
+    if not (np.isfinite(high) and np.isfinite(median)):
+        ax.annotate("", xy=(x, top), xytext=(x, limit), arrowprops=arrow)
+    if np.isfinite(median):
+        ax.plot([x], [median], "o", color=colour)
+    else:
+        ax.plot([x], [limit], "^", color=colour, markerfacecolor="none", markersize=7)
 
 
 def plot_survival(
@@ -306,6 +355,95 @@ def plot_heatmap(
     return ax
 
 
+def tick_label_overlaps(fig: Figure) -> list[tuple[str, str, str]]:
+    """Tick labels of one axis whose drawn text extents overlap, as (axes title, first, second).
+
+    The figure is drawn first, so the extents are those of the text as rendered (font, size,
+    rotation, layout). Labels of ticks outside an axis's view are not drawn and not counted.
+    """
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    found = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in _drawn_labels(axis)]
+            for (first, a), (second, b) in itertools.combinations(boxes, 2):
+                if _intersect(a, b):
+                    found.append((ax.get_title(), first, second))
+    return found
+
+
+def _drawn_labels(axis: Axis) -> list[Text]:
+    """The tick labels `axis` draws: visible, non-empty, at a tick inside the view."""
+    low, high = sorted(axis.get_view_interval())
+    slack = (high - low) * 1e-9
+    return [
+        tick.label1
+        for tick in axis.get_major_ticks()
+        if tick.label1.get_visible() and tick.label1.get_text()
+        and low - slack <= tick.get_loc() <= high + slack
+    ]  # fmt: skip
+
+
+def _intersect(a: Bbox, b: Bbox, slack: float = 0.5) -> bool:
+    """Whether two boxes (in pixels) share more than `slack` pixels each way."""
+    return min(a.x1, b.x1) - max(a.x0, b.x0) > slack and min(a.y1, b.y1) - max(a.y0, b.y0) > slack
+
+
+def _label_boxes(fig: Figure, axes: Sequence[Axis], dpi: float | None) -> dict[Axis, list[Bbox]]:
+    """The drawn extents of each axis's tick labels, in tick order, once `fig` is drawn (at
+    `dpi` into a discarded PNG when given: drawn at the dpi it is saved at, a figure saved
+    twice gives the same bytes)."""
+    if dpi is None:
+        fig.canvas.draw()
+    else:
+        fig.savefig(io.BytesIO(), format="png", dpi=dpi)
+    renderer = fig.canvas.get_renderer()
+    return {axis: [t.get_window_extent(renderer) for t in _drawn_labels(axis)] for axis in axes}
+
+
+def _spacing(boxes: Sequence[Bbox]) -> int:
+    """The least k such that every k-th label is clear of the next kept one (1: all clear)."""
+    for step in range(1, len(boxes) + 1):
+        if not any(_intersect(boxes[i], boxes[i + step]) for i in range(len(boxes) - step)):
+            return step
+    return len(boxes)
+
+
+def tidy_ticks(fig: Figure, dpi: float | None = None) -> Figure:
+    """Make tick labels that overlap readable and return `fig`: x labels are turned 40°, then,
+    like y labels, thinned to every k-th (from the first) so that no two kept ones overlap.
+
+    The figure is drawn once to measure its text (twice when labels were turned), at `dpi`
+    when given (that of the files it is saved to); axes whose labels are clear of each other
+    are left as they are.
+    """
+    axes = [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)]
+    boxes = _label_boxes(fig, axes, dpi)
+    turned = [axis for axis in axes if axis.axis_name == "x" and _spacing(boxes[axis]) > 1]
+    for axis in turned:
+        _turn(axis)
+    if turned:
+        boxes = _label_boxes(fig, axes, dpi)
+    for axis, drawn in boxes.items():
+        step = _spacing(drawn)
+        if step > 1:
+            labels = _drawn_labels(axis)
+            axis.set_ticks(
+                [text.get_position()[axis.axis_name == "y"] for text in labels],
+                [text.get_text() if i % step == 0 else "" for i, text in enumerate(labels)],
+            )
+            if axis in turned:
+                _turn(axis)
+    return fig
+
+
+def _turn(axis: Axis) -> None:
+    """Turn `axis`'s tick labels 40°, anchored at their right end under the tick."""
+    for text in axis.get_majorticklabels():
+        text.set(rotation=40, horizontalalignment="right", rotation_mode="anchor")
+
+
 def save_figure(
     fig: Figure,
     directory: Path | str,
@@ -318,7 +456,8 @@ def save_figure(
 
     Saved in the journal style's settings (`rsrl.publish.style`: TrueType fonts in PDF, text as text
     in SVG). With `width` (``"column"``, ``"page"`` or inches) the figure is resized to it, aspect
-    kept, and the page is exactly that wide; without, the page is cropped to what is drawn. `source`
+    kept, and the page is exactly that wide; without, the page is cropped to what is drawn. Tick
+    labels that would overlap at that size are turned or thinned (`tidy_ticks`). `source`
     (the data the figure shows) goes into each file's metadata. Output is deterministic (no dates, a
     fixed SVG id salt) and each file is written atomically with mode 0644, so an interrupted save
     never leaves a partial figure.
@@ -328,6 +467,7 @@ def save_figure(
         fig.set_size_inches(style.figure_size(width, height / inches))
         if fig.get_layout_engine() is None:
             fig.set_layout_engine("constrained")
+    tidy_ticks(fig, dpi=PNG_DPI)
     paths = []
     with mpl.rc_context(dict(style.SAVE_RC)):
         for fmt in FIGURE_FORMATS:
