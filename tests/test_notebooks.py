@@ -4,6 +4,7 @@ sweep on a map of their own gets a report whose panels and legends come from its
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import subprocess
@@ -123,16 +124,24 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
 
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
     index = (rendered / "index.html").read_text()
-    assert index.index("<h2>Claims</h2>") < index.index("<h2>Reports</h2>")
+    assert index.index('<h2 id="claims">Claims</h2>') < index.index("<h2>Reports</h2>")
     for name in RENDERED:
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
-    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # shown as shares
-    assert "On map families: share of maps by verdict" in index
-    shown = sum(index.count(f"<td class='{v}'>") for v in rows["verdict"].unique())
-    summary_cells = rows.groupby(["claim", "map"]).size().sum()
-    assert shown >= len(rows) + summary_cells - 1  # every row, and the summary's cells
+    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # drawn as strips
+    assert "On map families, map by map" in index
+    linked = {"fig2": "fig2_learning_rate", **dict.fromkeys(
+        ("c4grid", "baselines", "rules"), "beyond")}  # fmt: skip
+    for row in rows.drop_duplicates(["claim", "map"]).itertuples():
+        name = f"{html.escape(row.claim)} · {html.escape(row.map)}"
+        if row.experiment in linked:
+            target = f"{linked[row.experiment]}.html#evidence-{row.experiment}"
+            assert f"<a href='{target}'>{name}</a>" in index
+        else:  # its sweep page is not rendered here
+            assert f"<th class='claim' scope='row'>{name}<span" in index
+    for page, anchor in set(re.findall(r"href='([^'#]+)#(evidence-[^']+)'", index)):
+        assert f'id="{anchor}"' in (rendered / page).read_text(), (page, anchor)
 
 
 def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path):

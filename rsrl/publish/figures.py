@@ -7,8 +7,10 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 
 from __future__ import annotations
 
+import html
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import pandas as pd
@@ -20,6 +22,9 @@ from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots, style
 from rsrl.statistics import claims, inference, summaries
+
+if TYPE_CHECKING:
+    from IPython.display import HTML
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -213,6 +218,19 @@ def panel_names(frame: pd.DataFrame) -> str:
     letters = plots.panel_letters()
     listed = ", ".join(f"({next(letters)}) {name}" for name in names)
     return f"Panel{'s' if len(names) > 1 else ''} {listed}"
+
+
+EVIDENCE_ANCHOR = "evidence-{experiment}"
+"""The id of the place on a page where an experiment's claims are decided; the index links
+each claim row there (`rsrl.publish.pages`)."""
+
+
+def evidence_anchor(experiment: str) -> HTML:
+    """An empty anchor with the id `EVIDENCE_ANCHOR` of `experiment`, for the index to link."""
+    from IPython.display import HTML
+
+    anchor = html.escape(EVIDENCE_ANCHOR.format(experiment=experiment), quote=True)
+    return HTML(f'<a id="{anchor}"></a>')
 
 
 def show(fig: Figure) -> None:

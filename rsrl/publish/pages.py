@@ -412,38 +412,55 @@ def write_index(
     study: Study,
     data_files: Sequence[Path],
     families: Mapping[str, str] | None = None,
+    registry: Mapping[str, Experiment] | None = None,
 ) -> Path:
-    """`reports/index.html`: the study's title and introduction, the verdicts by endpoint and
-    count, every claim row, the verdicts' sensitivity to the convergence tolerance, then a link
-    to every page rendered (the study's in its order, then the others).
+    """`reports/index.html`: the study's title and introduction, then its verdicts drawn.
 
-    Claims tested map by map on a family of maps (`families`: map name -> family) are shown
-    as the share of maps with each verdict; their rows are in claims.csv.
+    First the verdict matrix: a row per claim and map (its statement beside it, linked to the
+    page section that shows its evidence), a column per endpoint and count, each cell coloured
+    and named by its verdict, the effect and its horizon on hover. Claims tested map by map on
+    a family of maps (`families`: map name -> family) get a strip per claim and family, a mark
+    per map, sorted by verdict. Then a link to every page rendered (the study's in its order,
+    then the others), and, folded, the verdicts' sensitivity to the convergence tolerance
+    drawn the same way and every claim row as a table. The full tables are under `tables/`
+    (`claims.csv`, `claims_sensitivity.csv`, and `FAMILY_SHARES`, written here). `registry`
+    (default: the study's) gives the claims' statements and the experiments' titles.
     """
     families = dict(families or {})
+    registry = study.registry() if registry is None else registry
+    texts = claims.claim_texts(c for e in registry.values() for c in e.claims)
     all_rows = pd.read_csv(tables / "claims.csv")
     on_family = all_rows["map"].isin(list(families))
-    rows = all_rows[~on_family]
-    shares = (
-        comparisons.verdict_shares(all_rows[on_family], families.get) if on_family.any() else None
+    rows, per_map = all_rows[~on_family], all_rows[on_family]
+    columns = _matrix_columns(all_rows)
+    words = _Words(
+        texts,
+        {n: e.title for n, e in registry.items()},
+        _evidence_links(reports, list(study.pages)),
     )
     sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
+    strips = ""
+    if not per_map.empty:
+        shares = comparisons.verdict_shares(per_map, families.get, texts)
+        atomic_write(tables / FAMILY_SHARES, lambda t: t.write_text(shares.to_csv(index=False)))
+        strips = FAMILY_TEMPLATE.format(
+            matrix=_family_matrix(per_map, families, columns, words),
+            table=_verdict_html(shares),
+            shares=FAMILY_SHARES,
+        )
     page = INDEX_TEMPLATE.format(
         title=html.escape(study.title),
         introduction=study.introduction,
-        summary=_verdict_html(claims.verdict_summary(rows))
-        + (
-            ""
-            if shares is None
-            else "<h3>On map families: share of maps by verdict</h3>"
-            + shares.to_html(index=False, border=0, float_format=lambda v: f"{v:.2f}")
-        ),
+        legend=_legend(),
+        matrix=_matrix(rows, columns, words),
+        families=strips,
         rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
         links="\n".join(
-            f"<li><a href='{name}.html'>{html.escape(title)}</a></li>"
+            f"<li><a href='{html.escape(name)}.html'>{html.escape(title)}</a></li>"
             for name, title in rendered_pages(reports, list(study.pages))
         ),
-        sensitivity=_verdict_html(sensitivity),
+        sensitivity=_sensitivity_matrix(sensitivity, columns, words),
+        tolerances=", ".join(c.removeprefix("tolerance ") for c in _tolerances(sensitivity)),
         footer=provenance_footer(data_files),
         alpha=claims.ALPHA,
         window=endpoints.WINDOW,
@@ -453,11 +470,213 @@ def write_index(
     return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
 
 
+FAMILY_SHARES = "family_verdict_shares.csv"
+"""The share of maps by verdict per family claim, written beside the claim tables."""
 INDEX_COLUMNS = (
     "claim", "map", "endpoint", "count", "verdict", "test", "p_supports_holm", "p_opposes_holm",
     "wins", "losses", "undecidable", "effect", "criterion", "evidence",
 )  # fmt: skip
 """The columns of the claim rows shown on the index (claims.csv has the raw p-values too)."""
+EVIDENCE = re.compile(r"""id=["']evidence-([^"']+)["']""")
+"""The anchor a page puts where it shows an experiment's claims decided (``evidence-NAME``)."""
+
+Column = tuple[str, str]
+"""A column of the verdict matrix: (endpoint, count)."""
+
+
+@dataclass(frozen=True)
+class _Words:
+    """What the matrices say beside the verdicts: each claim's statement, each experiment's
+    title, and the link to the page section with each experiment's evidence."""
+
+    texts: Mapping[str, str]
+    titles: Mapping[str, str]
+    links: Mapping[str, str]
+
+
+def _evidence_links(reports: Path, order: Sequence[str]) -> dict[str, str]:
+    """Experiment -> ``page.html#evidence-NAME``: the first rendered page (in `order`, then the
+    others) that holds the anchor where that experiment's claims are shown."""
+    links: dict[str, str] = {}
+    for name, _ in rendered_pages(reports, order):
+        text = (reports / f"{name}.html").read_text(encoding="utf-8", errors="replace")
+        for anchor in EVIDENCE.findall(text):
+            links.setdefault(html.unescape(anchor), f"{name}.html#evidence-{anchor}")
+    return links
+
+
+def _matrix_columns(rows: pd.DataFrame) -> list[Column]:
+    """The (endpoint, count) pairs of `rows`, grouped by endpoint in order of appearance, the
+    three counts of a time first within each."""
+    pairs = list(dict.fromkeys(zip(rows["endpoint"], rows["count"], strict=True)))
+    order = list(dict.fromkeys(endpoint for endpoint, _ in pairs))
+    rank = {count: k for k, count in enumerate(claims.COUNTS)}
+    return sorted(
+        pairs, key=lambda p: (order.index(p[0]), rank.get(p[1], len(rank)), pairs.index(p))
+    )
+
+
+COUNT_HEADERS = {"runs": "runs that reach it"}
+"""Matrix headers for the counts whose name in the claim rows is terse."""
+
+
+def _legend() -> str:
+    """The three verdicts as coloured marks with their meaning."""
+    meaning = {
+        claims.REPRODUCED: "the test supports the claim",
+        claims.CONTRADICTED: "it supports the opposite",
+        claims.INCONCLUSIVE: "neither",
+    }
+    return (
+        "<p class='legend'>"
+        + " ".join(f"<span class='mark {v}'></span> <b>{v}</b>: {m}" for v, m in meaning.items())
+        + "</p>"
+    )
+
+
+def _header(columns: Sequence[Column], first: str) -> str:
+    """Two header rows: the endpoints over their counts."""
+    groups = [
+        (e, sum(1 for c in columns if c[0] == e)) for e in dict.fromkeys(c[0] for c in columns)
+    ]
+    top = "".join(f"<th colspan='{n}' class='endpoint'>{html.escape(e)}</th>" for e, n in groups)
+    below = "".join(
+        f"<th class='count'>{html.escape(COUNT_HEADERS.get(c, c))}</th>" for _, c in columns
+    )
+    return (
+        f"<thead><tr><th rowspan='2' class='claim'>{first}</th>{top}</tr><tr>{below}</tr></thead>"
+    )
+
+
+def _row_head(claim: str, where: str, experiment: str, words: _Words) -> str:
+    """The first cell of a matrix row: claim and map, linked to its evidence, and the claim's
+    statement."""
+    name = f"{html.escape(claim)} · {html.escape(where)}"
+    link = words.links.get(experiment)
+    named = f"<a href='{html.escape(link)}'>{name}</a>" if link else name
+    text = words.texts.get(claim, "")
+    statement = (
+        f"<span class='statement'>{html.escape(text)}</span>" if text and text != claim else ""
+    )
+    return f"<th class='claim' scope='row'>{named}{statement}</th>"
+
+
+def _group_row(experiment: str, words: _Words, width: int) -> str:
+    """A row naming the experiment whose claims follow."""
+    title = words.titles.get(experiment, experiment)
+    return f"<tr class='group'><th colspan='{width}'>{html.escape(title)}</th></tr>"
+
+
+def _cell_title(row: Mapping[str, Any]) -> str:
+    """What a cell says on hover: verdict, effect with its horizon, and the paired outcomes."""
+    parts = [f"{row['verdict']}: {row.get('effect', '')}"]
+    if pd.notna(row.get("horizon", float("nan"))):
+        parts.append(f"horizon {row['horizon']:g}")
+    if isinstance(row.get("evidence"), str):
+        parts.append(row["evidence"])
+    return html.escape("; ".join(str(p) for p in parts if p), quote=True)
+
+
+def _matrix(rows: pd.DataFrame, columns: Sequence[Column], words: _Words) -> str:
+    """The verdict matrix of claim rows on named maps (one row per claim and map)."""
+    body, experiment = [], None
+    for (claim, map_name), group in rows.groupby(["claim", "map"], sort=False):
+        if group["experiment"].iloc[0] != experiment:
+            experiment = group["experiment"].iloc[0]
+            body.append(_group_row(experiment, words, len(columns) + 1))
+        cells = {(r["endpoint"], r["count"]): r for r in group.to_dict("records")}
+        tds = []
+        for column in columns:
+            row = cells.get(column)
+            if row is None:
+                tds.append("<td class='none'></td>")
+                continue
+            descriptive = " descriptive" if bool(row.get("descriptive", False)) else ""
+            tds.append(
+                f"<td class='{row['verdict']}{descriptive}' title='{_cell_title(row)}'>"
+                f"{row['verdict']}</td>"
+            )
+        body.append(f"<tr>{_row_head(claim, map_name, experiment, words)}{''.join(tds)}</tr>")
+    return (
+        f"<table class='matrix'>{_header(columns, 'claim · map')}<tbody>{''.join(body)}"
+        "</tbody></table>"
+    )
+
+
+_ORDER = {claims.REPRODUCED: 0, claims.INCONCLUSIVE: 1, claims.CONTRADICTED: 2}
+
+
+def _family_matrix(
+    rows: pd.DataFrame, families: Mapping[str, str], columns: Sequence[Column], words: _Words
+) -> str:
+    """A strip per claim and family in each matrix column: a mark per map, sorted by verdict,
+    the counts of each verdict under it."""
+    frame = rows.assign(family=rows["map"].map(families))
+    used = [c for c in columns if c in set(zip(frame["endpoint"], frame["count"], strict=True))]
+    body, experiment = [], None
+    for (claim, family), group in frame.groupby(["claim", "family"], sort=False):
+        if group["experiment"].iloc[0] != experiment:
+            experiment = group["experiment"].iloc[0]
+            body.append(_group_row(experiment, words, len(used) + 1))
+        tds = []
+        for endpoint, count in used:
+            chosen = group[(group["endpoint"] == endpoint) & (group["count"] == count)]
+            chosen = chosen.sort_values("verdict", key=lambda v: v.map(_ORDER), kind="stable")
+            marks = "".join(
+                f"<span class='{r['verdict']}' title='{html.escape(r['map'])}: {_cell_title(r)}'>"
+                "</span>"
+                for r in chosen.to_dict("records")
+            )
+            tally = chosen["verdict"].value_counts()
+            counts = " · ".join(
+                f"<span class='n {v}'>{tally[v]}</span>" for v in _ORDER if v in tally
+            )
+            tds.append(
+                f"<td><div class='strip'>{marks}</div><div class='tally'>{counts}</div></td>"
+            )
+        where = f"{family} ({group['map'].nunique()} maps)"
+        body.append(f"<tr>{_row_head(claim, where, experiment, words)}{''.join(tds)}</tr>")
+    return (
+        f"<table class='matrix families'>{_header(used, 'claim · family')}<tbody>"
+        f"{''.join(body)}</tbody></table>"
+    )
+
+
+def _tolerances(sensitivity: pd.DataFrame) -> list[str]:
+    return [c for c in sensitivity.columns if str(c).startswith("tolerance")]
+
+
+def _sensitivity_matrix(sensitivity: pd.DataFrame, columns: Sequence[Column], words: _Words) -> str:
+    """The verdict matrix again, each cell a mark per convergence tolerance (in order)."""
+    tolerances = _tolerances(sensitivity)
+    used = [
+        c
+        for c in columns
+        if c in set(zip(sensitivity["endpoint"], sensitivity["count"], strict=True))
+    ]
+    body, experiment = [], None
+    for (claim, map_name), group in sensitivity.groupby(["claim", "map"], sort=False):
+        if group["experiment"].iloc[0] != experiment:
+            experiment = group["experiment"].iloc[0]
+            body.append(_group_row(experiment, words, len(used) + 1))
+        cells = {(r["endpoint"], r["count"]): r for r in group.to_dict("records")}
+        tds = []
+        for column in used:
+            row = cells.get(column)
+            marks = (
+                ""
+                if row is None
+                else "".join(
+                    f"<span class='{row[t]}' title='{html.escape(t)}: {row[t]}'></span>"
+                    for t in tolerances
+                )
+            )
+            tds.append(f"<td><div class='strip tolerances'>{marks}</div></td>")
+        body.append(f"<tr>{_row_head(claim, map_name, experiment, words)}{''.join(tds)}</tr>")
+    return (
+        f"<table class='matrix'>{_header(used, 'claim · map')}<tbody>{''.join(body)}"
+        "</tbody></table>"
+    )
 
 
 def _verdict_html(frame: pd.DataFrame) -> str:
@@ -471,15 +690,47 @@ def _verdict_html(frame: pd.DataFrame) -> str:
     return text
 
 
+FAMILY_TEMPLATE = """<h3>On map families, map by map</h3>
+<p>Each claim tested on every map of a family: a mark per map, sorted by verdict (hover for the
+map, its effect and paired outcomes), and the number of maps with each verdict under it.</p>
+{matrix}
+<details><summary>the share of maps by verdict, as a table (also
+<code>tables/{shares}</code>)</summary>
+{table}
+</details>
+"""
+
 INDEX_TEMPLATE = """<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1"><title>{title}</title>
 <style>
-body {{ font-family: system-ui, sans-serif; max-width: 90rem; margin: 2rem auto; padding: 0 1rem; }}
-table {{ border-collapse: collapse; font-size: small; }} td, th {{ border: 1px solid #ccc;
-padding: .2rem .4rem; vertical-align: top; text-align: left; }}
-td.reproduced {{ color: #0072b2; font-weight: bold; }}
-td.contradicted {{ color: #d55e00; font-weight: bold; }}
-td.inconclusive {{ color: #555; font-style: italic; }}
+body {{ font-family: system-ui, sans-serif; max-width: 80rem; margin: 2rem auto; padding: 0 1rem;
+  line-height: 1.4; }}
+table {{ border-collapse: collapse; font-size: small; }}
+td, th {{ border: 1px solid #ccc; padding: .2rem .4rem; vertical-align: top; text-align: left; }}
+.reproduced {{ background: #0072b2; color: white; }}
+.contradicted {{ background: #d55e00; color: white; }}
+.inconclusive {{ background: #e4e4e4; color: #333; }}
+td.descriptive {{ opacity: .6; font-style: italic; }}
+table.matrix {{ width: 100%; table-layout: fixed; }}
+table.matrix th.claim {{ width: 26%; font-weight: normal; }}
+table.matrix th.claim a {{ font-weight: bold; }}
+table.matrix th.endpoint {{ text-align: center; }}
+table.matrix th.count {{ font-weight: normal; font-size: x-small; }}
+table.matrix td {{ text-align: center; vertical-align: middle; font-size: x-small;
+  overflow-wrap: anywhere; }}
+table.matrix td.none {{ background: white; }}
+table.matrix tr.group th {{ background: #f4f4f4; font-weight: bold; }}
+.statement {{ display: block; color: #444; font-size: x-small; }}
+.strip {{ display: flex; height: 1.1rem; }}
+.strip span {{ flex: 1 1 0; min-width: 1px; }}
+.strip.tolerances span {{ margin: 0 1px; }}
+.tally {{ font-size: x-small; }}
+.tally .n {{ background: none; color: #333; }}
+.tally .n.reproduced {{ color: #0072b2; }} .tally .n.contradicted {{ color: #d55e00; }}
+.legend .mark {{ display: inline-block; width: .9rem; height: .9rem; vertical-align: middle; }}
+details {{ margin: 1rem 0; }} summary {{ cursor: pointer; }}
+details > table {{ display: block; overflow-x: auto; max-width: 100%; }}
 </style></head><body>
 <h1>{title}</h1>
 <p>{introduction} Each claim is tested per map, under two endpoints (<i>near-optimal</i>:
@@ -491,20 +742,27 @@ including the shallow trials). A verdict is <b>reproduced</b> when the test supp
 familywise error rate of {alpha} within each experiment (Holm over that experiment's rows).
 The tests and definitions are in the repository's <code>docs/statistics.md</code>; the numbers
 are in <code>tables/claims.csv</code>.</p>
-<h2>Claims</h2>
-{summary}
+<h2 id="claims">Claims</h2>
+{legend}
+<p>A row per claim and map, linked to the page section with its evidence; hover over a cell for
+the effect, its horizon and the paired outcomes.</p>
+{matrix}
+{families}
 <h2>Reports</h2>
 <ul>
 {links}
 </ul>
+<h2>Sensitivity of the verdicts to the convergence tolerance</h2>
+<details><summary>the same tests when a window's episodes must reach the goal within
+⌈tolerance·L*⌉ steps (⌈tolerance·P⌉ for settling): a mark per tolerance ({tolerances}); the
+verdicts above use {tolerance}</summary>
+{sensitivity}
+<p>As a table: <code>tables/claims_sensitivity.csv</code>.</p>
+</details>
 <h2>Every claim row</h2>
 <details><summary>tests, corrected p-values, paired outcomes, effects</summary>
 {rows}
 </details>
-<h2>Sensitivity of the verdicts to the convergence tolerance</h2>
-<p>The same tests when a window's episodes must reach the goal within ⌈tolerance·L*⌉ steps
-(⌈tolerance·P⌉ for settling), for several tolerances; the verdicts above use 1.1.</p>
-{sensitivity}
 {footer}
 </body></html>
 """
