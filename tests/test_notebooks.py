@@ -86,7 +86,8 @@ def test_each_report_renders_with_figures_and_without_code(rendered: Path, name:
 
 def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig2 = (rendered / "fig2_learning_rate.html").read_text()
-    assert "converged_fraction" in fig2 and "settled_fraction" in fig2
+    assert "near-optimal: share of runs that reach it" in fig2  # headers in words
+    assert "settling: share of runs that reach it" in fig2 and "converged_fraction" not in fig2
     assert "C2 on map_a, near-optimal, learning episodes: " in fig2
     assert "C2 on map_b, settling, steps incl. shallow trials: " in fig2
     assert "Kaplan–Meier" in fig2

@@ -445,7 +445,7 @@ def write_index(
         atomic_write(tables / FAMILY_SHARES, lambda t: t.write_text(shares.to_csv(index=False)))
         strips = FAMILY_TEMPLATE.format(
             matrix=_family_matrix(per_map, families, columns, words),
-            table=_verdict_html(shares),
+            table=_reading_html(shares),
             shares=FAMILY_SHARES,
         )
     page = INDEX_TEMPLATE.format(
@@ -454,7 +454,7 @@ def write_index(
         legend=_legend(),
         matrix=_matrix(rows, columns, words),
         families=strips,
-        rows=_verdict_html(rows[list(INDEX_COLUMNS)]),
+        rows=_reading_html(rows[list(INDEX_COLUMNS)]),
         links="\n".join(
             f"<li><a href='{html.escape(name)}.html'>{html.escape(title)}</a></li>"
             for name, title in rendered_pages(reports, list(study.pages))
@@ -679,15 +679,12 @@ def _sensitivity_matrix(sensitivity: pd.DataFrame, columns: Sequence[Column], wo
     )
 
 
-def _verdict_html(frame: pd.DataFrame) -> str:
-    """`frame` as an HTML table whose verdict cells are coloured by verdict."""
-    if isinstance(frame.columns, pd.MultiIndex):
-        frame = frame.copy()
-        frame.columns = [" / ".join(c for c in column if c) for column in frame.columns]
-    text = frame.to_html(index=False, border=0, na_rep="", float_format=lambda v: f"{v:.3g}")
-    for verdict in (claims.REPRODUCED, claims.CONTRADICTED, claims.INCONCLUSIVE):
-        text = text.replace(f"<td>{verdict}</td>", f"<td class='{verdict}'>{verdict}</td>")
-    return text
+def _reading_html(frame: pd.DataFrame) -> str:
+    """`frame` as a whole table for reading (`rsrl.publish.figures.table_view`): headers in
+    words, numbers rounded to what they mean, verdicts in their colours."""
+    from rsrl.publish import figures  # matplotlib loads only when an index is written
+
+    return figures.table_view(frame, drop=(), shown=len(frame))._repr_html_()
 
 
 FAMILY_TEMPLATE = """<h3>On map families, map by map</h3>
