@@ -88,8 +88,9 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig2 = (rendered / "fig2_learning_rate.html").read_text()
     assert "near-optimal: share of runs that reach it" in fig2  # headers in words
     assert "settling: share of runs that reach it" in fig2 and "converged_fraction" not in fig2
-    assert "C2 on map_a, near-optimal, learning episodes: " in fig2
-    assert "C2 on map_b, settling, steps incl. shallow trials: " in fig2
+    assert "<strong>C2 · map_a</strong>" in fig2 and "<strong>C2 · map_b</strong>" in fig2
+    assert fig2.count("<strong>C2 · map_a</strong>") == 1  # one sentence per claim and map
+    assert 'id="evidence-fig2"' in fig2
     assert "Kaplan–Meier" in fig2
     table1 = (rendered / "table1.html").read_text()
     assert "R_rule-step" in table1 and "median convergence episode" in table1
@@ -286,7 +287,7 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
         assert "Ep_rule" in heatmap and "(b) maze" in heatmap
         assert "over alpha × ep_rule" in page
     else:
-        assert "G1 on maze, settling, learning episodes:" in page
+        assert "<strong>G1 · maze</strong> (a larger γ converges faster), in learning" in page
         assert "Discount factor on a maze" in page
 
 

@@ -221,6 +221,99 @@ def panel_names(frame: pd.DataFrame) -> str:
     return f"Panel{'s' if len(names) > 1 else ''} {listed}"
 
 
+def claim_sentences(
+    rows: pd.DataFrame,
+    texts: Mapping[str, str],
+    families: Mapping[str, str] | None = None,
+) -> list[str]:
+    """One sentence per claim and map of decided claim rows: what held, under which endpoint,
+    with the number that says it.
+
+    The sentence reads the rows of the paper's count (learning episodes, else the first count
+    a claim has); where another count gives another verdict, a clause says so. Rows on the
+    maps of a family (`families`: map name -> family) make one sentence per claim and family:
+    on how many of its maps each verdict held. The tables keep the details.
+    """
+    families = dict(families or {})
+    named = rows[~rows["map"].isin(list(families))]
+    sentences = [
+        _claim_sentence(claim, where, group, texts)
+        for (claim, where), group in named.groupby(["claim", "map"], sort=False)
+    ]
+    on_family = rows[rows["map"].isin(list(families))]
+    on_family = on_family.assign(family=on_family["map"].map(families))
+    for (claim, family), group in on_family.groupby(["claim", "family"], sort=False):
+        base = _base_rows(group)
+        parts = []
+        for endpoint, chosen in base.groupby("endpoint", sort=False):
+            tally = chosen["verdict"].value_counts()
+            held = ", ".join(f"{v} on {tally[v]}" for v in _VERDICT_STYLE if v in tally)
+            parts.append(f"{held} of {len(chosen)} maps under {endpoint}")
+        sentences.append(
+            f"**{claim} · {family}** ({texts.get(claim, claim)}){_in(base)}: "
+            + "; ".join(parts)
+            + "."
+        )
+    return sentences
+
+
+def _base_rows(group: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a claim's first count: learning episodes when it has them."""
+    counts = list(dict.fromkeys(group["count"]))
+    base = claims.COUNTS[0] if claims.COUNTS[0] in counts else counts[0]
+    return group[group["count"] == base]
+
+
+def _claim_sentence(claim: str, where: str, group: pd.DataFrame, texts: Mapping[str, str]) -> str:
+    base = _base_rows(group)
+    held: dict[str, dict[str, list[str]]] = {}  # verdict -> the number -> endpoints
+    for row in base.to_dict("records"):
+        held.setdefault(row["verdict"], {}).setdefault(_the_number(row), []).append(row["endpoint"])
+    said = "; ".join(
+        f"{verdict} {_under(places)} ({number})"
+        for verdict, numbers in held.items()
+        for number, places in numbers.items()
+    )
+    otherwise: dict[tuple[str, str], list[str]] = {}  # (count, verdict) -> endpoints
+    for row in group[group["count"] != base["count"].iloc[0]].to_dict("records"):
+        same = base.loc[base["endpoint"] == row["endpoint"], "verdict"]
+        if len(same) and row["verdict"] != same.iloc[0]:
+            otherwise.setdefault((row["count"], row["verdict"]), []).append(row["endpoint"])
+    tail = "".join(
+        f"; in {count}, {verdict} {_under(places)}"
+        for (count, verdict), places in otherwise.items()
+    )
+    return f"**{claim} · {where}** ({texts.get(claim, claim)}){_in(base)}: {said}{tail}."
+
+
+def _under(endpoints: Sequence[str]) -> str:
+    """``under near-optimal and settling``; a measure that is no time, ``on mean-return``."""
+    timed = all(e in claims.ENDPOINTS for e in endpoints)
+    return f"{'under' if timed else 'on'} {' and '.join(endpoints)}"
+
+
+def _in(base: pd.DataFrame) -> str:
+    """``, in learning episodes``: the count a sentence reads (none for a per-run measure)."""
+    count = base["count"].iloc[0]
+    return f", in {count}" if count in claims.COUNTS else ""
+
+
+def _the_number(row: Mapping[str, object]) -> str:
+    """The number that says a row's verdict: paired wins or losses, medians, or the effect."""
+    wins, losses, open_ = (row.get(k) for k in ("wins", "losses", "undecidable"))
+    if pd.notna(wins) and pd.notna(losses):
+        pairs = int(wins) + int(losses) + (int(open_) if pd.notna(open_) else 0)
+        if row["verdict"] == claims.CONTRADICTED:
+            return f"lost {int(losses)} of {pairs} pairs"
+        if row["verdict"] == claims.REPRODUCED:
+            return f"won {int(wins)} of {pairs} pairs"
+        return f"won {int(wins)}, lost {int(losses)} of {pairs} pairs"
+    evidence = str(row.get("evidence", ""))
+    if evidence.startswith("median by value"):
+        return f"median {row['count']} by value: {evidence.split('): ', 1)[-1]}"
+    return str(row.get("effect", ""))
+
+
 EVIDENCE_ANCHOR = "evidence-{experiment}"
 """The id of the place on a page where an experiment's claims are decided; the index links
 each claim row there (`rsrl.publish.pages`)."""
@@ -314,6 +407,8 @@ class ReadingTable:
     rows: tuple[tuple[str, ...], ...]
     kinds: tuple[str, ...]
     shown: int = SHOWN_ROWS
+    summary: str = ""
+    """What the fold's handle says (default: "all N rows")."""
 
     def _repr_html_(self) -> str:
         head = "".join(f"<th>{html.escape(h)}</th>" for h in self.headers)
@@ -330,7 +425,8 @@ class ReadingTable:
             return f"<div class='rsrl-table'>{_TABLE_STYLE}{table(self.rows)}</div>"
         return (
             f"<div class='rsrl-table'>{_TABLE_STYLE}{table(self.rows[: self.shown])}"
-            f"<details><summary>all {len(self.rows)} rows</summary>{table(self.rows)}</details>"
+            f"<details><summary>{html.escape(self.summary or f'all {len(self.rows)} rows')}"
+            f"</summary>{table(self.rows)}</details>"
             "</div>"
         )
 
@@ -399,6 +495,7 @@ def table_view(
     table: pd.DataFrame,
     drop: Sequence[str] = ("experiment", "config_id"),
     shown: int = SHOWN_ROWS,
+    summary: str = "",
 ) -> ReadingTable:
     """`table` for reading on a page, by the export's reading conventions (`rsrl.publish.tables`).
 
@@ -406,7 +503,8 @@ def table_view(
     (`HEADERS`); whole episodes and steps, means and returns to one decimal, fractions to
     three; a CI's two bound columns as one ``[low, high]`` column; an infinite time (half or
     more runs censored) as "not converged" (or "not settled", "not reached"); a table longer
-    than `shown` rows shows them, the whole table folded under them.
+    than 1.5 × `shown` rows shows `shown` of them, the whole table folded under them (its
+    handle saying `summary`); ``shown=0`` folds the whole table.
     """
     frame = table.drop(columns=list(drop), errors="ignore")
     if isinstance(frame.columns, pd.MultiIndex):
@@ -448,7 +546,7 @@ def table_view(
         headers.append(HEADERS.get(name, name.replace("_", " ")))
         column_kinds.append(kind)
     rows = tuple(zip(*columns, strict=True)) if columns else ()
-    return ReadingTable(tuple(headers), tuple(rows), tuple(column_kinds), shown)
+    return ReadingTable(tuple(headers), tuple(rows), tuple(column_kinds), shown, summary)
 
 
 def comparison_view(comparison: pd.DataFrame) -> ReadingTable:

@@ -1,5 +1,6 @@
-"""Tables on pages read as the export reads: headers in words with symbols, whole episodes,
-fractions to three decimals, a CI as [low, high], censored times in words, long tables folded."""
+"""Pages read as the export reads: tables with headers in words and symbols, whole episodes,
+fractions to three decimals, a CI as [low, high], censored times in words, long tables folded;
+and one sentence per claim and map, with the number that says it."""
 
 from __future__ import annotations
 
@@ -79,3 +80,50 @@ def test_pivoted_verdicts_join_their_column_levels_and_text_is_escaped():
     assert table.headers == ("claim", "map", "near-optimal · learning episodes")
     odd = figures.table_view(pd.DataFrame({"note": ["<b>&</b>"]}))._repr_html_()
     assert "&lt;b&gt;&amp;&lt;/b&gt;" in odd and "<b>&</b>" not in odd
+
+
+def claim_row(claim, map_name, endpoint, count, verdict, wins=None, losses=None, open_=None,
+              effect="", evidence="") -> dict:  # fmt: skip
+    return {"claim": claim, "map": map_name, "endpoint": endpoint, "count": count,
+            "verdict": verdict, "wins": wins, "losses": losses, "undecidable": open_,
+            "effect": effect, "evidence": evidence}  # fmt: skip
+
+
+def test_one_sentence_per_claim_and_map_with_the_number_that_says_it():
+    episodes, steps = "learning episodes", "steps incl. shallow trials"
+    rows = pd.DataFrame([
+        claim_row("C5", "map_b", "near-optimal", episodes, "contradicted", 4, 56, 40),
+        claim_row("C5", "map_b", "settling", episodes, "reproduced", 100, 0, 0),
+        claim_row("C5", "map_b", "near-optimal", steps, "inconclusive", 4, 0, 96),
+        claim_row("C5", "map_b", "settling", steps, "reproduced", 100, 0, 0),
+        claim_row("C5", "map_a", "near-optimal", episodes, "reproduced", 100, 0, 0),
+        claim_row("C5", "map_a", "settling", episodes, "reproduced", 100, 0, 0),
+        claim_row("C2", "map_a", "near-optimal", episodes, "reproduced",
+                  evidence="median by value (inf: half or more censored): 0.4: 11.5, 0.7: 1"),
+        claim_row("C3", "map_a", "mean-return", "per run", "reproduced",
+                  effect="100 informative seeds"),
+    ])  # fmt: skip
+    texts = {"C5": "RSRL converges faster than Q-learning"}
+    assert figures.claim_sentences(rows, texts) == [
+        "**C5 · map_b** (RSRL converges faster than Q-learning), in learning episodes: "
+        "contradicted under near-optimal (lost 56 of 100 pairs); reproduced under settling "
+        "(won 100 of 100 pairs); in steps incl. shallow trials, inconclusive under near-optimal.",
+        "**C5 · map_a** (RSRL converges faster than Q-learning), in learning episodes: "
+        "reproduced under near-optimal and settling (won 100 of 100 pairs).",
+        "**C2 · map_a** (C2), in learning episodes: reproduced under near-optimal (median "
+        "learning episodes by value: 0.4: 11.5, 0.7: 1).",
+        "**C3 · map_a** (C3): reproduced on mean-return (100 informative seeds).",
+    ]
+
+
+def test_a_family_claim_is_one_sentence_per_family_counting_its_maps():
+    rows = pd.DataFrame([
+        claim_row("F1", name, endpoint, "learning episodes", verdict, 1, 0, 0)
+        for name, verdict in (("m1", "reproduced"), ("m2", "reproduced"), ("m3", "contradicted"))
+        for endpoint in ("near-optimal", "settling")
+    ])  # fmt: skip
+    families = dict.fromkeys(("m1", "m2", "m3"), "fam")
+    assert figures.claim_sentences(rows, {"F1": "faster"}, families) == [
+        "**F1 · fam** (faster), in learning episodes: reproduced on 2, contradicted on 1 of 3 "
+        "maps under near-optimal; reproduced on 2, contradicted on 1 of 3 maps under settling."
+    ]
