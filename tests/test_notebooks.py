@@ -23,8 +23,9 @@ from rsrl.paper.reports import PAPER_REPORTS
 from rsrl.publish import pages
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-"""The notebooks as a person opens them: links into the package, where the reports run them."""
+NOTEBOOKS = sorted(p for p in (ROOT / "notebooks").glob("*.ipynb") if p.name != "explore.ipynb")
+"""The notebooks as a person opens them: links into the package, where the reports run them
+(the explorer is opened, not rendered: tests/test_explore.py)."""
 GOLDEN = Path(__file__).parent / "golden"
 """The convergence table of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200
 bootstrap replicates) as the implementation before the generic pipeline wrote it (its columns

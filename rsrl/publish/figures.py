@@ -27,6 +27,8 @@ from rsrl.statistics import claims, inference, summaries
 if TYPE_CHECKING:
     from IPython.display import HTML
 
+    from rsrl.execution.trace import RunTrace
+
 
 def swept(frame: pd.DataFrame) -> list[str]:
     """The parameters that vary between the configurations of `frame`, within any map."""
@@ -198,6 +200,22 @@ def map_figure(
         ax.set_title(f"({letter}) {grid.name}: L* = {grid.shortest_path}")
     if width is None:
         fig.subplots_adjust(bottom=0.22, wspace=0.25)
+    return fig
+
+
+def run_figure(traces: Sequence[RunTrace], titles: Sequence[str] | None = None) -> Figure:
+    """A panel per traced run (`rsrl.execution.trace.trace_run`): its shallow trials' visits
+    on the map, the last trial's path and the final greedy route, titled "(a) NAME, ..."."""
+    titles = list(titles) if titles is not None else [t.grid.name for t in traces]
+    fig, axes = plt.subplots(1, len(traces), figsize=(5.8 * len(traces), 6.2), squeeze=False,
+                             layout="constrained")  # fmt: skip
+    for letter, ax, trace, title in zip(plots.panel_letters(), axes[0], traces, titles,
+                                        strict=False):  # fmt: skip
+        grid = trace.grid
+        plots.plot_run_on_map(grid.obstacles, grid.start, grid.goal, trace.visits, trace.route,
+                              trace.paths[-1] if trace.paths else None, ax=ax)  # fmt: skip
+        trials = f"{len(trace.paths)} shallow trials" if trace.paths else "no shallow trial"
+        ax.set_title(f"({letter}) {title}: {trials}")
     return fig
 
 

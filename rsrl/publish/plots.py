@@ -276,6 +276,56 @@ def plot_map(
     return ax
 
 
+def plot_run_on_map(
+    blocked: np.ndarray,
+    start: Point,
+    goal: Point,
+    visits: np.ndarray,
+    route: Sequence[Point],
+    trial: Sequence[Point] | None = None,
+    *,
+    ax: Axes | None = None,
+) -> Axes:
+    """One run on its map: the shallow trials' visits per cell as a heat map (log scale,
+    obstacles dark, unvisited cells white), one trial's path thin and dashed, and the final
+    greedy route drawn over them; start and goal as in `plot_map`.
+
+    `visits[y, x]` counts the trials' visits of cell (x, y); `route` and `trial` are cells
+    (x, y). A colour bar says how many visits each colour is.
+    """
+    ax = _axes(ax)
+    height, width = blocked.shape
+    extent = (-0.5, width - 0.5, -0.5, height - 0.5)
+    counts = np.where(blocked | (visits == 0), np.nan, visits.astype(float))
+    ax.imshow(np.asarray(blocked, dtype=int), origin="lower", cmap=ListedColormap(["white", "0.2"]),
+              vmin=0, vmax=1, extent=extent, interpolation="nearest")  # fmt: skip
+    if np.isfinite(counts).any():
+        image = ax.imshow(counts, origin="lower", cmap="YlOrRd", extent=extent,
+                          interpolation="nearest", norm=mpl.colors.LogNorm(
+                              vmin=1, vmax=max(float(np.nanmax(counts)), 2.0)))  # fmt: skip
+        ax.figure.colorbar(image, ax=ax, shrink=0.8, label="shallow-trial visits per cell")
+    if trial is not None and len(trial) > 1:
+        cells = np.asarray(trial, dtype=float)
+        ax.plot(cells[:, 0], cells[:, 1], color="0.35", linewidth=0.8, linestyle="--",
+                label="last shallow trial")  # fmt: skip
+    cells = np.asarray(route, dtype=float).reshape(-1, 2)
+    reached = len(route) > 0 and tuple(route[-1]) == tuple(goal)
+    ax.plot(cells[:, 0], cells[:, 1], color="#0072b2", linewidth=2.2,
+            label=f"final greedy route ({len(route) - 1} steps)" if reached
+            else "final greedy route (does not reach the goal)")  # fmt: skip
+    ax.plot([start[0]], [start[1]], "o", color="red", markersize=8, label="start")
+    ax.plot([goal[0]], [goal[1]], "o", color="green", markersize=8, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.5, width - 0.5)
+    ax.set_ylim(-0.5, height - 0.5)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize="small")
+    return ax
+
+
 def panel_figure(
     frame: pd.DataFrame,
     plot: Callable[..., Axes] = plot_learning_curves,
