@@ -13,7 +13,7 @@ LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
 LAB_ARGS ?=
 
 
-.PHONY: help install lock test lint format bench report paper lab clean
+.PHONY: help install lock test lint format bench report paper lab check-pages clean
 
 help: ## list the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
@@ -81,9 +81,13 @@ $(LAB): $(INSTALLED)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym,notebooks]'
 	touch $@
 
-lab: $(LAB) ## start JupyterLab on notebooks/ with the project's kernel (extra options: LAB_ARGS=...)
+lab: $(LAB) ## start JupyterLab on notebooks/, the explorer open, the project's kernel (LAB_ARGS=...)
 	@echo "JupyterLab on notebooks/: open the http://127.0.0.1:8888/lab?token=... address it prints"
-	cd notebooks && ../$(BIN)/jupyter lab $(LAB_ROOT) $(LAB_ARGS)
+	cd notebooks && ../$(BIN)/jupyter lab explore.ipynb $(LAB_ROOT) $(LAB_ARGS)
+
+# Debian's chromium package (apt-get install chromium); without it this says so and passes.
+check-pages: $(INSTALLED) ## open reports/*.html in headless Chromium: overflow, images, console errors; screenshots
+	$(BIN)/python -m rsrl.publish.browser reports
 
 clean: ## remove the environment, caches and build files (keeps data/ and reports/)
 	rm -rf $(VENV) $(LOCK_VENV) build *.egg-info .pytest_cache .ruff_cache .hypothesis

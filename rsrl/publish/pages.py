@@ -63,6 +63,8 @@ STAMP = ".inputs"
 FINGERPRINT = re.compile(r'<meta name="rsrl-inputs" content="([0-9a-f]+)">')
 REMOVE_TAG = "remove"
 TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
+EXTERNAL_SCRIPT = re.compile(r'<script src="https?://[^"]*">\s*</script>\n?')
+"""A script the HTML template loads from the web."""
 
 
 def resolve(
@@ -186,7 +188,9 @@ def execute(
 def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> str:
     """HTML of an executed notebook, code cells hidden, `footer` (HTML) at the end.
 
-    Cells tagged ``remove`` (notes for a reader of the notebook itself) are left out.
+    Cells tagged ``remove`` (notes for a reader of the notebook itself) are left out, and so
+    are the template's scripts from the web (require.js, MathJax), which no page uses: a page
+    is whole offline, and a browser shows no failed load.
     """
     exporter = HTMLExporter(
         exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
@@ -196,6 +200,7 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
     )
     notebook.metadata["title"] = title
     body, _ = exporter.from_notebook_node(notebook)
+    body = EXTERNAL_SCRIPT.sub("", body)
     return body.replace("</body>", f"{footer}\n</body>", 1)
 
 
