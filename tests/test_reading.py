@@ -65,6 +65,8 @@ def test_verdicts_are_coloured_and_a_long_table_folds_after_its_first_rows():
     assert head.count("<tr>") == 1 + 5 and folded.count("<tr>") == 1 + 20
     assert "<summary>all 20 rows</summary>" in folded
     assert "style='background:#d55e00;color:white'>contradicted</td>" in head
+    folded = figures.table_view(rows, shown=0, summary="every row")._repr_html_()
+    assert folded.count("<table>") == 1 and "<details><summary>every row</summary><table>" in folded
     short = figures.table_view(rows.head(7), shown=5)._repr_html_()  # 7 ≤ 1.5 × 5: whole
     assert "<details>" not in short and short.count("<tr>") == 8
 

@@ -390,9 +390,12 @@ VALUES: Mapping[str, str] = {
     "steps_to_settling": "steps to settling, incl. shallow trials",
 }
 """Cell texts in words for the metric names some tables hold."""
-KINDS: Mapping[str, tables.Kind] = {"estimate": "mean_count"}
-"""Reading kinds for columns whose name alone does not say (a median paired difference in
-episodes or steps keeps one decimal)."""
+KINDS: Mapping[str, tables.Kind] = {
+    "estimate": "mean_count", "walks": "count", "95th percentile": "mean_count",
+    "reached within 10·L*": "fraction", "reached within 100·L*": "fraction",
+}  # fmt: skip
+"""Reading kinds for columns whose name alone does not tell `rsrl.publish.tables` (a median
+paired difference in episodes or steps, and the rule-walk statistics of the Fig. 1 page)."""
 SHOWN_ROWS = 12
 """A longer table shows this many rows, the whole table folded under them."""
 _NOT_REACHED = (
@@ -441,8 +444,9 @@ class ReadingTable:
 
         if len(self.rows) <= self.shown * 3 // 2:
             return f"<div class='rsrl-table'>{_TABLE_STYLE}{table(self.rows)}</div>"
+        first = table(self.rows[: self.shown]) if self.shown else ""
         return (
-            f"<div class='rsrl-table'>{_TABLE_STYLE}{table(self.rows[: self.shown])}"
+            f"<div class='rsrl-table'>{_TABLE_STYLE}{first}"
             f"<details><summary>{html.escape(self.summary or f'all {len(self.rows)} rows')}"
             f"</summary>{table(self.rows)}</details>"
             "</div>"
