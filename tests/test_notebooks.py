@@ -20,7 +20,7 @@ from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.paper import STUDY
 from rsrl.paper.reports import PAPER_REPORTS
-from rsrl.publish import pages
+from rsrl.publish import browser, pages
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted(p for p in (ROOT / "notebooks").glob("*.ipynb") if p.name != "explore.ipynb")
@@ -145,6 +145,19 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
             assert f"<th class='claim' scope='row'>{name}<span" in index
     for page, anchor in set(re.findall(r"href='([^'#]+)#(evidence-[^']+)'", index)):
         assert f'id="{anchor}"' in (rendered / page).read_text(), (page, anchor)
+
+
+@pytest.mark.skipif(
+    browser.find_chromium() is None,
+    reason="no Chromium installed (Debian: apt-get install chromium)",
+)
+def test_the_rendered_pages_read_whole_in_a_browser(rendered: Path):
+    """No page overflows 1280 px, cuts content off, misses an image or logs an error."""
+    chromium = browser.find_chromium()
+    assert chromium is not None
+    checks = browser.check_pages(sorted(rendered.glob("*.html")), rendered / "shots", chromium)
+    assert len(checks) == len(RENDERED) + 1
+    assert {c.page.name: c.problems for c in checks if c.problems} == {}
 
 
 def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path):

@@ -582,28 +582,37 @@ def _cell_title(row: Mapping[str, Any]) -> str:
     return html.escape("; ".join(str(p) for p in parts if p), quote=True)
 
 
-def _matrix(rows: pd.DataFrame, columns: Sequence[Column], words: _Words) -> str:
-    """The verdict matrix of claim rows on named maps (one row per claim and map)."""
+def _verdict_cell(row: Mapping[str, Any] | None) -> str:
+    """A matrix cell: the verdict, coloured, with its effect on hover (empty: not tested)."""
+    if row is None:
+        return "<td class='none'></td>"
+    descriptive = " descriptive" if bool(row.get("descriptive", False)) else ""
+    return (
+        f"<td class='{row['verdict']}{descriptive}' title='{_cell_title(row)}'>"
+        f"{row['verdict']}</td>"
+    )
+
+
+def _matrix(
+    rows: pd.DataFrame,
+    columns: Sequence[Column],
+    words: _Words,
+    cell: Callable[[Mapping[str, Any] | None], str] = _verdict_cell,
+) -> str:
+    """A row per claim and map of `rows`, under a row naming each experiment, a cell per
+    column drawn by `cell` from that column's row (None where the claim has none)."""
+    present = set(zip(rows["endpoint"], rows["count"], strict=True))
+    used = [c for c in columns if c in present]
     body, experiment = [], None
     for (claim, map_name), group in rows.groupby(["claim", "map"], sort=False):
         if group["experiment"].iloc[0] != experiment:
             experiment = group["experiment"].iloc[0]
-            body.append(_group_row(experiment, words, len(columns) + 1))
+            body.append(_group_row(experiment, words, len(used) + 1))
         cells = {(r["endpoint"], r["count"]): r for r in group.to_dict("records")}
-        tds = []
-        for column in columns:
-            row = cells.get(column)
-            if row is None:
-                tds.append("<td class='none'></td>")
-                continue
-            descriptive = " descriptive" if bool(row.get("descriptive", False)) else ""
-            tds.append(
-                f"<td class='{row['verdict']}{descriptive}' title='{_cell_title(row)}'>"
-                f"{row['verdict']}</td>"
-            )
-        body.append(f"<tr>{_row_head(claim, map_name, experiment, words)}{''.join(tds)}</tr>")
+        tds = "".join(cell(cells.get(column)) for column in used)
+        body.append(f"<tr>{_row_head(claim, map_name, experiment, words)}{tds}</tr>")
     return (
-        f"<table class='matrix'>{_header(columns, 'claim · map')}<tbody>{''.join(body)}"
+        f"<table class='matrix'>{_header(used, 'claim · map')}<tbody>{''.join(body)}"
         "</tbody></table>"
     )
 
@@ -654,34 +663,14 @@ def _tolerances(sensitivity: pd.DataFrame) -> list[str]:
 def _sensitivity_matrix(sensitivity: pd.DataFrame, columns: Sequence[Column], words: _Words) -> str:
     """The verdict matrix again, each cell a mark per convergence tolerance (in order)."""
     tolerances = _tolerances(sensitivity)
-    used = [
-        c
-        for c in columns
-        if c in set(zip(sensitivity["endpoint"], sensitivity["count"], strict=True))
-    ]
-    body, experiment = [], None
-    for (claim, map_name), group in sensitivity.groupby(["claim", "map"], sort=False):
-        if group["experiment"].iloc[0] != experiment:
-            experiment = group["experiment"].iloc[0]
-            body.append(_group_row(experiment, words, len(used) + 1))
-        cells = {(r["endpoint"], r["count"]): r for r in group.to_dict("records")}
-        tds = []
-        for column in used:
-            row = cells.get(column)
-            marks = (
-                ""
-                if row is None
-                else "".join(
-                    f"<span class='{row[t]}' title='{html.escape(t)}: {row[t]}'></span>"
-                    for t in tolerances
-                )
-            )
-            tds.append(f"<td><div class='strip tolerances'>{marks}</div></td>")
-        body.append(f"<tr>{_row_head(claim, map_name, experiment, words)}{''.join(tds)}</tr>")
-    return (
-        f"<table class='matrix'>{_header(used, 'claim · map')}<tbody>{''.join(body)}"
-        "</tbody></table>"
-    )
+
+    def marks(row: Mapping[str, Any] | None) -> str:
+        shown = "" if row is None else "".join(
+            f"<span class='{row[t]}' title='{html.escape(t)}: {row[t]}'></span>" for t in tolerances
+        )  # fmt: skip
+        return f"<td><div class='strip tolerances'>{shown}</div></td>"
+
+    return _matrix(sensitivity, columns, words, marks)
 
 
 def _reading_html(frame: pd.DataFrame) -> str:

@@ -248,21 +248,30 @@ def plot_map(
     """
     ax = _axes(ax)
     paths = dict(paths or {})
-    height, width = blocked.shape
-    ax.imshow(
-        np.asarray(blocked, dtype=int),
-        origin="lower",
-        cmap=ListedColormap(["white", "0.2"]),
-        vmin=0,
-        vmax=1,
-        extent=(-0.5, width - 0.5, -0.5, height - 0.5),
-        interpolation="nearest",
-    )
+    _obstacles(ax, blocked)
     for (name, path), colour in zip(
         paths.items(), sns.color_palette(PALETTE, len(paths)), strict=True
     ):
         cells = np.asarray(path, dtype=float).reshape(-1, 2)
         ax.plot(cells[:, 0], cells[:, 1], color=colour, linewidth=2, label=name)
+    _map_frame(ax, blocked.shape, start, goal, legend={"ncol": 2 + len(paths)})
+    return ax
+
+
+def _obstacles(ax: Axes, blocked: np.ndarray) -> tuple[float, float, float, float]:
+    """Obstacles dark on white, cell (x, y) centred on (x, y), origin lower-left; the extent."""
+    height, width = blocked.shape
+    extent = (-0.5, width - 0.5, -0.5, height - 0.5)
+    ax.imshow(np.asarray(blocked, dtype=int), origin="lower", cmap=ListedColormap(["white", "0.2"]),
+              vmin=0, vmax=1, extent=extent, interpolation="nearest")  # fmt: skip
+    return extent
+
+
+def _map_frame(
+    ax: Axes, shape: tuple[int, ...], start: Point, goal: Point, legend: Mapping[str, object]
+) -> None:
+    """Start and goal marked, the grid's whole cells on equal axes, a legend under the map."""
+    height, width = shape
     ax.plot([start[0]], [start[1]], "o", color="red", markersize=8, label="start")
     ax.plot([goal[0]], [goal[1]], "o", color="green", markersize=8, label="goal")
     ax.set_aspect("equal")
@@ -272,8 +281,7 @@ def plot_map(
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("x")
     ax.set_ylabel("y")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2 + len(paths))
-    return ax
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), **legend)
 
 
 def plot_run_on_map(
@@ -294,11 +302,8 @@ def plot_run_on_map(
     (x, y). A colour bar says how many visits each colour is.
     """
     ax = _axes(ax)
-    height, width = blocked.shape
-    extent = (-0.5, width - 0.5, -0.5, height - 0.5)
+    extent = _obstacles(ax, blocked)
     counts = np.where(blocked | (visits == 0), np.nan, visits.astype(float))
-    ax.imshow(np.asarray(blocked, dtype=int), origin="lower", cmap=ListedColormap(["white", "0.2"]),
-              vmin=0, vmax=1, extent=extent, interpolation="nearest")  # fmt: skip
     if np.isfinite(counts).any():
         image = ax.imshow(counts, origin="lower", cmap="YlOrRd", extent=extent,
                           interpolation="nearest", norm=mpl.colors.LogNorm(
@@ -313,16 +318,7 @@ def plot_run_on_map(
     ax.plot(cells[:, 0], cells[:, 1], color="#0072b2", linewidth=2.2,
             label=f"final greedy route ({len(route) - 1} steps)" if reached
             else "final greedy route (does not reach the goal)")  # fmt: skip
-    ax.plot([start[0]], [start[1]], "o", color="red", markersize=8, label="start")
-    ax.plot([goal[0]], [goal[1]], "o", color="green", markersize=8, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlim(-0.5, width - 0.5)
-    ax.set_ylim(-0.5, height - 0.5)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize="small")
+    _map_frame(ax, blocked.shape, start, goal, legend={"ncol": 2, "fontsize": "small"})
     return ax
 
 
