@@ -13,7 +13,9 @@ import pytest
 from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.store import read_table
+from rsrl.execution.trace import trace_run
 from rsrl.model.grid import load_map, shortest_path
+from rsrl.model.learner import run_generator
 from rsrl.paper import STUDY
 from rsrl.publish import figures, plots
 from rsrl.statistics import claims, comparisons, summaries
@@ -140,12 +142,14 @@ def page_figures(tiny: dict[str, pd.DataFrame]) -> dict[str, plt.Figure]:
     grids = [load_map("map_a"), load_map("map_b")]
     drawn["maps"] = figures.map_figure(grids, [{"shortest path": shortest_path(g)} for g in grids])
     drawn["maps, a column"] = figures.map_figure(grids, width="column")
+    traces = [trace_run(g, STUDY.base_config(g.name), 10, run_generator(0, 0)) for g in grids]
+    drawn["runs on the maps"] = figures.run_figure(traces)
     return drawn
 
 
 FIGURE_FUNCTIONS = {
     "learning_figure", "convergence_figure", "survival_figure", "heatmap_figure",
-    "sensitivity_figure", "difference_figure", "map_figure",
+    "sensitivity_figure", "difference_figure", "map_figure", "run_figure",
 }  # fmt: skip
 """The figure functions `page_figures` draws: every ``*_figure`` of `rsrl.publish.figures`."""
 
