@@ -106,6 +106,10 @@ def test_one_sentence_per_claim_and_map_with_the_number_that_says_it():
                   effect="100 informative seeds"),
     ])  # fmt: skip
     texts = {"C5": "RSRL converges faster than Q-learning"}
+    notes = {("C5", "map_b"): "RSRL ends 6 steps over L*", ("C5", "map_a"): "never said"}
+    noted = figures.claim_sentences(rows, texts, notes=notes)
+    assert noted[0].endswith("inconclusive under near-optimal; RSRL ends 6 steps over L*.")
+    assert "never said" not in noted[1]  # its endpoints agree
     assert figures.claim_sentences(rows, texts) == [
         "**C5 · map_b** (RSRL converges faster than Q-learning), in learning episodes: "
         "contradicted under near-optimal (lost 56 of 100 pairs); reproduced under settling "

@@ -266,6 +266,15 @@ def _with_claims(
                 f"{experiment.name!r} does not vary; it varies: "
                 f"{', '.join(sorted(swept)) or 'nothing'}"
             )
+        for name, value in getattr(claim, "where", ()):
+            found = sorted(
+                {format_value(getattr(c.learner, name)) for c in experiment.configurations}
+            )
+            if format_value(value) not in found:
+                raise RegistryError(
+                    f"{source}: claim {claim.id!r}: where.{name} = {value!r} matches no "
+                    f"configuration of experiment {experiment.name!r}; it has: {', '.join(found)}"
+                )
         experiments[claim.experiment] = replace(experiment, claims=(*experiment.claims, claim))
     return experiments
 

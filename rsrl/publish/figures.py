@@ -8,7 +8,7 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 from __future__ import annotations
 
 import html
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -16,13 +16,15 @@ from typing import TYPE_CHECKING
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+import seaborn as sns
 from matplotlib.figure import Figure
 
 from rsrl.files import atomic_write
 from rsrl.model.config import METHOD_NAMES, PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
 from rsrl.publish import plots, style, tables
-from rsrl.statistics import claims, inference, summaries
+from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
+from rsrl.statistics.endpoints import ENDPOINTS
 
 if TYPE_CHECKING:
     from IPython.display import HTML
@@ -67,14 +69,32 @@ def convergence_figure(
     parameters: Sequence[str] | None = None,
     endpoint: str = "near-optimal",
 ) -> Figure:
-    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI."""
+    """A panel per map: the median `endpoint` episode of each curve with its 95 % CI.
+
+    When two parameters vary and one of them is numeric, that one is the x axis and the other
+    gets a line, a colour and a legend entry per value (`plots.plot_convergence_grid`).
+    """
     chosen = endpoint_summary(summary, endpoint)
-    fig = plots.panel_figure(
-        chosen, plots.plot_convergence, label=labels(chosen, parameters), panel_size=(6.0, 4.0)
-    )
+    names = swept(chosen) if parameters is None else list(parameters)
+    numeric = [n for n in names if PARAMETERS[n].kind is not str]
+    if len(names) == 2 and len(numeric) == 1:
+        hue = next(n for n in names if n not in numeric)
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence_grid, x=numeric[0], hue=hue,
+            names={v: PARAMETERS[hue].label(v) for v in chosen[hue].unique()},
+            panel_size=(6.0, 4.0),
+        )  # fmt: skip
+        for ax in fig.axes:
+            ax.set_xlabel(PARAMETERS[numeric[0]].symbol)
+    else:
+        fig = plots.panel_figure(
+            chosen, plots.plot_convergence, label=labels(chosen, names), panel_size=(6.0, 4.0)
+        )
     if endpoint != "near-optimal":
         for ax in fig.axes:
             ax.set_ylabel(f"{endpoint} episode (median, 95% CI)")
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
     return fig
 
 
@@ -115,7 +135,7 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
     """
     parts = []
     for _, group in runs.groupby("config_id", sort=False):
-        times, censored = claims.survival_times(group, endpoint, claims.COUNTS[0])
+        times, censored = endpoints.survival_times(group, endpoint, endpoints.COUNTS[0])
         curve = inference.kaplan_meier(times, censored)[["time", "survival"]]
         curve = pd.concat([pd.DataFrame({"time": [0.0], "survival": [1.0]}), curve])
         head = group.iloc[[0] * len(curve)][summaries.config_columns(group)]
@@ -126,7 +146,10 @@ def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.Dat
 def survival_figure(runs: pd.DataFrame, endpoint: str = "near-optimal") -> Figure:
     """A panel per map: Kaplan–Meier curves of `endpoint`, a line per configuration."""
     frame = survival_frame(runs, endpoint)
-    return plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    fig = plots.panel_figure(frame, plots.plot_survival, label=labels(frame))
+    if ENDPOINTS[endpoint].descriptive:
+        fig.suptitle(f"{endpoint}: descriptive (its plateau depends on the run's last episodes)")
+    return fig
 
 
 def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
@@ -143,19 +166,194 @@ def sensitivity_figure(sensitivity: pd.DataFrame) -> Figure:
 def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Figure:
     """A histogram per comparison of its per-map differences (`comparisons.per_map_differences`).
 
-    Negative: the first configuration reaches the endpoint sooner on that map.
+    Negative: the first configuration reaches the endpoint sooner on that map. Maps where the
+    difference is not estimable (NaN) are left out of the histogram and counted in the title.
     """
     fig, axes = plt.subplots(
         1, len(differences), figsize=(4.0 * len(differences), 3.4), layout="constrained",
         squeeze=False,
     )  # fmt: skip
     for ax, (name, frame) in zip(axes[0], differences.items(), strict=True):
-        ax.hist(frame["difference"], bins=20, color="#0072b2", alpha=0.8)
+        estimated = frame["difference"].dropna()  # a map without events before its horizon
+        if len(estimated):
+            ax.hist(estimated, bins=20, color="#0072b2", alpha=0.8)
         ax.axvline(0, color="0.3", linestyle="--", linewidth=1)
-        ax.set_title(name, fontsize="medium")
+        missing = len(frame) - len(estimated)
+        note = f"\n({missing} of {len(frame)} maps not estimable)" if missing else ""
+        ax.set_title(name + note, fontsize="medium")
         ax.set_xlabel(f"restricted mean difference ({unit})")
         ax.set_ylabel("maps")
     return fig
+
+
+def paired_effects(
+    runs: pd.DataFrame,
+    parameter: str,
+    treatment: object,
+    control: object,
+    *,
+    by: str,
+    group_of: Callable[[str], str] | None = None,
+    counts: Sequence[str] = claims.COUNTS[:2],
+    n_boot: int = inference.N_BOOTSTRAP,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Per value of `by`, map group, endpoint and count: treatment − control with a 95 % CI.
+
+    The effect is the restricted-mean difference of `comparisons.per_map_differences` (negative:
+    the treatment reaches the endpoint sooner). A group of one map (`group_of` maps a map to
+    its group; default: each map its own) gets the paired bootstrap over runs
+    (`inference.paired_rmst_difference`); a group of several maps, the mean over its maps with a
+    percentile bootstrap over maps. A map on which no run of either arm reaches the endpoint
+    before the horizon has no estimable difference and is left out (NaN when no map is left).
+    Values of `by` come in their declared order. Columns: `by`, group, maps (those estimable),
+    endpoint, count, estimate, ci_low, ci_high.
+    """
+    group_of = group_of or str
+    declared = PARAMETERS[by].choices if by in PARAMETERS else ()
+    present = list(dict.fromkeys(runs[by]))
+    values = [v for v in declared if v in present] + [v for v in present if v not in declared]
+    rows = []
+    for value in values:
+        chosen = runs[runs[by] == value]
+        for group, members in chosen.groupby(chosen["map"].map(group_of), sort=False):
+            for endpoint in claims.ENDPOINTS:
+                for count in counts:
+                    differences = comparisons.per_map_differences(
+                        members, parameter, treatment, control, endpoint=endpoint, count=count
+                    )
+                    arms = [
+                        _arm_times(members[members["map"] == name], parameter, (treatment, control),
+                                   endpoint, count)
+                        for name in differences["map"]
+                    ]  # fmt: skip
+                    kept = [
+                        _estimable(times, horizon)
+                        for times, horizon in zip(arms, differences["horizon"], strict=True)
+                    ]
+                    found = _effect(
+                        differences[kept], [a for a, k in zip(arms, kept, strict=True) if k],
+                        n_boot, seed,
+                    )  # fmt: skip
+                    rows.append(
+                        {by: value, "group": group, "maps": sum(kept), "endpoint": endpoint,
+                         "count": count, "estimate": found[0], "ci_low": found[1],
+                         "ci_high": found[2]}
+                    )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _arm_times(
+    runs: pd.DataFrame, parameter: str, arms: tuple[object, object], endpoint: str, count: str
+) -> tuple[np.ndarray, ...]:
+    """(t_a, c_a, t_b, c_b) of one map's two arms, run i against run i."""
+    return tuple(
+        part
+        for value in arms
+        for part in claims.survival_times(
+            runs[runs[parameter] == value].sort_values("seed"), endpoint, count
+        )
+    )
+
+
+def _estimable(times: tuple[np.ndarray, ...], horizon: float) -> bool:
+    """Whether some run of either arm reaches the endpoint before `horizon`."""
+    t_a, c_a, t_b, c_b = times
+    return bool(np.any(~c_a & (t_a < horizon)) or np.any(~c_b & (t_b < horizon)))
+
+
+def _effect(
+    differences: pd.DataFrame, arms: list[tuple[np.ndarray, ...]], n_boot: int, seed: int
+) -> tuple[float, float, float]:
+    """(estimate, ci_low, ci_high): over runs on one map, over maps on several."""
+    if len(differences) == 0:
+        return (float("nan"),) * 3
+    if len(differences) == 1:
+        horizon = float(differences["horizon"].iloc[0])
+        found = inference.paired_rmst_difference(*arms[0], horizon, seed=seed, n_boot=n_boot)
+        return found.estimate, found.ci_low, found.ci_high
+    values = differences["difference"].to_numpy(float)
+    picks = inference.generator(seed).integers(0, len(values), size=(n_boot, len(values)))
+    low, high = inference.percentile_interval(values[picks].mean(axis=1))
+    return float(values.mean()), float(low), float(high)
+
+
+def effect_figure(effects: pd.DataFrame, by: str, what: str) -> Figure:
+    """A panel per endpoint and count: each group's effect per value of `by`, with its CI.
+
+    `effects` is a `paired_effects` frame; `what` names the difference on the y axis (e.g.
+    "RSRL − the same learner without rules"). Below zero: the first is faster.
+    """
+    endpoints = list(dict.fromkeys(effects["endpoint"]))
+    counts = list(dict.fromkeys(effects["count"]))
+    values = list(dict.fromkeys(effects[by]))
+    groups = list(dict.fromkeys(effects["group"]))
+    fig, axes = plt.subplots(
+        len(endpoints), len(counts), figsize=(5.2 * len(counts), 3.6 * len(endpoints)),
+        layout="constrained", squeeze=False,
+    )  # fmt: skip
+    colours = sns.color_palette(plots.PALETTE, len(values))
+    width = 0.8 / len(values)
+    letters = plots.panel_letters()
+    for row, endpoint in enumerate(endpoints):
+        for column, count in enumerate(counts):
+            ax = axes[row][column]
+            for index, (value, colour) in enumerate(zip(values, colours, strict=True)):
+                chosen = (
+                    effects[
+                        (effects["endpoint"] == endpoint)
+                        & (effects["count"] == count)
+                        & (effects[by] == value)
+                    ]
+                    .set_index("group")
+                    .reindex(groups)
+                )
+                x = [g + (index - (len(values) - 1) / 2) * width for g in range(len(groups))]
+                below = chosen["estimate"] - chosen["ci_low"]
+                above = chosen["ci_high"] - chosen["estimate"]
+                ax.errorbar(
+                    x, chosen["estimate"], yerr=[below, above], fmt="o", color=colour, capsize=3,
+                    label=PARAMETERS[by].label(value),
+                )  # fmt: skip
+            ax.axhline(0, color="0.3", linestyle="--", linewidth=1)
+            ax.set_xticks(range(len(groups)), groups)
+            ax.set_title(f"({next(letters)}) {endpoint}, {count}", fontsize="medium")
+            ax.set_ylabel(f"{what} ({'steps' if count == claims.COUNTS[2] else 'episodes'})")
+    axes[0][-1].legend(fontsize="small", loc="best")
+    missing = effects["estimate"].isna()
+    if missing.any():
+        fig.supxlabel(
+            "no point: not estimable (no run of either arm reaches the endpoint before the "
+            "horizon) for " + ", ".join(
+                sorted({f"{PARAMETERS[by].label(r[by])} on {r['group']}"
+                        for _, r in effects[missing].iterrows()})
+            ),
+            fontsize="small",
+        )  # fmt: skip
+    return fig
+
+
+def tally_sentence(
+    subject: str, rows: pd.DataFrame, group_of: Callable[[str], str | None] | None = None
+) -> str:
+    """One sentence: how many of `subject`'s claim rows gave each verdict, place by place.
+
+    A place is a map, or a group of maps (`group_of`: map -> group, None for a map of its
+    own); a test is one row (an endpoint and a count on one map). For example "SARSA: on map_a
+    reproduced in 6 of 6 tests; on blocks40 (10 maps) reproduced in 50, inconclusive in 10 of
+    60 tests."
+    """
+    places = rows["map"].map(lambda name: (group_of(name) if group_of else None) or name)
+    parts = []
+    for place, chosen in rows.groupby(places, sort=False):
+        found = chosen["verdict"].value_counts()
+        tally = ", ".join(
+            f"{verdict} in {found[verdict]}" for verdict in comparisons.VERDICTS if verdict in found
+        )
+        maps = chosen["map"].nunique()
+        where = f"{place} ({maps} maps)" if maps > 1 else str(place)
+        parts.append(f"on {where} {tally} of {len(chosen)} tests")
+    return f"{subject}: " + "; ".join(parts) + "."
 
 
 def heatmap_figure(
@@ -243,6 +441,7 @@ def claim_sentences(
     rows: pd.DataFrame,
     texts: Mapping[str, str],
     families: Mapping[str, str] | None = None,
+    notes: Mapping[tuple[str, str], str] | None = None,
 ) -> list[str]:
     """One sentence per claim and map of decided claim rows: what held, under which endpoint,
     with the number that says it.
@@ -250,14 +449,18 @@ def claim_sentences(
     The sentence reads the rows of the paper's count (learning episodes, else the first count
     a claim has); where another count gives another verdict, a clause says so. Rows on the
     maps of a family (`families`: map name -> family) make one sentence per claim and family:
-    on how many of its maps each verdict held. The tables keep the details.
+    on how many of its maps each verdict held. Where the endpoints disagree, the sentence ends
+    with the claim and map's note (`notes`: (claim, map) -> text, e.g. where the routes end).
+    The tables keep the details.
     """
-    families = dict(families or {})
+    families, notes = dict(families or {}), dict(notes or {})
     named = rows[~rows["map"].isin(list(families))]
-    sentences = [
-        _claim_sentence(claim, where, group, texts)
-        for (claim, where), group in named.groupby(["claim", "map"], sort=False)
-    ]
+    sentences = []
+    for (claim, where), group in named.groupby(["claim", "map"], sort=False):
+        sentence = _claim_sentence(claim, where, group, texts)
+        if (claim, where) in notes and _base_rows(group)["verdict"].nunique() > 1:
+            sentence = f"{sentence[:-1]}; {notes[claim, where]}."
+        sentences.append(sentence)
     on_family = rows[rows["map"].isin(list(families))]
     on_family = on_family.assign(family=on_family["map"].map(families))
     for (claim, family), group in on_family.groupby(["claim", "family"], sort=False):
@@ -304,10 +507,10 @@ def _claim_sentence(claim: str, where: str, group: pd.DataFrame, texts: Mapping[
     return f"**{claim} · {where}** ({texts.get(claim, claim)}){_in(base)}: {said}{tail}."
 
 
-def _under(endpoints: Sequence[str]) -> str:
+def _under(places: Sequence[str]) -> str:
     """``under near-optimal and settling``; a measure that is no time, ``on mean-return``."""
-    timed = all(e in claims.ENDPOINTS for e in endpoints)
-    return f"{'under' if timed else 'on'} {' and '.join(endpoints)}"
+    timed = all(e in claims.ENDPOINTS for e in places)
+    return f"{'under' if timed else 'on'} {' and '.join(places)}"
 
 
 def _in(base: pd.DataFrame) -> str:

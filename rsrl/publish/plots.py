@@ -185,6 +185,47 @@ def _censored_interval(
         ax.plot([x], [limit], "^", color=colour, markerfacecolor="none", markersize=7)
 
 
+def plot_convergence_grid(
+    summary: pd.DataFrame,
+    *,
+    x: str,
+    hue: str,
+    names: Mapping[object, str] | None = None,
+    ax: Axes | None = None,
+) -> Axes:
+    """Median convergence episode with its CI against a numeric parameter `x`: one line and
+    one colour per value of `hue`, named in a legend (`names`: value -> text).
+
+    For a sweep of two parameters (e.g. Ep_rule × rules), where one label per configuration
+    would crowd the axis. The values of `x` are evenly spaced in increasing order (a grid that
+    is fine in one place stays readable); points of different `hue` are set slightly apart so
+    that their error bars do not hide each other; censored medians and open CIs are drawn as in
+    `plot_convergence`, on the same axis from 0 to the runs' end.
+    """
+    ax = _axes(ax)
+    groups = list(dict.fromkeys(summary[hue]))
+    colours = sns.color_palette(PALETTE, len(groups))
+    limit = float(summary["learn_episodes"].max())
+    values = np.sort(summary[x].unique())
+    position = {value: k for k, value in enumerate(values)}
+    columns = ["median_convergence_episode", "ci_low", "ci_high"]
+    for k, (group, colour) in enumerate(zip(groups, colours, strict=True)):
+        rows = summary[summary[hue] == group].sort_values(x)
+        offset = (k - (len(groups) - 1) / 2) * 0.15
+        xs = rows[x].map(position).to_numpy(float) + offset
+        medians = rows["median_convergence_episode"].to_numpy(float)
+        ax.plot(xs, np.minimum(medians, limit), "-", color=colour, linewidth=1.0,
+                label=(names or {}).get(group, _text(group)))  # fmt: skip
+        for at, bounds in zip(xs, rows[columns].to_numpy(float), strict=True):
+            _censored_interval(ax, at, *bounds, limit, colour)
+    _limit_axis(ax, limit)
+    ax.set_xticks(range(len(values)), [_text(v) for v in values])
+    ax.set_xlabel(x)
+    ax.set_ylabel("convergence episode (median, 95% CI)")
+    ax.legend(fontsize="small")
+    return ax
+
+
 def plot_survival(
     survival: pd.DataFrame, *, label: Label = "config_id", ax: Axes | None = None
 ) -> Axes:
