@@ -137,6 +137,9 @@ def page_figures(tiny: dict[str, pd.DataFrame]) -> dict[str, plt.Figure]:
     drawn["heatmap"] = figures.heatmap_figure(summary["heat"], x="alpha", y="ep_rule")
     decided = claims.claims_sensitivity(tiny["fig5"], STUDY.registry()["fig5"].claims, n_boot=50)
     drawn["sensitivity"] = figures.sensitivity_figure(decided)
+    effects = figures.paired_effects(runs["fig5"], "method", "rsrl", "qlearning", by="learner",
+                                     n_boot=20)  # fmt: skip
+    drawn["effects"] = figures.effect_figure(effects, "learner", "RSRL − Q-learning")
     differences = comparisons.per_map_differences(runs["fig5"], "method", "rsrl", "qlearning")
     drawn["differences"] = figures.difference_figure({"rsrl − qlearning": differences}, "episodes")
     grids = [load_map("map_a"), load_map("map_b")]
@@ -149,7 +152,7 @@ def page_figures(tiny: dict[str, pd.DataFrame]) -> dict[str, plt.Figure]:
 
 FIGURE_FUNCTIONS = {
     "learning_figure", "convergence_figure", "survival_figure", "heatmap_figure",
-    "sensitivity_figure", "difference_figure", "map_figure", "run_figure",
+    "sensitivity_figure", "difference_figure", "map_figure", "run_figure", "effect_figure",
 }  # fmt: skip
 """The figure functions `page_figures` draws: every ``*_figure`` of `rsrl.publish.figures`."""
 

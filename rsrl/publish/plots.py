@@ -167,9 +167,17 @@ def _reached_text(fraction: float, runs: float | None) -> str:
 
 
 def _censored_interval(
-    ax: Axes, x: float, median: float, low: float, high: float, limit: float, colour: object
+    ax: Axes,
+    x: float,
+    median: float,
+    low: float,
+    high: float,
+    limit: float,
+    colour: object,
+    point: bool = True,
 ) -> None:
-    """A median with its CI at `x`; what lies beyond `limit` (infinite) is drawn as open."""
+    """A median with its CI at `x`; what lies beyond `limit` (infinite) is drawn as open. A
+    finite median is a dot unless `point` is False (its line marks it)."""
     arrow = {"arrowstyle": "-|>", "color": colour, "linewidth": 1.0, "shrinkA": 0, "shrinkB": 0}
     top = limit * (1 + (CENSORED_HEADROOM - 1) * 0.8)
     if np.isfinite(low):
@@ -180,7 +188,8 @@ def _censored_interval(
     if not (np.isfinite(high) and np.isfinite(median)):
         ax.annotate("", xy=(x, top), xytext=(x, limit), arrowprops=arrow)
     if np.isfinite(median):
-        ax.plot([x], [median], "o", color=colour)
+        if point:
+            ax.plot([x], [median], "o", color=colour)
     else:
         ax.plot([x], [limit], "^", color=colour, markerfacecolor="none", markersize=7)
 
@@ -214,10 +223,10 @@ def plot_convergence_grid(
         offset = (k - (len(groups) - 1) / 2) * 0.15
         xs = rows[x].map(position).to_numpy(float) + offset
         medians = rows["median_convergence_episode"].to_numpy(float)
-        ax.plot(xs, np.minimum(medians, limit), "-", color=colour, linewidth=1.0,
-                label=(names or {}).get(group, _text(group)))  # fmt: skip
+        ax.plot(xs, np.where(np.isfinite(medians), medians, np.nan), "o-", color=colour,
+                linewidth=1.0, label=(names or {}).get(group, _text(group)))  # fmt: skip
         for at, bounds in zip(xs, rows[columns].to_numpy(float), strict=True):
-            _censored_interval(ax, at, *bounds, limit, colour)
+            _censored_interval(ax, at, *bounds, limit, colour, point=False)
     _limit_axis(ax, limit)
     ax.set_xticks(range(len(values)), [_text(v) for v in values])
     ax.set_xlabel(x)
