@@ -619,7 +619,8 @@ def _verdict_cell(row: Mapping[str, Any] | None) -> str:
     """A matrix cell: the verdict, coloured, with its effect on hover (empty: not tested)."""
     if row is None:
         return "<td class='none'></td>"
-    descriptive = " descriptive" if bool(row.get("descriptive", False)) else ""
+    marked = row.get("descriptive", False)
+    descriptive = " descriptive" if pd.notna(marked) and bool(marked) else ""
     return (
         f"<td class='{row['verdict']}{descriptive}' title='{_cell_title(row)}'>"
         f"{row['verdict']}</td>"
