@@ -137,10 +137,13 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
-    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # drawn as strips
+    family_of = {c.grid.name: c.family for e in STUDY.registry().values()
+                 for c in e.configurations if c.family}  # fmt: skip
+    rows = rows[~rows["map"].isin(list(family_of))]  # each map of a family: drawn in strips
     assert "On map families, map by map" in index
-    linked = {"fig2": "fig2_learning_rate", **dict.fromkeys(
-        ("c4grid", "baselines", "rules"), "beyond")}  # fmt: skip
+    beyond = ("c4grid", "baselines", "rules", "families", "family_rules", "learners",
+              "family_learners")  # fmt: skip
+    linked = {"fig2": "fig2_learning_rate", **dict.fromkeys(beyond, "beyond")}
     for row in rows.drop_duplicates(["claim", "map"]).itertuples():
         name = f"{html.escape(row.claim)} · {html.escape(row.map)}"
         if row.experiment in linked:

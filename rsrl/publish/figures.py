@@ -350,7 +350,7 @@ def tally_sentence(
         tally = ", ".join(
             f"{verdict} in {found[verdict]}" for verdict in comparisons.VERDICTS if verdict in found
         )
-        maps = chosen["map"].nunique()
+        maps = chosen.loc[chosen["map"] != place, "map"].nunique()  # not a family's own row
         where = f"{place} ({maps} maps)" if maps > 1 else str(place)
         parts.append(f"on {where} {tally} of {len(chosen)} tests")
     return f"{subject}: " + "; ".join(parts) + "."
