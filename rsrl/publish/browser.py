@@ -309,7 +309,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     index = args.reports / "index.html"
     if index.is_file():
         picture = args.reports / "screenshots" / VERDICTS_PICTURE
-        element_screenshot(executable, index, MATRIX, picture, scale=0.75)
+        element_screenshot(executable, index, MATRIX, picture, scale=0.6)
         print(f"the index's verdict matrix: {picture}")
     print(f"check-pages: {len(pages) - failed} page(s) whole, {failed} with problems")
     return 1 if failed else 0

@@ -559,7 +559,8 @@ COUNT_HEADERS = {"runs": "runs that reach it"}
 
 
 def _legend() -> str:
-    """The three verdicts as coloured marks with their meaning."""
+    """The three verdicts as coloured marks with their meaning, and the mark of a row that
+    describes."""
     meaning = {
         claims.REPRODUCED: "the test supports the claim",
         claims.CONTRADICTED: "it supports the opposite",
@@ -568,7 +569,8 @@ def _legend() -> str:
     return (
         "<p class='legend'>"
         + " ".join(f"<span class='mark {v}'></span> <b>{v}</b>: {m}" for v, m in meaning.items())
-        + "</p>"
+        + "; <span class='mark reproduced descriptive'></span> pale and slanted: a row that"
+        " describes rather than decides (the settling endpoint, each map of a family)</p>"
     )
 
 
@@ -736,7 +738,7 @@ td, th {{ border: 1px solid #ccc; padding: .2rem .4rem; vertical-align: top; tex
 .reproduced {{ background: #0072b2; color: white; }}
 .contradicted {{ background: #d55e00; color: white; }}
 .inconclusive {{ background: #e4e4e4; color: #333; }}
-td.descriptive {{ opacity: .6; font-style: italic; }}
+td.descriptive, .mark.descriptive {{ opacity: .6; font-style: italic; }}
 table.matrix {{ width: 100%; table-layout: fixed; }}
 table.matrix th.claim {{ width: 26%; font-weight: normal; }}
 table.matrix th.claim a {{ font-weight: bold; }}
