@@ -623,10 +623,8 @@ def _verdict_cell(row: Mapping[str, Any] | None) -> str:
         return "<td class='none'></td>"
     marked = row.get("descriptive", False)
     descriptive = " descriptive" if pd.notna(marked) and bool(marked) else ""
-    return (
-        f"<td class='{row['verdict']}{descriptive}' title='{_cell_title(row)}'>"
-        f"{row['verdict']}</td>"
-    )
+    verdict = html.escape(str(row["verdict"]))
+    return f"<td class='{verdict}{descriptive}' title='{_cell_title(row)}'>{verdict}</td>"
 
 
 def _matrix(
@@ -673,7 +671,8 @@ def _family_matrix(
             chosen = group[(group["endpoint"] == endpoint) & (group["count"] == count)]
             chosen = chosen.sort_values("verdict", key=lambda v: v.map(_ORDER), kind="stable")
             marks = "".join(
-                f"<span class='{r['verdict']}' title='{html.escape(r['map'])}: {_cell_title(r)}'>"
+                f"<span class='{html.escape(str(r['verdict']))}' "
+                f"title='{html.escape(r['map'])}: {_cell_title(r)}'>"
                 "</span>"
                 for r in chosen.to_dict("records")
             )
@@ -702,7 +701,9 @@ def _sensitivity_matrix(sensitivity: pd.DataFrame, columns: Sequence[Column], wo
 
     def marks(row: Mapping[str, Any] | None) -> str:
         shown = "" if row is None else "".join(
-            f"<span class='{row[t]}' title='{html.escape(t)}: {row[t]}'></span>" for t in tolerances
+            f"<span class='{html.escape(str(row[t]))}' title='{html.escape(f'{t}: {row[t]}')}'>"
+            "</span>"
+            for t in tolerances
         )  # fmt: skip
         return f"<td><div class='strip tolerances'>{shown}</div></td>"
 
