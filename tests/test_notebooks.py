@@ -4,6 +4,7 @@ sweep on a map of their own gets a report whose panels and legends come from its
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import subprocess
@@ -19,11 +20,12 @@ from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.paper import STUDY
 from rsrl.paper.reports import PAPER_REPORTS
-from rsrl.publish import pages
+from rsrl.publish import browser, pages
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-"""The notebooks as a person opens them: links into the package, where the reports run them."""
+NOTEBOOKS = sorted(p for p in (ROOT / "notebooks").glob("*.ipynb") if p.name != "explore.ipynb")
+"""The notebooks as a person opens them: links into the package, where the reports run them
+(the explorer is opened, not rendered: tests/test_explore.py)."""
 GOLDEN = Path(__file__).parent / "golden"
 """The convergence table of a tiny run of the paper's protocol (6 seeds, 40 episodes, 200
 bootstrap replicates) as the implementation before the generic pipeline wrote it (its columns
@@ -85,9 +87,11 @@ def test_each_report_renders_with_figures_and_without_code(rendered: Path, name:
 
 def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig2 = (rendered / "fig2_learning_rate.html").read_text()
-    assert "converged_fraction" in fig2 and "settled_fraction" in fig2
-    assert "C2 on map_a, near-optimal, learning episodes: " in fig2
-    assert "C2 on map_b, settling, steps incl. shallow trials: " in fig2
+    assert "near-optimal: share of runs that reach it" in fig2  # headers in words
+    assert "settling: share of runs that reach it" in fig2 and "converged_fraction" not in fig2
+    assert "<strong>C2 · map_a</strong>" in fig2 and "<strong>C2 · map_b</strong>" in fig2
+    assert fig2.count("<strong>C2 · map_a</strong>") == 1  # one sentence per claim and map
+    assert 'id="evidence-fig2"' in fig2
     assert "Kaplan–Meier" in fig2
     table1 = (rendered / "table1.html").read_text()
     assert "R_rule-step" in table1 and "median convergence episode" in table1
@@ -128,16 +132,40 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
 
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
     index = (rendered / "index.html").read_text()
-    assert index.index("<h2>Claims</h2>") < index.index("<h2>Reports</h2>")
+    assert index.index('<h2 id="claims">Claims</h2>') < index.index("<h2>Reports</h2>")
     for name in RENDERED:
         assert f"href='{name}.html'" in index
     assert "Rendered by rsrl" in index
     rows = pd.read_csv(rendered / "tables" / "claims.csv")
-    rows = rows[~rows["experiment"].isin(["families", "family_rules"])]  # shown as shares
-    assert "On map families: share of maps by verdict" in index
-    shown = sum(index.count(f"<td class='{v}'>") for v in rows["verdict"].unique())
-    summary_cells = rows.groupby(["claim", "map"]).size().sum()
-    assert shown >= len(rows) + summary_cells - 1  # every row, and the summary's cells
+    family_of = {c.grid.name: c.family for e in STUDY.registry().values()
+                 for c in e.configurations if c.family}  # fmt: skip
+    rows = rows[~rows["map"].isin(list(family_of))]  # each map of a family: drawn in strips
+    assert "On map families, map by map" in index
+    beyond = ("c4grid", "baselines", "rules", "families", "family_rules", "learners",
+              "family_learners")  # fmt: skip
+    linked = {"fig2": "fig2_learning_rate", **dict.fromkeys(beyond, "beyond")}
+    for row in rows.drop_duplicates(["claim", "map"]).itertuples():
+        name = f"{html.escape(row.claim)} · {html.escape(row.map)}"
+        if row.experiment in linked:
+            target = f"{linked[row.experiment]}.html#evidence-{row.experiment}"
+            assert f"<a href='{target}'>{name}</a>" in index
+        else:  # its sweep page is not rendered here
+            assert f"<th class='claim' scope='row'>{name}<span" in index
+    for page, anchor in set(re.findall(r"href='([^'#]+)#(evidence-[^']+)'", index)):
+        assert f'id="{anchor}"' in (rendered / page).read_text(), (page, anchor)
+
+
+@pytest.mark.skipif(
+    browser.find_chromium() is None,
+    reason="no Chromium installed (Debian: apt-get install chromium)",
+)
+def test_the_rendered_pages_read_whole_in_a_browser(rendered: Path):
+    """No page overflows 1280 px, cuts content off, misses an image or logs an error."""
+    chromium = browser.find_chromium()
+    assert chromium is not None
+    checks = browser.check_pages(sorted(rendered.glob("*.html")), rendered / "shots", chromium)
+    assert len(checks) == len(RENDERED) + 1
+    assert {c.page.name: c.problems for c in checks if c.problems} == {}
 
 
 def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path):
@@ -281,7 +309,7 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
         assert "Ep_rule" in heatmap and "(b) maze" in heatmap
         assert "over alpha × ep_rule" in page
     else:
-        assert "G1 on maze, settling, learning episodes:" in page
+        assert "<strong>G1 · maze</strong> (a larger γ converges faster), in learning" in page
         assert "Discount factor on a maze" in page
 
 

@@ -7,22 +7,29 @@ Panels and legends come from the data: any number of maps, any swept parameter o
 
 from __future__ import annotations
 
+import html
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
-from pandas.io.formats.style import Styler
 
 from rsrl.files import atomic_write
-from rsrl.model.config import PARAMETERS
+from rsrl.model.config import METHOD_NAMES, PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
-from rsrl.publish import plots, style
+from rsrl.publish import plots, style, tables
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 from rsrl.statistics.endpoints import ENDPOINTS
+
+if TYPE_CHECKING:
+    from IPython.display import HTML
+
+    from rsrl.execution.trace import RunTrace
 
 
 def swept(frame: pd.DataFrame) -> list[str]:
@@ -92,6 +99,7 @@ def convergence_figure(
 
 
 _SETTLING_COLUMNS = {
+    "settled_fraction": "converged_fraction",
     "median_settling_episode": "median_convergence_episode",
     "settling_ci_low": "ci_low",
     "settling_ci_high": "ci_high",
@@ -102,8 +110,21 @@ def endpoint_summary(summary: pd.DataFrame, endpoint: str) -> pd.DataFrame:
     """`summary` with the `endpoint`'s median and CI in the columns the convergence plots read."""
     if endpoint == "near-optimal":
         return summary
-    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()))
+    chosen = summary.drop(columns=list(_SETTLING_COLUMNS.values()), errors="ignore")
     return chosen.rename(columns=_SETTLING_COLUMNS)
+
+
+REACHED_COLUMNS = {"near-optimal": "converged_fraction", "settling": "settled_fraction"}
+"""The column of a `config_summary` holding the share of runs that reached each endpoint."""
+
+
+def mostly_censored(summary: pd.DataFrame, endpoint: str = "near-optimal") -> bool:
+    """Whether half or more of the runs of some configuration never reached `endpoint`.
+
+    Their median is then infinite and says little; the Kaplan–Meier curve is the picture to
+    show first.
+    """
+    return bool((summary[REACHED_COLUMNS[endpoint]] <= 0.5).any())
 
 
 def survival_frame(runs: pd.DataFrame, endpoint: str = "near-optimal") -> pd.DataFrame:
@@ -329,7 +350,7 @@ def tally_sentence(
         tally = ", ".join(
             f"{verdict} in {found[verdict]}" for verdict in comparisons.VERDICTS if verdict in found
         )
-        maps = chosen["map"].nunique()
+        maps = chosen.loc[chosen["map"] != place, "map"].nunique()  # not a family's own row
         where = f"{place} ({maps} maps)" if maps > 1 else str(place)
         parts.append(f"on {where} {tally} of {len(chosen)} tests")
     return f"{subject}: " + "; ".join(parts) + "."
@@ -380,6 +401,22 @@ def map_figure(
     return fig
 
 
+def run_figure(traces: Sequence[RunTrace], titles: Sequence[str] | None = None) -> Figure:
+    """A panel per traced run (`rsrl.execution.trace.trace_run`): its shallow trials' visits
+    on the map, the last trial's path and the final greedy route, titled "(a) NAME, ..."."""
+    titles = list(titles) if titles is not None else [t.grid.name for t in traces]
+    fig, axes = plt.subplots(1, len(traces), figsize=(5.8 * len(traces), 6.2), squeeze=False,
+                             layout="constrained")  # fmt: skip
+    for letter, ax, trace, title in zip(plots.panel_letters(), axes[0], traces, titles,
+                                        strict=False):  # fmt: skip
+        grid = trace.grid
+        plots.plot_run_on_map(grid.obstacles, grid.start, grid.goal, trace.visits, trace.route,
+                              trace.paths[-1] if trace.paths else None, ax=ax)  # fmt: skip
+        trials = f"{len(trace.paths)} shallow trials" if trace.paths else "no shallow trial"
+        ax.set_title(f"({letter}) {title}: {trials}")
+    return fig
+
+
 def curve_caption(summary: pd.DataFrame, title: str) -> str:
     """A caption: what is drawn, how many runs and episodes, and where the CI comes from."""
     runs = int(summary["runs"].max())
@@ -400,21 +437,344 @@ def panel_names(frame: pd.DataFrame) -> str:
     return f"Panel{'s' if len(names) > 1 else ''} {listed}"
 
 
+def claim_sentences(
+    rows: pd.DataFrame,
+    texts: Mapping[str, str],
+    families: Mapping[str, str] | None = None,
+    notes: Mapping[tuple[str, str], str] | None = None,
+) -> list[str]:
+    """One sentence per claim and map of decided claim rows: what held, under which endpoint,
+    with the number that says it.
+
+    The sentence reads the rows of the paper's count (learning episodes, else the first count
+    a claim has); where another count gives another verdict, a clause says so. Rows on the
+    maps of a family (`families`: map name -> family) make one sentence per claim and family:
+    on how many of its maps each verdict held. Where the endpoints disagree, the sentence ends
+    with the claim and map's note (`notes`: (claim, map) -> text, e.g. where the routes end).
+    The tables keep the details.
+    """
+    families, notes = dict(families or {}), dict(notes or {})
+    named = rows[~rows["map"].isin(list(families))]
+    sentences = []
+    for (claim, where), group in named.groupby(["claim", "map"], sort=False):
+        sentence = _claim_sentence(claim, where, group, texts)
+        if (claim, where) in notes and _base_rows(group)["verdict"].nunique() > 1:
+            sentence = f"{sentence[:-1]}; {notes[claim, where]}."
+        sentences.append(sentence)
+    on_family = rows[rows["map"].isin(list(families))]
+    on_family = on_family.assign(family=on_family["map"].map(families))
+    for (claim, family), group in on_family.groupby(["claim", "family"], sort=False):
+        base = _base_rows(group)
+        parts = []
+        for endpoint, chosen in base.groupby("endpoint", sort=False):
+            tally = chosen["verdict"].value_counts()
+            held = ", ".join(f"{v} on {tally[v]}" for v in _VERDICT_STYLE if v in tally)
+            parts.append(f"{held} of {len(chosen)} maps under {endpoint}")
+        sentences.append(
+            f"**{claim} · {family}** ({texts.get(claim, claim)}){_in(base)}: "
+            + "; ".join(parts)
+            + "."
+        )
+    return sentences
+
+
+def _base_rows(group: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a claim's first count: learning episodes when it has them."""
+    counts = list(dict.fromkeys(group["count"]))
+    base = claims.COUNTS[0] if claims.COUNTS[0] in counts else counts[0]
+    return group[group["count"] == base]
+
+
+def _claim_sentence(claim: str, where: str, group: pd.DataFrame, texts: Mapping[str, str]) -> str:
+    base = _base_rows(group)
+    held: dict[str, dict[str, list[str]]] = {}  # verdict -> the number -> endpoints
+    for row in base.to_dict("records"):
+        held.setdefault(row["verdict"], {}).setdefault(_the_number(row), []).append(row["endpoint"])
+    said = "; ".join(
+        f"{verdict} {_under(places)} ({number})"
+        for verdict, numbers in held.items()
+        for number, places in numbers.items()
+    )
+    otherwise: dict[tuple[str, str], list[str]] = {}  # (count, verdict) -> endpoints
+    for row in group[group["count"] != base["count"].iloc[0]].to_dict("records"):
+        same = base.loc[base["endpoint"] == row["endpoint"], "verdict"]
+        if len(same) and row["verdict"] != same.iloc[0]:
+            otherwise.setdefault((row["count"], row["verdict"]), []).append(row["endpoint"])
+    tail = "".join(
+        f"; in {count}, {verdict} {_under(places)}"
+        for (count, verdict), places in otherwise.items()
+    )
+    return f"**{claim} · {where}** ({texts.get(claim, claim)}){_in(base)}: {said}{tail}."
+
+
+def _under(places: Sequence[str]) -> str:
+    """``under near-optimal and settling``; a measure that is no time, ``on mean-return``."""
+    timed = all(e in claims.ENDPOINTS for e in places)
+    return f"{'under' if timed else 'on'} {' and '.join(places)}"
+
+
+def _in(base: pd.DataFrame) -> str:
+    """``, in learning episodes``: the count a sentence reads (none for a per-run measure)."""
+    count = base["count"].iloc[0]
+    return f", in {count}" if count in claims.COUNTS else ""
+
+
+def _the_number(row: Mapping[str, object]) -> str:
+    """The number that says a row's verdict: paired wins or losses, medians, or the effect."""
+    wins, losses, open_ = (row.get(k) for k in ("wins", "losses", "undecidable"))
+    if pd.notna(wins) and pd.notna(losses):
+        pairs = int(wins) + int(losses) + (int(open_) if pd.notna(open_) else 0)
+        if row["verdict"] == claims.CONTRADICTED:
+            return f"lost {int(losses)} of {pairs} pairs"
+        if row["verdict"] == claims.REPRODUCED:
+            return f"won {int(wins)} of {pairs} pairs"
+        return f"won {int(wins)}, lost {int(losses)} of {pairs} pairs"
+    evidence = str(row.get("evidence", ""))
+    if evidence.startswith("median by value"):
+        return f"median {row['count']} by value: {evidence.split('): ', 1)[-1]}"
+    return str(row.get("effect", ""))
+
+
+EVIDENCE_ANCHOR = "evidence-{experiment}"
+"""The id of the place on a page where an experiment's claims are decided; the index links
+each claim row there (`rsrl.publish.pages`)."""
+
+
+def evidence_anchor(experiment: str) -> HTML:
+    """An empty anchor with the id `EVIDENCE_ANCHOR` of `experiment`, for the index to link."""
+    from IPython.display import HTML
+
+    anchor = html.escape(EVIDENCE_ANCHOR.format(experiment=experiment), quote=True)
+    return HTML(f'<a id="{anchor}"></a>')
+
+
 def show(fig: Figure) -> None:
-    """Display `fig` now (so text after it follows it) and close it."""
+    """Display `fig` now (so text after it follows it) and close it; tick labels that would
+    overlap are turned or thinned first (`plots.tidy_ticks`)."""
     from IPython.display import display
 
-    display(fig)
+    display(plots.tidy_ticks(fig))
     plt.close(fig)
 
 
-def table_view(table: pd.DataFrame, drop: Sequence[str] = ("experiment", "config_id")) -> Styler:
-    """A table for reading: without the row index and the id columns, numbers to 3 decimals."""
-    shown = table.drop(columns=list(drop), errors="ignore")
-    return shown.style.hide(axis="index").format(precision=3, thousands=",", na_rep="–")
+HEADERS: Mapping[str, str] = {
+    **{name: parameter.symbol for name, parameter in PARAMETERS.items()},
+    "shortest_path": "L* (steps)",
+    "learn_episodes": "learning episodes per run",
+    "converged_fraction": "near-optimal: share of runs that reach it",
+    "median_convergence_episode": "near-optimal: median learning episode",
+    "median_steps_to_convergence": "near-optimal: median steps incl. shallow trials",
+    "settled_fraction": "settling: share of runs that reach it",
+    "median_settling_episode": "settling: median learning episode",
+    "median_steps_to_settling": "settling: median steps incl. shallow trials",
+    "mean_rule_steps": "shallow-trial steps per run (mean)",
+    "mean_return": "return per learning episode (mean)",
+    "final_return": "return, last learning episodes (mean)",
+    "optimal_return": "optimal return",
+    "mean_total_steps": "steps per run incl. shallow trials (mean)",
+    "median_route_excess": "final route − L* (median, steps)",
+    "optimal_route_fraction": "final route is a shortest path (share of runs)",
+    "metric": "difference in",
+    "estimate": "median difference (first − second)",
+    "treatment_censored": "censored runs (first)",
+    "control_censored": "censored runs (second)",
+    "count": "counted in",
+    "p_supports_holm": "p, claim (Holm)",
+    "p_opposes_holm": "p, opposite (Holm)",
+    "p_supports": "p, claim",
+    "p_opposes": "p, opposite",
+}
+"""Column headers in words, with the paper's symbols and units, for the columns of the
+package's tables (any other column is shown with its underscores as spaces)."""
+VALUES: Mapping[str, str] = {
+    "convergence_episode": "learning episodes to near-optimal",
+    "steps_to_convergence": "steps to near-optimal, incl. shallow trials",
+    "settling_episode": "learning episodes to settling",
+    "steps_to_settling": "steps to settling, incl. shallow trials",
+}
+"""Cell texts in words for the metric names some tables hold."""
+KINDS: Mapping[str, tables.Kind] = {
+    "estimate": "mean_count", "walks": "count", "95th percentile": "mean_count",
+    "reached within 10·L*": "fraction", "reached within 100·L*": "fraction",
+}  # fmt: skip
+"""Reading kinds for columns whose name alone does not tell `rsrl.publish.tables` (a median
+paired difference in episodes or steps, and the rule-walk statistics of the Fig. 1 page)."""
+SHOWN_ROWS = 12
+"""A longer table shows this many rows, the whole table folded under them."""
+_NOT_REACHED = (
+    ("settl", "not settled"),
+    ("conver", "not converged"),
+    ("near-optimal", "not converged"),
+)
+_VERDICT_STYLE = {
+    claims.REPRODUCED: "background:#0072b2;color:white",
+    claims.CONTRADICTED: "background:#d55e00;color:white",
+    claims.INCONCLUSIVE: "background:#e4e4e4;color:#333",
+}
+_TABLE_STYLE = """<style>
+.rsrl-table table { border-collapse: collapse; font-size: 12px; margin: .5rem 0; max-width: 100%; }
+.rsrl-table th, .rsrl-table td { border: 1px solid #ddd; padding: .2rem .35rem; }
+.rsrl-table th { white-space: normal; max-width: 8.5rem; vertical-align: bottom;
+  text-align: left; font-weight: 600; }
+.rsrl-table td { white-space: nowrap; text-align: right; }
+.rsrl-table td.text { white-space: normal; text-align: left; max-width: 22rem; }
+.rsrl-table details summary { cursor: pointer; font-size: 12px; }
+</style>"""
 
 
-def comparison_view(comparison: pd.DataFrame) -> Styler:
+@dataclass(frozen=True)
+class ReadingTable:
+    """A table as people read it (HTML in a notebook): words for headers, rounded numbers, CIs
+    as ``[low, high]``, censored values in words, long tables folded after their first rows."""
+
+    headers: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    kinds: tuple[str, ...]
+    shown: int = SHOWN_ROWS
+    summary: str = ""
+    """What the fold's handle says (default: "all N rows")."""
+
+    def _repr_html_(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.headers)
+
+        def table(rows: Sequence[tuple[str, ...]]) -> str:
+            body = "".join(
+                "<tr>" + "".join(_cell(text, kind) for text, kind in zip(row, self.kinds,
+                                                                        strict=True)) + "</tr>"
+                for row in rows
+            )  # fmt: skip
+            return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+        if len(self.rows) <= self.shown * 3 // 2:
+            return f"<div class='rsrl-table'>{_TABLE_STYLE}{table(self.rows)}</div>"
+        first = table(self.rows[: self.shown]) if self.shown else ""
+        return (
+            f"<div class='rsrl-table'>{_TABLE_STYLE}{first}"
+            f"<details><summary>{html.escape(self.summary or f'all {len(self.rows)} rows')}"
+            f"</summary>{table(self.rows)}</details>"
+            "</div>"
+        )
+
+
+def _cell(text: str, kind: str) -> str:
+    """One table cell: text left and wrapped, numbers right; a verdict in its colour."""
+    style = _VERDICT_STYLE.get(text)
+    if style is not None:
+        return f"<td class='text' style='{style}'>{html.escape(text)}</td>"
+    return f"<td class='{'text' if kind == 'text' else 'number'}'>{html.escape(text)}</td>"
+
+
+def _flat(name: object) -> str:
+    """A column name as text: a pivoted (endpoint, count) pair joined by " · "."""
+    if isinstance(name, tuple):
+        return " · ".join(str(part) for part in name if str(part))
+    return str(name)
+
+
+def _not_reached(name: str) -> str:
+    """What an infinite value of column `name` means: the runs never got there."""
+    words = name.lower().replace("_", " ")
+    return next((text for key, text in _NOT_REACHED if key in words), "not reached")
+
+
+def _number(value: float, kind: str, name: str, unrounded: float | None = None) -> str:
+    """A rounded value of `kind` as text: whole counts with thousands separators, means and
+    returns to one decimal, fractions to three (one whose `unrounded` value is below 0.001, a
+    p-value say, as ``< 0.001``)."""
+    if not np.isfinite(value):
+        return "–" if np.isnan(value) else _not_reached(name)
+    if kind == "parameter":
+        return tables.format_number(value)
+    if kind == "fraction" and unrounded is not None and 0 < unrounded < 0.001:
+        return "< 0.001"
+    decimals = tables.DECIMALS.get(kind, tables.DECIMALS["real"])
+    return f"{value:,.{decimals}f}".replace("-", "−")
+
+
+def _interval(low: float, high: float, kind: str, name: str) -> str:
+    """``[low, high]``; an open upper end (infinite) as ``[low, ∞)``."""
+    if not np.isfinite(low) and not np.isfinite(high):
+        return "–" if np.isnan(low) else _not_reached(name)
+    if not np.isfinite(high):
+        return f"[{_number(low, kind, name)}, ∞)"
+    return f"[{_number(low, kind, name)}, {_number(high, kind, name)}]"
+
+
+def _text(value: object, name: str) -> str:
+    """A text cell in words: a method's name, a swept parameter's symbol, a metric's words."""
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return "–"
+    text = str(value)
+    if text in METHOD_NAMES:
+        return METHOD_NAMES[text]
+    if name == "parameter":
+        return ", ".join(PARAMETERS[p].symbol if p in PARAMETERS else p for p in text.split(", "))
+    return VALUES.get(text, text)
+
+
+def _is_low(name: str) -> bool:
+    return name.lower().replace(" ", "_").endswith("ci_low")
+
+
+def table_view(
+    table: pd.DataFrame,
+    drop: Sequence[str] = ("experiment", "config_id"),
+    shown: int = SHOWN_ROWS,
+    summary: str = "",
+) -> ReadingTable:
+    """`table` for reading on a page, by the export's reading conventions (`rsrl.publish.tables`).
+
+    Without the row index and the `drop` columns; headers in words with symbols and units
+    (`HEADERS`); whole episodes and steps, means and returns to one decimal, fractions to
+    three; a CI's two bound columns as one ``[low, high]`` column; an infinite time (half or
+    more runs censored) as "not converged" (or "not settled", "not reached"); a table longer
+    than 1.5 × `shown` rows shows `shown` of them, the whole table folded under them (its
+    handle saying `summary`); ``shown=0`` folds the whole table.
+    """
+    frame = table.drop(columns=list(drop), errors="ignore")
+    if isinstance(frame.columns, pd.MultiIndex):
+        frame = frame.set_axis([_flat(c) for c in frame.columns], axis=1)
+    frame = frame.reset_index(drop=True)
+    kinds = {**tables.column_kinds(frame), **{c: KINDS[c] for c in frame.columns if c in KINDS}}
+    rounded = tables.round_for_reading(frame)
+    names = [str(c) for c in frame.columns]
+    headers, columns, column_kinds = [], [], []
+    skip = set()
+    for k, name in enumerate(names):
+        if k in skip:
+            continue
+        values = rounded[frame.columns[k]]
+        kind = kinds[frame.columns[k]]
+        following = names[k + 1] if k + 1 < len(names) else ""
+        if _is_low(name) and following.lower().replace(" ", "_").endswith("ci_high"):
+            estimate = names[k - 1] if k else name
+            kind = kinds[frame.columns[k - 1]] if k else kind
+            bounds = frame[frame.columns[k : k + 2]].to_numpy(dtype=float)
+            columns.append([
+                _interval(tables.round_value(lo, kind), tables.round_value(hi, kind), kind,
+                          estimate)
+                for lo, hi in bounds
+            ])  # fmt: skip
+            headers.append("95 % CI")
+            column_kinds.append(kind)
+            skip.add(k + 1)
+            continue
+        if kind == "text":
+            texts = [_text(v, name) for v in values]
+        else:
+            unrounded = frame[frame.columns[k]].astype(float)
+            texts = [
+                _number(float(v), kind, name, float(u))
+                for v, u in zip(values.astype(float), unrounded, strict=True)
+            ]
+        columns.append(texts)
+        headers.append(HEADERS.get(name, name.replace("_", " ")))
+        column_kinds.append(kind)
+    rows = tuple(zip(*columns, strict=True)) if columns else ()
+    return ReadingTable(tuple(headers), tuple(rows), tuple(column_kinds), shown, summary)
+
+
+def comparison_view(comparison: pd.DataFrame) -> ReadingTable:
     """`summaries.method_comparison` for reading: map, metric, pairs, censored, estimate, CI."""
     return table_view(comparison, drop=("experiment", "treatment", "control", "statistic"))
 
