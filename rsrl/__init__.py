@@ -2,8 +2,9 @@
 
 From Python: ``rsrl.run(map, method=..., rules=..., seeds=..., episodes=..., **parameters)``
 runs and caches a configuration and returns its tidy episode table; ``rsrl.load(path)`` reads
-results. The core types are re-exported here and imported on first use, so ``import rsrl``
-stays cheap.
+results. Bad input to either is refused with `rsrl.InputError` (a `ValueError`; a table that
+is not what rsrl wrote: its subclass `rsrl.VerifyError`), as the command line refuses it. The
+core types are re-exported here and imported on first use, so ``import rsrl`` stays cheap.
 
 The stages are folders, each importing only those before it: the model (`rsrl.model`), the
 statistics (`rsrl.statistics`), execution (`rsrl.execution`) and publishing (`rsrl.publish`);
@@ -19,6 +20,8 @@ from typing import Any
 _EXPORTS = {
     "run": "rsrl.api",
     "load": "rsrl.api",
+    "InputError": "rsrl.limits",
+    "VerifyError": "rsrl.execution.verify",
     "LearnerConfig": "rsrl.model.config",
     "PARAMETERS": "rsrl.model.config",
     "Grid": "rsrl.model.grid",

@@ -2,7 +2,11 @@
 
 ``rsrl.run(map, ...)`` is ``rsrl run --map ...`` from Python: the same experiment, the same
 cache under `data`, the same parallel runner, the same tidy table; ``rsrl.load(path)`` reads
-one results file or a folder of them.
+one results file or a folder of them, verified as every reader verifies them.
+
+Both refuse bad input as the command line does, with the same checks and messages (the field,
+the value, what is allowed), raised as `rsrl.InputError` (a `ValueError`): a table that is not
+what rsrl wrote is its subclass `rsrl.VerifyError`.
 """
 
 from __future__ import annotations
@@ -15,9 +19,17 @@ from typing import Any
 import pandas as pd
 
 from rsrl.execution.registry import single
-from rsrl.execution.runner import Settings, run_experiments
+from rsrl.execution.runner import Settings, backend_problem, run_experiments
 from rsrl.execution.store import read_table
-from rsrl.model.config import PROTOCOL, check_run_size
+from rsrl.execution.verify import verify_table
+from rsrl.limits import (
+    InputError,
+    check_keys,
+    check_name,
+    check_output_folder,
+    check_run_request,
+)
+from rsrl.model.config import FIELD_NAMES, PROTOCOL, check_run_size
 from rsrl.model.grid import Grid, load_map
 from rsrl.model.rulespec import spec_of
 from rsrl.paper import STUDY
@@ -48,31 +60,56 @@ def run(
     path ``module:attribute`` or a module-level rule function (its source is part of the cache
     key). Results are cached under `data` and written to ``data/NAME.parquet`` (default name
     ``MAP_METHOD``); the rows equal those of the CLI for the same configuration and seeds,
-    whatever `jobs` or `backend`.
+    whatever `jobs` or `backend`. Bad input raises `rsrl.InputError` before anything is
+    written, as the command line refuses it.
     """
+    check_keys("parameter", parameters, LEARNER_PARAMETERS)
+    check_run_size(seeds, episodes)
+    check_run_request(root_seed=root_seed, jobs=jobs, backend=backend, scheduler=scheduler)
+    problem = backend_problem(backend, scheduler)
+    if problem is not None:
+        raise InputError(problem, "backend")
+    if name is not None:
+        check_name("name", name)
+    check_output_folder("data", Path(data))
     grid = map if isinstance(map, Grid) else load_map(map)
     learner = STUDY.base_config(grid.name, method).with_changes(rules=spec_of(rules), **parameters)
     check_run_size(seeds, episodes, learner.ep_rule)
     experiment = single(grid, learner, name)
     settings = Settings(
-        seeds=seeds, episodes=episodes, root_seed=root_seed, jobs=jobs, out=Path(data),
-        backend=backend, scheduler=scheduler, force=force, progress=progress,
+        seeds=int(seeds), episodes=int(episodes), root_seed=int(root_seed), jobs=int(jobs),
+        out=Path(data), backend=backend, scheduler=scheduler, force=bool(force),
+        progress=progress,
     )  # fmt: skip
     (path,) = run_experiments([experiment], settings)
     return read_table(path)
 
 
-def load(path: str | Path) -> pd.DataFrame:
-    """The episode table of a results file, or of every ``*.parquet`` in a folder, as one."""
+LEARNER_PARAMETERS = tuple(name for name in FIELD_NAMES if name not in ("method", "rules"))
+"""The learner parameters `run` takes as keywords (method and rules are arguments of their own)."""
+
+
+def load(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
+    """The episode table of a results file, or of every ``*.parquet`` in a folder, as one.
+
+    Each table is verified first, as every reader verifies it
+    (`rsrl.execution.verify.verify_table`): its bytes match the record written with it and it
+    holds the experiment its file is named after, else `rsrl.VerifyError` names the file and
+    what to run. ``verify=False`` reads a table as it is, damaged or not.
+    """
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob("*.parquet"))
         if not files:
             raise FileNotFoundError(f"{path}: no results files (*.parquet)")
-        return pd.concat([read_table(f) for f in files], ignore_index=True)
-    if not path.is_file():
+    elif path.is_file():
+        files = [path]
+    else:
         raise FileNotFoundError(f"{path}: no such file or folder")
-    return read_table(path)
+    for file in files if verify else ():
+        verify_table(file)
+    frames = [read_table(f) for f in files]
+    return frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
 
 
 def default_jobs() -> int:

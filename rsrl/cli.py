@@ -15,11 +15,19 @@ import os
 import re
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
-from rsrl.limits import MAX_WALKS, InputError, check_arguments
+from rsrl.limits import (
+    MAX_WALKS,
+    InputError,
+    check_arguments,
+    check_name,
+    check_output_folder,
+    check_run_request,
+    check_whole,
+)
 from rsrl.model.config import (
     METHODS,
     PARAMETERS,
@@ -29,9 +37,13 @@ from rsrl.model.config import (
     Parameter,
     check_run_size,
 )
-from rsrl.model.grid import BUNDLED_MAPS, MapError, load_map
+from rsrl.model.grid import BUNDLED_MAPS, load_map
 from rsrl.paths import DATA_FOLDER, REPORTS_FOLDER
 from rsrl.processes import Terminated, stop_workers, stopping_signals, worker_death
+
+if TYPE_CHECKING:  # for annotations only: the command line starts without them
+    from rsrl.execution.registry import Experiment
+    from rsrl.publish.study import Report
 
 EXIT_FAILURE, EXIT_BAD_INPUT = 1, 2
 EXIT_INTERRUPTED = 130
@@ -43,10 +55,11 @@ NEGATIVE_NUMBER = re.compile(
 )
 """What argparse must take for a negative number, not an option: -1, -.5, -1e-3, -inf."""
 STOPPED = "finished units are cached and no file is half-written: rerun to resume"
-"""Default folders, relative to the working directory."""
+PACKAGE = Path(__file__).resolve().parent
+"""The installed package, whose files (code, registries, maps) no output may replace."""
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad input found after parsing; printed as one line, exit status 2."""
 
 
@@ -244,10 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.command_line = ["rsrl", *arguments]
     # Imported once the arguments parse, as each handler imports what it uses: `--version` and
     # `--help` start without numpy, and no command loads scipy or numba before it needs them.
-    from rsrl.execution.registry import RegistryError
-    from rsrl.execution.verify import VerifyError
     from rsrl.model.learner import NumericError, RuleError
-    from rsrl.model.rulespec import RuleSpecError
     from rsrl.statistics.claims import ClaimError
 
     handlers = {
@@ -258,13 +268,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with stopping_signals() as received:
             return handlers[args.command](args)
-    except ConfigError as error:
+    except ConfigError as error:  # a learner parameter or a run's count: named by its flag
         print(f"rsrl: error: --{error.field.replace('_', '-')}: {error}", file=sys.stderr)
-    except (
-        UsageError, MapError, RuleError, RuleSpecError, RegistryError, ClaimError, InputError,
-        VerifyError, NumericError,
-    ) as error:  # fmt: skip
-        print(f"rsrl: error: {error}", file=sys.stderr)
+    except (InputError, RuleError, ClaimError, NumericError) as error:
+        print(f"rsrl: error: {_flagged(error)}", file=sys.stderr)
     except Terminated:
         stop_workers()
         print(f"rsrl: stopped by SIGTERM; {STOPPED}", file=sys.stderr)
@@ -313,29 +320,40 @@ def _quiet_resource_tracker() -> None:
         os.environ["PYTHONWARNINGS"] = ",".join([RESOURCE_TRACKER_NOTICE, *entries])
 
 
-def _check_output_folder(flag: str, folder: Path) -> None:
-    """Refuse an output folder that is a file or cannot be created or written, before any work."""
-    if folder.is_symlink() and not folder.exists():
+FLAGS = {"root_seed": "--root-seed", "jobs": "--jobs", "backend": "--backend",
+         "scheduler": "--scheduler", "name": "--name", "walks": "--walks"}  # fmt: skip
+"""The flags of the fields the shared checks (`rsrl.limits`) name, as a refusal shows them."""
+
+
+def _flagged(error: InputError) -> str:
+    """A refusal as one line, led by the flag of the field it names (when it has one)."""
+    flag = FLAGS.get(getattr(error, "field", None) or "")
+    return f"{flag}: {error}" if flag else str(error)
+
+
+def _check_output(flag: str, folder: Path) -> None:
+    """Refuse an output folder before any work (`check_output_folder`): one that cannot be
+    written, one inside the package's own files, or one that holds result tables (the results
+    folder: an output there would sit among, or replace, what every reader reads)."""
+    from rsrl import paths
+    from rsrl.execution.verify import holds_tables
+
+    check_output_folder(flag, folder, protected=(PACKAGE, paths.NOTEBOOKS))
+    table = holds_tables(folder) if folder.is_dir() else None
+    if table is not None:
         raise UsageError(
-            f"{flag} = {folder}: a symbolic link to {os.readlink(folder)}, which is gone"
+            f"{flag} = {folder}: it holds result tables ({table.name}); allowed: a folder of "
+            "its own, not the results folder"
         )
-    existing = folder
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise UsageError(f"{flag} = {folder}: {existing} is not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise UsageError(f"{flag} = {folder}: {existing} is not writable")
 
 
-def _check_plain_name(flag: str, name: str) -> None:
-    if not name or Path(name).name != name or name.startswith(".") or len(name) > 64:
-        raise UsageError(f"{flag} = {name!r} is not a plain file name (at most 64 characters)")
-
-
-def _check_whole(flag: str, value: int, minimum: int) -> None:
-    if value < minimum:
-        raise UsageError(f"{flag} = {value} is out of range; allowed: {flag[2:]} >= {minimum}")
+def _check_names(what: str, names: Sequence[str]) -> None:
+    """Refuse a name given as an argument that is not a plain name (`check_name`)."""
+    for name in names:
+        try:
+            check_name(what, name)
+        except InputError as error:
+            raise UsageError(str(error)) from None
 
 
 def _given_parameters(args: argparse.Namespace) -> dict[str, object]:
@@ -345,36 +363,28 @@ def _given_parameters(args: argparse.Namespace) -> dict[str, object]:
 def _run(args: argparse.Namespace) -> int:
     from rsrl.api import default_jobs
     from rsrl.execution.registry import select, single
-    from rsrl.execution.runner import (
-        BACKENDS,
-        Settings,
-        backend_problem,
-        run_experiments,
-        total_steps,
-    )
+    from rsrl.execution.runner import Settings, backend_problem, run_experiments, total_steps
     from rsrl.paper import STUDY
 
     seeds = PROTOCOL.seeds if args.seeds is None else args.seeds
     check_run_size(seeds, args.episodes)
-    if args.backend not in BACKENDS:
-        raise UsageError(f"--backend = {args.backend!r} is unknown; allowed: {', '.join(BACKENDS)}")
-    if args.scheduler is not None and args.backend != "dask":
-        raise UsageError("--scheduler needs --backend dask")
+    root_seed = PROTOCOL.root_seed if args.root_seed is None else args.root_seed
+    default = 1 if args.map is not None else default_jobs()
+    jobs = default if args.jobs is None else args.jobs
+    check_run_request(root_seed=root_seed, jobs=jobs, backend=args.backend,
+                      scheduler=args.scheduler)  # fmt: skip
     problem = backend_problem(args.backend, args.scheduler)
     if problem is not None:
         raise UsageError(problem)
-    _check_output_folder("--data", args.data)
-    root_seed = PROTOCOL.root_seed if args.root_seed is None else args.root_seed
-    _check_whole("--root-seed", root_seed, 0)
+    check_output_folder("--data", args.data)
     if args.map is not None:
         if args.experiment or args.experiments:
             raise UsageError("give either experiment names or --map, not both")
+        if args.name is not None:
+            check_name("name", args.name)
         grid = load_map(args.map)
         config = _config(grid.name, args)
-        if args.name is not None:
-            _check_plain_name("--name", args.name)
         experiments = [single(grid, config, args.name)]
-        jobs = 1 if args.jobs is None else args.jobs
     else:
         given = [PARAMETERS[name].flag for name in _given_parameters(args)]
         extras = ["--name"] if args.name is not None else []
@@ -386,8 +396,6 @@ def _run(args: argparse.Namespace) -> int:
         if not args.experiment:
             raise UsageError("name experiments to run (fig2 fig3 fig4 fig5, all) or give --map")
         experiments = select(STUDY.registry(args.experiments), args.experiment)
-        jobs = default_jobs() if args.jobs is None else args.jobs
-    _check_whole("--jobs", jobs, 1)
     settings = Settings(
         seeds=seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.data,
         backend=args.backend, scheduler=args.scheduler, force=args.force,
@@ -433,13 +441,9 @@ def _experiments(args: argparse.Namespace) -> int:
 
 
 def _maps(args: argparse.Namespace) -> int:
-    _check_whole("--walks", args.walks, 1)
-    if args.walks > MAX_WALKS:
-        raise UsageError(
-            f"--walks = {args.walks} is out of range; allowed: 1 <= walks <= {MAX_WALKS:,}"
-        )
-    _check_whole("--root-seed", args.root_seed, 0)
-    _check_output_folder("--out", args.out)
+    check_whole("walks", args.walks, 1, MAX_WALKS)
+    check_whole("root_seed", args.root_seed, 0)
+    _check_output("--out", args.out)
     grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]
     from rsrl.model.mapstats import walk_statistics  # the walks load numba, the drawing matplotlib
     from rsrl.publish.figures import draw_map
@@ -466,7 +470,7 @@ def _generate_maps(args: argparse.Namespace) -> int:
     except MapGenerationError as error:
         flag = "FAMILY" if error.field == "family" else f"--{error.field.replace('_', '-')}"
         raise UsageError(f"{flag}: {error}") from None
-    _check_output_folder("--out", args.out)
+    _check_output("--out", args.out)
     try:
         maps = generate_maps(spec)
     except MapGenerationError as error:
@@ -479,14 +483,13 @@ def _generate_maps(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    import pyarrow as pa
-
     from rsrl import paths
     from rsrl.api import default_jobs
     from rsrl.execution.verify import check_report_inputs
     from rsrl.paper import STUDY
     from rsrl.publish import pages
 
+    _check_names("name", args.name)
     registry = STUDY.registry(args.experiments)
     everything = not (args.name or args.tables or args.index)
     try:
@@ -500,6 +503,7 @@ def _report(args: argparse.Namespace) -> int:
             chosen = []
     except KeyError as error:
         raise UsageError(error.args[0]) from None
+    _check_pages(chosen, registry)
     tabled = [e for e in registry.values() if (args.data / f"{e.name}.parquet").is_file()]
     if everything or args.tables:
         needed = [*STUDY.required] if everything else []
@@ -508,29 +512,24 @@ def _report(args: argparse.Namespace) -> int:
             names = " ".join(missing) or "all"
             raise UsageError(f"{args.data}: no {(missing or ['experiment'])[0]}.parquet; "
                              f"run `rsrl run {names}` first")  # fmt: skip
-    read = {e.name: e for e in tabled} if (everything or args.tables) else {}
+    read = [e.name for e in tabled] if (everything or args.tables) else []
     for page in chosen:
         try:
             files = pages.page_inputs(page, args.data)
         except FileNotFoundError as error:
             raise UsageError(str(error)) from None
-        read |= {f.stem: registry[f.stem] for f in files if f.stem in registry}
-    check_report_inputs(args.data, list(read.values()))
-    _check_output_folder("--reports", args.reports)
+        read += [f.stem for f in files if f.stem not in read]
+    check_report_inputs(args.data, read, registry)  # every table a page or table reads
+    _check_output("--reports", args.reports)
     tables = args.reports / "tables"
     if args.index and not (everything or args.tables):
         absent = [f for f in pages.TABLE_FILES if not (tables / f).exists()]
         if absent:
             raise UsageError(f"{tables}: no {absent[0]}; run `rsrl report --tables` first")
     jobs = default_jobs() if args.jobs is None else args.jobs
-    _check_whole("--jobs", jobs, 1)
+    check_whole("jobs", jobs, 1)
     if everything or args.tables:
-        try:
-            written = pages.write_report_tables(args.data, tables, tabled)
-        except pa.ArrowException as error:
-            raise UsageError(
-                f"{args.data}: an experiment table is not readable parquet ({error})"
-            ) from None
+        written = pages.write_report_tables(args.data, tables, tabled)
         for path in written:
             print(f"wrote {path}")
         if not written:
@@ -558,10 +557,24 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _export(args: argparse.Namespace) -> int:
-    import pyarrow as pa
+def _check_pages(chosen: Sequence[Report], registry: Mapping[str, Experiment]) -> None:
+    """Refuse pages of one report that would share a file: a page named like the index, or a
+    user's experiment named like one of the study's own pages (its page would be the study's)."""
+    from rsrl.paper import STUDY
+    from rsrl.publish.pages import INDEX
 
-    from rsrl.execution.store import read_metadata
+    for page in chosen:
+        if page.name == INDEX:
+            raise UsageError(f"page {page.name!r} would be written over the index; rename it")
+    for name, experiment in registry.items():
+        if name in STUDY.pages and not STUDY.defines(experiment):
+            raise UsageError(
+                f"experiment {name!r} of {experiment.source} is named like the page {name!r} "
+                f"of the study {STUDY.name}; rename the experiment"
+            )
+
+
+def _export(args: argparse.Namespace) -> int:
     from rsrl.paper import STUDY
 
     if args.experiment:
@@ -570,12 +583,11 @@ def _export(args: argparse.Namespace) -> int:
         names = list(STUDY.required)
     else:
         names = sorted(p.stem for p in args.data.glob("*.parquet"))
-    for name in names:
-        _check_plain_name("experiment", name)
+    _check_names("experiment", names)
     if args.bundle is not None and args.format is not None:
         raise UsageError("--format applies to tables; --bundle writes every format it needs")
     out = args.out if args.bundle is None else args.bundle
-    _check_output_folder("--out" if args.bundle is None else "--bundle", out)
+    _check_output("--out" if args.bundle is None else "--bundle", out)
     if not names:
         raise UsageError(f"--data = {args.data}: no parquet tables to export")
     missing = [n for n in names if not (args.data / f"{n}.parquet").exists()]
@@ -583,15 +595,8 @@ def _export(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{args.data}: no {missing[0]}.parquet to export; run `rsrl run {' '.join(missing)}`"
         )
-    for name in names:
-        try:
-            read_metadata(args.data / f"{name}.parquet")
-        except pa.ArrowException as error:
-            raise UsageError(
-                f"{args.data / name}.parquet: not readable parquet ({error})"
-            ) from None
     registry = STUDY.registry(args.experiments)
-    from rsrl.publish import bundle  # matplotlib, once the arguments are checked
+    from rsrl.publish import bundle  # matplotlib, once the arguments are checked; it verifies
 
     def progress(path: Path) -> None:
         print(f"wrote {path}", flush=True)

@@ -198,7 +198,7 @@ def test_a_family_reopens_from_its_manifest(tmp_path: Path, families):
     (tmp_path / "blocks-s1-002.txt").write_text(
         "S" + "." * 21 + "\n" + ("." * 22 + "\n") * 20 + "." * 21 + "G\n"
     )
-    with pytest.raises(MapGenerationError, match=r"blocks-s1-002.txt has L\* 42, the manifest"):
+    with pytest.raises(MapGenerationError, match=r"blocks-s1-002.txt: its text is not that of"):
         load_family(tmp_path)
 
 

@@ -137,7 +137,7 @@ def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path
     assert (
         main(["export", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]) == 0
     )
-    exported = pd.read_csv(tmp_path / "fig5.csv", comment="#")
+    exported = pd.read_csv(tmp_path / "experiments" / "fig5" / "episodes.csv", comment="#")
     pd.testing.assert_frame_equal(
         exported, pd.read_parquet(tiny_data / "fig5.parquet"), check_dtype=False
     )
@@ -155,12 +155,14 @@ def test_report_refuses_unknown_names_and_missing_data(tmp_path: Path, capfd):
 
 def test_export_and_report_refuse_bad_names_and_unreadable_files(tiny_data, tmp_path, capfd):
     assert main(["export", str(tmp_path / "abs"), "--data", str(tiny_data)]) == 2
-    assert "is not a plain file name" in capfd.readouterr().err
+    assert "is not a name; allowed: ASCII letters" in capfd.readouterr().err
     junk = tmp_path / "junk"
     junk.mkdir()
     (junk / "fig2.parquet").write_text("not parquet")
     assert main(["export", "fig2", "--data", str(junk), "--out", str(tmp_path / "e")]) == 2
-    assert "fig2.parquet: not readable parquet" in capfd.readouterr().err
+    assert "fig2.parquet: not the table rsrl wrote (it has no content record" in (
+        capfd.readouterr().err
+    )
     assert main(["report", "--index", "--reports", str(tmp_path / "r")]) == 2
     assert "no convergence.csv; run `rsrl report --tables` first" in capfd.readouterr().err
     assert main(["info", str(junk / "fig2.parquet")]) == 2

@@ -382,7 +382,7 @@ def test_a_dangling_output_symlink_is_named(tmp_path, capfd):
 
 def test_walks_are_bounded(tmp_path, capfd):
     assert cli("maps", "--walks", "1000000000", "--out", str(tmp_path / "o")) == 2
-    one_line_error(capfd, "--walks = 1000000000 is out of range; allowed: 1 <= walks <= 100,000")
+    one_line_error(capfd, "--walks: walks = 1000000000 is out of range; allowed: 1 <= walks <= 100,000")
 
 
 def test_jobs_are_capped_at_the_number_of_units(sweep, tmp_path, monkeypatch):

@@ -20,7 +20,6 @@ files; a map without a ``[base.MAP]`` in any of them starts from `LearnerConfig`
 from __future__ import annotations
 
 import itertools
-import re
 import tomllib
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
@@ -29,7 +28,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rsrl.limits import InputError, read_text
+from rsrl.limits import InputError, check_name, read_text
 from rsrl.model.config import (
     FIELD_NAMES,
     MAX_SEEDS,
@@ -52,11 +51,9 @@ from rsrl.statistics.claims import ClaimError, ClaimSpec, claim_from_mapping
 EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
 PANEL_KEYS = ("map", "family", "set", "vary")
 FAMILY_FOLDER_KEY = "folder"
-EXPERIMENT_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-"""An experiment name is also a file name (OUT/<name>.parquet): plain and short."""
 
 
-class RegistryError(ValueError):
+class RegistryError(InputError):
     """A registry entry that cannot be used; the message names the file and the entry."""
 
 
@@ -194,11 +191,10 @@ def read_registry(
             raise RegistryError(f"{source}: {where} is not a table")
         _only_keys(source, where, entry, EXPERIMENT_KEYS)
         name = entry.get("name")
-        if not isinstance(name, str) or not EXPERIMENT_NAME.fullmatch(name) or name == "all":
-            raise RegistryError(
-                f"{source}: {where} needs a name: letters, digits, '_', '-' or '.', starting "
-                "with a letter or digit, at most 64 characters, not 'all'"
-            )
+        try:  # a name is also a file name (OUT/<name>.parquet): the one rule of every name
+            check_name("name", name)
+        except InputError as error:
+            raise RegistryError(f"{source}: {where}: {error}") from None
         if name in experiments:
             raise RegistryError(f"{source}: experiment {name!r} is defined twice")
         panels = entry.get("panels")
@@ -225,12 +221,7 @@ def read_registry(
                 raise RegistryError(f"{source}: experiment {name!r}: {error}") from None
             configurations = [replace(c, seeds=own_seeds) for c in configurations]
         _check_map_names(source, configurations)
-        ids = [c.config_id for c in configurations]
-        duplicate = next((i for i, n in Counter(ids).items() if n > 1), None)
-        if duplicate is not None:
-            raise RegistryError(
-                f"{source}: experiment {name!r} has configuration {duplicate!r} twice"
-            )
+        _check_distinct(source, name, configurations)
         experiments[name] = Experiment(
             name=name,
             title=str(entry.get("title", name)),
@@ -305,11 +296,14 @@ def _panel(
             method = changes.get("method", base.method)
             if method not in RULE_PHASE_METHODS and "ep_rule" not in changes:
                 changes["ep_rule"] = 0
-            label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
+            given = ",".join(f"{n}={v!r}" for n, v in swept) or "base"
             try:
                 learner = base.with_changes(**changes)
             except ConfigError as error:
-                raise RegistryError(f"{source}: {where} ({label}): {error}") from None
+                raise RegistryError(f"{source}: {where} ({given}): {error}") from None
+            # Ids and labels from the values as configured (1 and 1.0 are one alpha, 1.0).
+            swept = tuple((n, getattr(learner, n)) for n in names)
+            label = ",".join(f"{n}={format_value(v)}" for n, v in swept) or "base"
             configurations.append(
                 Configuration(
                     experiment=experiment,
@@ -397,6 +391,24 @@ def _family_maps(source: str, spec: MapFamily, folder: Path | None) -> list[Grid
     return [m.grid for m in maps]
 
 
+def _check_distinct(source: str, name: str, configurations: Sequence[Configuration]) -> None:
+    """Refuse an experiment that holds one configuration twice: under one id, or one learner on
+    one map under two ids (its runs would be computed once and shown as two curves)."""
+    ids = Counter(c.config_id for c in configurations)
+    duplicate = next((i for i, n in ids.items() if n > 1), None)
+    if duplicate is not None:
+        raise RegistryError(f"{source}: experiment {name!r} has configuration {duplicate!r} twice")
+    seen: dict[tuple[Any, ...], str] = {}
+    for c in configurations:
+        identity = (c.grid.text, c.grid.start, c.grid.goal, c.learner)
+        other = seen.setdefault(identity, c.config_id)
+        if other != c.config_id:
+            raise RegistryError(
+                f"{source}: experiment {name!r}: {other!r} and {c.config_id!r} are one "
+                "configuration (the same map and parameters); keep one of them"
+            )
+
+
 def _check_map_names(source: str, configurations: Iterable[Configuration]) -> None:
     """Refuse two different maps under one name: tables and analysis key maps by name.
 
@@ -454,12 +466,7 @@ def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Exper
 
     Named ``MAP_METHOD`` unless `name` is given; its configuration id is ``NAME/MAP/METHOD``.
     """
-    name = f"{grid.name}_{learner.method}" if name is None else name
-    if not EXPERIMENT_NAME.fullmatch(name) or name == "all":
-        raise RegistryError(
-            f"name = {name!r}: letters, digits, '_', '-' or '.', starting with a letter or "
-            "digit, at most 64 characters, not 'all'"
-        )
+    name = check_name("name", f"{grid.name}_{learner.method}" if name is None else name)
     config_id = f"{name}/{grid.name}/{learner.method}"
     configuration = Configuration(name, config_id, grid, learner, ())
     return Experiment(name, name, (configuration,), "--map")

@@ -17,7 +17,8 @@ from typing import Any
 import pandas as pd
 
 from rsrl.execution.registry import Experiment
-from rsrl.execution.store import read_metadata, read_table
+from rsrl.execution.store import read_table
+from rsrl.execution.verify import verify_table
 from rsrl.statistics import claims, summaries
 from rsrl.statistics.claims import ClaimSpec
 
@@ -45,11 +46,12 @@ class Sweep:
 
 
 def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) -> Sweep:
-    """The sweep `experiment` from its table under `data` and its definition in `registry`."""
+    """The sweep `experiment` from its table under `data` (verified: `verify_table`) and its
+    definition in `registry`."""
     path = Path(data) / f"{experiment}.parquet"
     if not path.is_file():
         raise FileNotFoundError(f"{data}: no {path.name}; run `rsrl run {experiment}` first")
-    metadata = read_metadata(path)
+    metadata = dict(verify_table(path, experiment, registry).metadata)
     episodes = read_table(path)
     stored = set(episodes["experiment"].unique())
     if stored != {experiment}:

@@ -18,7 +18,7 @@ import re
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Literal
 
-from rsrl.limits import MAX_INPUT_BYTES, max_table_rows
+from rsrl.limits import MAX_INPUT_BYTES, InputError, is_number, is_whole, max_table_rows
 
 Method = Literal["rsrl", "qlearning", "random-trials", "heuristic-init", "optimistic-init"]
 METHODS: tuple[str, ...] = (
@@ -69,12 +69,11 @@ RULES_SPEC = re.compile(r"[a-z][a-z0-9-]*|[A-Za-z_][\w.]*:[A-Za-z_][\w.]*")
 """A rules specification: a built-in name (``paper``) or an import path ``module:attribute``."""
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """A parameter outside its allowed range; the message names the field and the range."""
 
     def __init__(self, field: str, message: str) -> None:
-        super().__init__(message)
-        self.field = field
+        super().__init__(message, field)
 
 
 @dataclass(frozen=True)
@@ -129,9 +128,9 @@ class Parameter:
                     self.name, f"{self.name} = {value!r} is unknown; allowed: {self.allowed()}"
                 )
             return value
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if not is_number(value):  # numpy's scalars are numbers too
             raise ConfigError(self.name, f"{self.name} = {value!r} is not a number")
-        if self.kind is int and not isinstance(value, int):
+        if self.kind is int and not is_whole(value):
             raise ConfigError(self.name, f"{self.name} = {value!r} is not a whole number")
         if not math.isfinite(value):
             raise ConfigError(
@@ -319,8 +318,8 @@ def parameters_markdown() -> str:
 
 
 def check_count(name: str, value: int, *, minimum: int, maximum: int) -> None:
-    """Refuse `value` unless it is a whole number in ``minimum .. maximum``."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    """Refuse `value` unless it is a whole number (numpy's too) in ``minimum .. maximum``."""
+    if not is_whole(value):
         raise ConfigError(name, f"{name} = {value!r} is not a whole number")
     if not minimum <= value <= maximum:
         raise ConfigError(

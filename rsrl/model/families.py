@@ -19,13 +19,18 @@ Every map of every family has all its free cells connected, L* within `shortest_
 alone (`rsrl.model.rules.PAPER_RULES`) that reach the goal within ``walk_cap_factor·L*`` steps in at
 least a share `walk_success` of `walks` walks, and, when `walk_median` is given, a median walk
 within that range of multiples of L*. The same spec gives the same maps with the same numpy.
+
+A family written to a folder is content-addressed: its manifest records each map's SHA-256
+(`map_digest`), and reopening it (`load_family`) verifies every map against it and compares
+what is there with what the spec declares (its count, each map's index, name and file), so a
+swapped, edited or missing map file, or an entry deleted from the manifest, is refused.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
-import re
 from collections import Counter, deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
@@ -35,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from rsrl.files import atomic_write
+from rsrl.limits import NAME, InputError
 from rsrl.model.grid import (
     BUNDLED_MAPS,
     GOAL,
@@ -64,16 +70,13 @@ MAX_WALKS = 1_000_000
 MAX_ATTEMPTS = 100_000
 MAX_CAP_FACTOR = 10_000
 """Upper bounds that keep one family's work and files within reason."""
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-"""A family's name, and so each map's file name: plain and short."""
 
 
-class MapGenerationError(ValueError):
+class MapGenerationError(InputError):
     """Bad generator parameters, or constraints no attempt met; `field` names the parameter."""
 
     def __init__(self, field: str, message: str) -> None:
-        super().__init__(message)
-        self.field = field
+        super().__init__(message, field)
 
 
 @dataclass(frozen=True)
@@ -113,8 +116,8 @@ class MapFamily:
         name = f"{self.family}-s{self.seed}" if self.name is None else self.name
         if not isinstance(name, str) or not NAME.fullmatch(name):
             raise MapGenerationError(
-                "name", f"name = {name!r} is not allowed; allowed: letters, digits, '_', '-' "
-                "and '.', starting with a letter or digit, at most 64 characters",
+                "name", f"name = {name!r} is not allowed; allowed: ASCII letters, digits, '_', "
+                "'-' and '.', starting with a letter or digit, at most 64 characters",
             )  # fmt: skip
         width, height = _pair("size", self.size)
         if not (3 <= width <= MAX_SIDE and 3 <= height <= MAX_SIDE):
@@ -560,8 +563,15 @@ def write_maps(grids: Sequence[Grid], out: Path) -> list[Path]:
     ]
 
 
+def map_digest(text: str) -> str:
+    """The content hash of a map's text: SHA-256 of its UTF-8 bytes, line ends read as ``\n``
+    (a checkout that turned them into ``\r\n`` holds the same map)."""
+    return hashlib.sha256(text.replace("\r\n", "\n").encode("utf-8")).hexdigest()
+
+
 def write_family(spec: MapFamily, maps: Sequence[GeneratedMap], out: Path) -> list[Path]:
-    """The maps' files, then ``out/MANIFEST.json``: the spec, the streams and each map's figures."""
+    """The maps' files, then ``out/MANIFEST.json``: the spec, the streams and each map's
+    figures and content hash."""
     paths = write_maps([m.grid for m in maps], out)
     manifest = {
         "spec": spec.to_mapping(),
@@ -573,7 +583,8 @@ def write_family(spec: MapFamily, maps: Sequence[GeneratedMap], out: Path) -> li
         "provenance": provenance(),
         "maps": [
             {
-                "index": m.index, "name": m.grid.name, "file": path.name, "attempt": m.attempt,
+                "index": m.index, "name": m.grid.name, "file": path.name,
+                "sha256": map_digest(m.grid.text), "attempt": m.attempt,
                 "shortest_path": m.grid.shortest_path,
                 "obstacle_share": float(m.grid.obstacles.mean()), "walks": m.walks,
                 "walk_cap": m.walk_cap, "walk_success": m.walk_success,
@@ -588,12 +599,19 @@ def write_family(spec: MapFamily, maps: Sequence[GeneratedMap], out: Path) -> li
 
 
 def load_family(folder: Path) -> tuple[MapFamily, list[Grid]]:
-    """Reopen a family written by `write_family`: its spec and its maps, checked against L*."""
+    """Reopen a family written by `write_family`: its spec and its maps, each verified.
+
+    The manifest must list the `count` maps its spec declares, map k as entry k with the
+    name and file of `MapFamily.map_name`; each file must hold the text of its recorded hash
+    and the L* recorded for it. Anything else is a `MapGenerationError` naming the file.
+    """
     path = Path(folder) / MANIFEST
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
         entries = manifest["maps"]
         spec = MapFamily.from_mapping(manifest["spec"], str(path))
+        if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+            raise TypeError("'maps' is not a list of tables")
     except OSError as error:
         raise MapGenerationError("manifest", f"{path}: cannot read ({error.strerror})") from None
     except (ValueError, KeyError, TypeError) as error:
@@ -602,16 +620,43 @@ def load_family(folder: Path) -> tuple[MapFamily, list[Grid]]:
         raise MapGenerationError(
             "manifest", f"{path}: not a map-family manifest ({error})"
         ) from None
-    grids = []
-    for entry in entries:
-        try:
-            grid = load_map(Path(folder) / entry["file"])
-        except MapError as error:
-            raise MapGenerationError("manifest", f"{path}: {error}") from None
-        if grid.shortest_path != entry["shortest_path"]:
-            raise MapGenerationError(
-                "manifest", f"{path}: {entry['file']} has L* {grid.shortest_path}, the manifest "
-                f"{entry['shortest_path']}; the file was changed",
-            )  # fmt: skip
-        grids.append(grid)
-    return spec, grids
+    if len(entries) != spec.count:
+        raise MapGenerationError(
+            "manifest", f"{path}: lists {len(entries)} maps where the family declares count = "
+            f"{spec.count}; remove the folder to generate the family again",
+        )  # fmt: skip
+    return spec, [_verified_map(path, spec, index, entry) for index, entry in enumerate(entries)]
+
+
+def _verified_map(manifest: Path, spec: MapFamily, index: int, entry: dict[str, Any]) -> Grid:
+    """Map `index` of a family's folder, once proven to be the map its manifest entry records."""
+    name = spec.map_name(index)
+    expected = {"index": index, "name": name, "file": f"{name}.txt"}
+    held = {key: entry.get(key) for key in expected}
+    if held != expected:
+        raise MapGenerationError(
+            "manifest", f"{manifest}: entry {index} is {held}, not {expected}: the manifest was "
+            "changed; remove the folder to generate the family again",
+        )  # fmt: skip
+    file = manifest.parent / expected["file"]
+    try:
+        grid = load_map(file)
+    except MapError as error:
+        raise MapGenerationError("manifest", f"{manifest}: {error}") from None
+    if "sha256" not in entry:
+        raise MapGenerationError(
+            "manifest", f"{manifest}: entry {index} records no sha256 (written by an older "
+            "rsrl); remove the folder to generate the family again",
+        )  # fmt: skip
+    if map_digest(grid.text) != entry["sha256"]:
+        raise MapGenerationError(
+            "manifest", f"{file}: its text is not that of map {name} (sha256 "
+            f"{str(entry['sha256'])[:16]}... in {manifest.name}): the file was changed, swapped "
+            "or replaced; remove the folder to generate the family again",
+        )  # fmt: skip
+    if grid.shortest_path != entry.get("shortest_path"):
+        raise MapGenerationError(
+            "manifest", f"{manifest}: {file.name} has L* {grid.shortest_path}, the manifest "
+            f"{entry.get('shortest_path')}; the file was changed",
+        )  # fmt: skip
+    return grid

@@ -38,7 +38,7 @@ ALLOWED_CELLS = (FREE, OBSTACLE, START, GOAL)
 Cell = tuple[int, int]
 
 
-class MapError(ValueError):
+class MapError(InputError):
     """A map that cannot be used; the message names the file, line and column."""
 
 

@@ -17,10 +17,11 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+from rsrl.limits import InputError
 from rsrl.model.rules import BUILTIN_RULES, Rule
 
 
-class RuleSpecError(ValueError):
+class RuleSpecError(InputError):
     """A rules specification that names nothing usable; the message says what and why."""
 
 

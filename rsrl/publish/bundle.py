@@ -1,8 +1,9 @@
 """Exports for papers: tables as CSV, parquet and LaTeX, and the bundle a paper's repository takes.
 
 `export` writes, per experiment, its episode rows, its run table (one row per configuration and
-run, with the convergence endpoints) and its convergence table, and the report tables (claims,
-their sensitivity to the convergence tolerance, Table I) in the formats asked for. CSV and
+run, with the convergence endpoints) and its convergence table under ``experiments/NAME/``
+(``episodes``, ``runs``, ``convergence``), and the report tables (claims, their sensitivity to
+the convergence tolerance, Table I) beside that folder, in the formats asked for. CSV and
 LaTeX are rounded to what the numbers mean (`rsrl.publish.tables`); parquet keeps full precision.
 Every file names the data it came from: a ``# source:`` line in CSV, a ``% source:`` line in
 LaTeX, the metadata of parquet, PNG, SVG and PDF.
@@ -12,15 +13,24 @@ journal style at one width, every summary table (LaTeX, CSV) and a stand-alone p
 compiles them, the claims with their verdicts, and ``PROVENANCE.md``/``.json``: the package
 version, the git commit and whether the tree was modified, dependency versions, the hash, seeds
 and producer of every data file, the hash and source of every file written, the command line.
+An experiment's figures and table are under ``experiments/NAME/``; the study's (the maps, Table
+I, the claims) under ``figures/`` and ``tables/``.
+
+Both read only verified tables (`rsrl.execution.verify.verify_table`: the bytes as recorded, the
+experiment asked for, its registry definition), and plan every path before writing any: an
+experiment's files are in a folder of its own under ``experiments/``, where no name of another
+output can reach them, no two outputs may share a path, and a file in a planned place that
+rsrl did not write there (a researcher's own) is not replaced.
 """
 
 from __future__ import annotations
 
 import json
 import platform
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +43,9 @@ from rsrl import provenance
 from rsrl.execution import results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table, write_table
+from rsrl.execution.verify import verify_tables
 from rsrl.files import atomic_write, file_digest
+from rsrl.limits import InputError
 from rsrl.model.grid import parse_map
 from rsrl.publish import figures, latex, plots, style
 from rsrl.publish.study import Study
@@ -48,6 +60,10 @@ figures."""
 PANEL_HEIGHT = {"column": 2.6, "page": 2.7}
 """Height in inches of one panel: panels are stacked in a column figure, side by side in a page
 figure."""
+EXPERIMENTS_FOLDER = "experiments"
+"""Where each experiment's outputs go, in a folder named after it: outside every other name."""
+EXTENSIONS = {"csv": "csv", "parquet": "parquet", "latex": "tex"}
+"""The file extension of each export format."""
 Progress = Callable[[Path], None]
 
 
@@ -76,38 +92,101 @@ class Table:
     sources: tuple[DataFile, ...]
     typeset: pd.DataFrame | None = None
     """What its LaTeX file shows; None for tables too long to typeset (episode rows, runs)."""
+    label: str | None = None
+    """The name its LaTeX ``\\label`` is made of (default: the file's stem)."""
 
     def source(self) -> str:
         return "; ".join(source.describe() for source in self.sources)
 
 
-def data_files(data: Path, names: Iterable[str]) -> list[DataFile]:
-    """The experiment tables `data/NAME.parquet`, hashed, with their metadata."""
-    files = []
-    for name in names:
-        path = Path(data) / f"{name}.parquet"
-        files.append(DataFile(path, file_digest(path), read_metadata(path)))
-    return files
+def data_files(
+    data: Path, names: Iterable[str], registry: Mapping[str, Experiment] | None = None
+) -> list[DataFile]:
+    """The experiment tables `data/NAME.parquet`, verified (`verify_table`: bytes, experiment,
+    and `registry`'s definition), with their hash and metadata; `VerifyError` names the first
+    that fails."""
+    verified = verify_tables(data, list(names), registry)
+    return [DataFile(v.path, v.sha256, v.metadata) for v in verified]
+
+
+def experiment_folder(name: str) -> str:
+    """Where experiment `name`'s outputs go, relative to the output folder."""
+    return f"{EXPERIMENTS_FOLDER}/{name}"
 
 
 def experiment_tables(
     file: DataFile, episodes: pd.DataFrame, *, n_boot: int, seed: int
 ) -> dict[str, Table]:
-    """NAME (episode rows), NAME_runs (run table) and NAME_convergence of one experiment."""
+    """``experiments/NAME/`` episodes (the rows), runs (the run table) and convergence."""
     runs = summaries.run_convergence(episodes)
     summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)
     convergence = summaries.convergence_table(summary)
     title = file.metadata.get("title", file.name)
+    folder = experiment_folder(file.name)
     return {
-        file.name: Table(episodes, f"{title}: episodes", (file,), typeset=None),
-        f"{file.name}_runs": Table(runs, f"{title}: runs", (file,), typeset=None),
-        f"{file.name}_convergence": Table(
+        f"{folder}/episodes": Table(episodes, f"{title}: episodes", (file,), typeset=None),
+        f"{folder}/runs": Table(runs, f"{title}: runs", (file,), typeset=None),
+        f"{folder}/convergence": Table(
             convergence,
             f"{title}: median convergence episode per configuration (95 % bootstrap CI)",
             (file,),
             typeset=readable_convergence(convergence),
+            label=f"{file.name}-convergence",
         ),
     }
+
+
+EXPERIMENT_TABLES = {"episodes": False, "runs": False, "convergence": True}
+"""The tables `experiment_tables` makes, and whether each is typeset (has a LaTeX file)."""
+
+
+def table_paths(stem: str, typeset: bool, directory: Path, formats: Iterable[str]) -> list[Path]:
+    """The files `write_exports` writes for a table at `stem` (LaTeX only if it is typeset)."""
+    return [
+        Path(directory) / f"{stem}.{EXTENSIONS[fmt]}"
+        for fmt in formats
+        if fmt != "latex" or typeset
+    ]
+
+
+def check_distinct(paths: Iterable[Path]) -> None:
+    """Refuse outputs of one run that share a path, or of which one is inside another (a file
+    where a folder of another output goes), before anything is written."""
+    seen: dict[Path, int] = {}
+    for path in paths:
+        path = Path(path)
+        if path in seen:
+            raise InputError(f"two outputs would both be written to {path}; nothing was written")
+        seen[path] = 1
+    for path in seen:
+        for parent in path.parents:
+            if parent in seen:
+                raise InputError(
+                    f"{parent} would be both a file and the folder of {path}; nothing was written"
+                )
+
+
+def check_not_foreign(paths: Iterable[Path], ours: Callable[[Path], bool]) -> None:
+    """Refuse to replace a file at one of `paths` that rsrl did not write (`ours` says which)."""
+    for path in paths:
+        if path.exists() and not ours(path):
+            raise InputError(
+                f"{path} is not a file rsrl wrote there; nothing was written: move it, or "
+                "choose another output folder"
+            )
+
+
+def _an_export(path: Path) -> bool:
+    """Whether `path` is a file an export wrote: its first line, or its metadata, names its
+    source."""
+    try:
+        if path.suffix == ".parquet":
+            return "source" in read_metadata(path)
+        with path.open(encoding="utf-8") as handle:
+            first = handle.readline()
+    except Exception:  # unreadable as its kind: not ours
+        return False
+    return first.startswith("% source: " if path.suffix == ".tex" else "# source: ")
 
 
 CLAIM_COLUMNS = {
@@ -150,7 +229,7 @@ def report_tables(
 ) -> dict[str, Table]:
     """The claims decided on each file's episodes (`frames`, by experiment) as the index
     decides them (`results.decide`), their sensitivity to the tolerance, and the tables of
-    the `study`'s own (the paper's Table I, say)."""
+    the `study`'s own (the paper's Table I, say), which may not take the generic ones' names."""
     sources = tuple(files)
     decided = [
         results.decide(registry.get(f.name), frames[f.name], n_boot=n_boot, seed=seed)
@@ -166,7 +245,11 @@ def report_tables(
             sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity
         )
     if study is not None and study.tables is not None:
-        tables |= study.tables(files, frames, n_boot=n_boot, seed=seed)
+        own = study.tables(files, frames, n_boot=n_boot, seed=seed)
+        taken = sorted(set(own) & {"claims", "claims_sensitivity", EXPERIMENTS_FOLDER})
+        if taken:
+            raise InputError(f"study {study.name}: its table {taken[0]!r} takes a name of rsrl's")
+        tables |= own
     return tables
 
 
@@ -188,11 +271,11 @@ def write_exports(
             meta = {"source": source, "title": table.title, **provenance.provenance()}
             paths.append(write_table(table.frame, directory / f"{name}.parquet", meta))
         if "latex" in formats and table.typeset is not None:
-            paths.append(
-                latex.write_latex_table(
-                    table.typeset, directory, name, title=table.title, source=source
-                )
+            text = latex.latex_table(
+                table.typeset, table.label or Path(name).name, title=table.title, source=source
             )
+            target = directory / f"{name}.tex"
+            paths.append(atomic_write(target, lambda t, text=text: t.write_text(text)))
         for path in paths if progress is not None else ():
             progress(path)
         written += paths
@@ -211,16 +294,29 @@ def export(
     seed: int = 0,
     progress: Progress | None = None,
 ) -> list[Path]:
-    """Every experiment's tables and the report tables of `names` under `out`."""
+    """Every experiment's tables (``experiments/NAME/``) and the report tables of `names`
+    under `out`, from verified tables only; every path is planned and checked (`check_distinct`,
+    no file rsrl did not write replaced) before the first is written."""
     formats = tuple(formats)
-    files = data_files(data, names)
-    frames = {}
+    files = data_files(data, names, registry)
+    frames = {file.name: read_table(file.path) for file in files}
+    tables = report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
+    planned = [
+        path
+        for file in files
+        for kind, typeset in EXPERIMENT_TABLES.items()
+        for path in table_paths(f"{experiment_folder(file.name)}/{kind}", typeset, out, formats)
+    ] + [
+        path
+        for name, table in tables.items()
+        for path in table_paths(name, table.typeset is not None, out, formats)
+    ]
+    check_distinct(planned)
+    check_not_foreign(planned, _an_export)
     written = []
     for file in files:
-        frames[file.name] = read_table(file.path)
-        tables = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)
-        written += write_exports(tables, out, formats, progress)
-    tables = report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
+        each = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)
+        written += write_exports(each, out, formats, progress)
     return written + write_exports(tables, out, formats, progress)
 
 
@@ -235,15 +331,19 @@ def panel_figure(
     return plots.panel_figure(frame, plot, panel_size=panel, stacked=width == "column", **kwargs)
 
 
-def _maps_figure(files: Sequence[DataFile], width: str) -> Figure | None:
-    """Every map of the data files (`figures.map_figure`), from the map text they stored."""
+def _map_grids(files: Sequence[DataFile], width: str) -> list:
+    """Every map of the data files, from the map text they stored; none when they are more than
+    one figure holds."""
     texts = {}
     for file in files:
         texts.update(file.metadata.get("maps", {}))
-    if not texts or len(texts) > style.MAX_PANELS[width]:
-        return None
-    grids = [parse_map(text, source=name, name=name) for name, text in texts.items()]
-    return figures.map_figure(grids, width=width)
+    if len(texts) > style.MAX_PANELS[width]:
+        return []
+    return [parse_map(text, source=name, name=name) for name, text in texts.items()]
+
+
+FigurePlan = tuple[str, Callable[[], Figure], tuple[DataFile, ...]]
+"""(stem relative to the bundle, a function drawing the figure, the data it shows)."""
 
 
 def _figures(
@@ -253,43 +353,38 @@ def _figures(
     n_boot: int,
     seed: int,
     maps_stem: str | None,
-) -> Iterator[tuple[str, Figure, tuple[DataFile, ...]]]:
-    """(file stem, figure, the data it shows) of every figure of the reports, one at a time,
-    drawn in the journal style: the maps (as `maps_stem`, when given), then each experiment's;
-    experiments on more maps than `style.MAX_PANELS` allows are left out."""
+) -> list[FigurePlan]:
+    """Every figure of the bundle, to be drawn one at a time in the journal style: the maps
+    (``figures/<maps_stem>``, when given), then each experiment's curves, convergence and steps
+    (``experiments/NAME/``); experiments on more maps than `style.MAX_PANELS` allows are left
+    out."""
     most = style.MAX_PANELS[width]
     files = [f for f in files if frames[f.name]["map"].nunique() <= most]
-    with style.journal_style():
-        maps = _maps_figure(files, width) if maps_stem is not None else None
-        if maps is not None:
-            yield maps_stem, maps, tuple(files)
-        for file in files:
-            episodes = frames[file.name]
-            curves = summaries.learning_curves(episodes, n_boot=n_boot, seed=seed)
+    plans: list[FigurePlan] = []
+    grids = _map_grids(files, width) if maps_stem is not None else []
+    if grids:
+        plans.append((f"figures/{maps_stem}", lambda: figures.map_figure(grids, width=width),
+                      tuple(files)))  # fmt: skip
+
+    def drawn(file: DataFile, kind: str) -> Figure:
+        episodes = frames[file.name]
+        if kind == "convergence":
             runs = summaries.run_convergence(episodes)
             summary = summaries.config_summary(runs, n_boot=n_boot, seed=seed)
-            label = figures.labels(curves)
-            yield (
-                file.name,
-                panel_figure(curves, plots.plot_learning_curves, width, label=label),
-                (file,),
+            label = figures.labels(summary)
+            return panel_figure(summary, plots.plot_convergence, width, label=label)
+        curves = summaries.learning_curves(episodes, n_boot=n_boot, seed=seed)
+        x = {"x": "mean_cumulative_steps"} if kind == "steps" else {}
+        return panel_figure(
+            curves, plots.plot_learning_curves, width, label=figures.labels(curves), **x
+        )
+
+    for file in files:
+        for kind in ("curves", "convergence", "steps"):
+            plans.append(
+                (f"{experiment_folder(file.name)}/{kind}", partial(drawn, file, kind), (file,))
             )
-            yield (
-                f"{file.name}_convergence",
-                panel_figure(summary, plots.plot_convergence, width, label=figures.labels(summary)),
-                (file,),
-            )
-            yield (
-                f"{file.name}_steps",
-                panel_figure(
-                    curves,
-                    plots.plot_learning_curves,
-                    width,
-                    label=label,
-                    x="mean_cumulative_steps",
-                ),
-                (file,),
-            )
+    return plans
 
 
 def write_bundle(
@@ -307,44 +402,66 @@ def write_bundle(
 ) -> Path:
     """The paper bundle of experiments `names` under `out`; returns the PROVENANCE.json path.
 
-    Writes ``figures/`` (PDF, SVG, PNG at `width`), ``tables/`` (LaTeX and CSV, and
-    ``tables/preview.tex``, a stand-alone document of all of them), ``claims.md`` and
-    ``PROVENANCE.md``/``.json``. Files that an earlier bundle in `out` listed and this one does
-    not write are removed, so the provenance covers every bundle file; files the bundle never
-    wrote (a researcher's own) are not touched.
+    Writes ``figures/`` (the study's maps, PDF, SVG, PNG at `width`), ``experiments/NAME/``
+    (each experiment's figures and convergence table), ``tables/`` (the report tables as LaTeX
+    and CSV, and ``tables/preview.tex``, a stand-alone document of every table), ``claims.md``
+    and ``PROVENANCE.md``/``.json``. Every path is planned first: no two may meet
+    (`check_distinct`), and a file in a planned place that no earlier bundle in `out` wrote (a
+    researcher's own) stops the bundle before it writes anything. Files that an earlier bundle
+    listed and this one does not write are removed, so the provenance covers every bundle file;
+    other files are not touched.
     """
     style.figure_size(width)  # refuse an unknown width before any work
-    files = data_files(data, names)
+    files = data_files(data, names, registry)
     frames = {file.name: read_table(file.path) for file in files}
-    written: dict[Path, tuple[DataFile, ...]] = {}
-
-    tables = {}
+    tables: dict[str, Table] = {}
     for file in files:
-        name = f"{file.name}_convergence"
-        tables[name] = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)[name]
-    tables |= report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
-    for path in write_exports(tables, out / "tables", ("csv", "latex"), progress):
-        written[path] = tables[path.stem].sources
-    texts = [(out / "tables" / f"{name}.tex").read_text() for name in tables]  # all typeset
+        stem = f"{experiment_folder(file.name)}/convergence"
+        convergence = experiment_tables(file, frames[file.name], n_boot=n_boot, seed=seed)[stem]
+        tables[stem] = convergence
+    report = report_tables(files, frames, registry, study=study, n_boot=n_boot, seed=seed)
+    tables |= {f"tables/{name}": table for name, table in report.items()}
+    maps_stem = study.maps_figure if study is not None else None
+    plans = _figures(files, frames, width, n_boot, seed, maps_stem)
+
+    planned = [
+        path
+        for stem, table in tables.items()
+        for path in table_paths(stem, table.typeset is not None, out, TABLE_FORMATS)
+    ]
+    planned += [out / "tables" / "preview.tex", out / "claims.md"]
+    planned += [out / f"{stem}.{fmt}" for stem, _, _ in plans for fmt in plots.FIGURE_FORMATS]
+    planned += [out / "PROVENANCE.md", out / "PROVENANCE.json"]
+    check_distinct(planned)
+    previous = _listed(out)
+    check_not_foreign(planned, lambda path: path.relative_to(out).as_posix() in previous)
+
+    written: dict[Path, tuple[DataFile, ...]] = {}
+    for path in write_exports(tables, out, TABLE_FORMATS, progress):
+        written[path] = tables[path.relative_to(out).with_suffix("").as_posix()].sources
+    texts = [path.read_text() for path in written if path.suffix == ".tex"]
     preview = latex.standalone_document(texts)
     path = atomic_write(out / "tables" / "preview.tex", lambda t: t.write_text(preview))
     written[path] = tuple(files)
 
-    maps_stem = study.maps_figure if study is not None else None
-    for stem, fig, sources in _figures(files, frames, width, n_boot, seed, maps_stem):
-        source = "; ".join(s.describe() for s in sources)
-        for path in plots.save_figure(fig, out / "figures", stem, width=width, source=source):
-            written[path] = sources
-            if progress is not None:
-                progress(path)
-        plt.close(fig)
+    with style.journal_style():
+        for stem, draw, sources in plans:
+            fig = draw()
+            source = "; ".join(s.describe() for s in sources)
+            target = out / stem
+            saved = plots.save_figure(fig, target.parent, target.name, width=width, source=source)
+            for path in saved:
+                written[path] = sources
+                if progress is not None:
+                    progress(path)
+            plt.close(fig)
 
-    if "claims" in tables:
-        text = _claims_markdown(tables["claims"])
+    if "tables/claims" in tables:
+        text = _claims_markdown(tables["tables/claims"])
         path = atomic_write(out / "claims.md", lambda t: t.write_text(text))
-        written[path] = tables["claims"].sources
+        written[path] = tables["tables/claims"].sources
 
-    _remove_stale(out, written)
+    _remove_stale(out, written, previous)
     record = bundle_provenance(files, written, out, width=width, n_boot=n_boot, seed=seed,
                                command=command)  # fmt: skip
     atomic_write(out / "PROVENANCE.md", lambda t: t.write_text(provenance_markdown(record)))
@@ -356,16 +473,28 @@ def write_bundle(
     return path
 
 
-def _remove_stale(out: Path, written: Mapping[Path, object]) -> None:
-    """Delete the files the previous bundle in `out` listed that this one did not write."""
+TABLE_FORMATS = ("csv", "latex")
+"""What the bundle writes of each table."""
+BUNDLE_OWN = ("PROVENANCE.md", "PROVENANCE.json")
+"""The files every bundle writes, which a later bundle may replace."""
+
+
+def _listed(out: Path) -> set[str]:
+    """The files (relative paths) an earlier bundle in `out` wrote, by its PROVENANCE.json;
+    with that record, its own two files too. Empty where no bundle was written."""
     previous = out / "PROVENANCE.json"
     if not previous.is_file():
-        return
+        return set()
     try:
-        listed = [entry["path"] for entry in json.loads(previous.read_text())["files"]]
+        listed = {entry["path"] for entry in json.loads(previous.read_text())["files"]}
     except (ValueError, KeyError, TypeError):
-        return  # not a bundle's provenance: nothing is known to be ours
-    kept = {path.relative_to(out).as_posix() for path in written}
+        return set()  # not a bundle's provenance: nothing is known to be ours
+    return listed | set(BUNDLE_OWN)
+
+
+def _remove_stale(out: Path, written: Mapping[Path, object], listed: Iterable[str]) -> None:
+    """Delete the files the previous bundle in `out` listed that this one did not write."""
+    kept = {path.relative_to(out).as_posix() for path in written} | set(BUNDLE_OWN)
     for name in listed:
         target = (out / name).resolve()
         if name not in kept and target.is_relative_to(out.resolve()):

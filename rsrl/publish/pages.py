@@ -40,6 +40,7 @@ from traitlets.config import Config
 from rsrl.execution import results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table
+from rsrl.execution.verify import verify_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.publish.study import Report, Study, sweep_report
@@ -57,6 +58,8 @@ STAMP = ".inputs"
 """The fingerprint of the tables' inputs, beside them."""
 FINGERPRINT = re.compile(r'<meta name="rsrl-inputs" content="([0-9a-f]+)">')
 REMOVE_TAG = "remove"
+INDEX = "index"
+"""The index page's name (`reports/index.html`), which no other page may take."""
 TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
 
 
@@ -79,7 +82,8 @@ def resolve(
         elif name in experiments:
             chosen.append(sweep_report(name, experiments[name].title))
         elif table.is_file():
-            chosen.append(sweep_report(name, str(read_metadata(table).get("title", name))))
+            title = verify_table(table, name, experiments).metadata.get("title", name)
+            chosen.append(sweep_report(name, str(title)))
         else:
             found = sorted(p.stem for p in Path(data).glob("*.parquet"))
             allowed = ", ".join(dict.fromkeys([*named, *experiments, *found]))
@@ -433,7 +437,7 @@ def write_index(
         tolerance=endpoints.TOLERANCE,
         plateau=endpoints.TAIL,
     )
-    return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
+    return atomic_write(reports / f"{INDEX}.html", lambda t: t.write_text(page, encoding="utf-8"))
 
 
 INDEX_COLUMNS = (
