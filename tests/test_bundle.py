@@ -67,34 +67,32 @@ def test_export_writes_every_format_each_naming_its_data(tiny_data: Path, tmp_pa
         n_boot=N_BOOT,
     )
     assert len(written) == len(set(written)) and all(p.exists() for p in written)
-    names = {p.name for p in tmp_path.iterdir()}
+    names = {p.name for p in tmp_path.iterdir() if not p.name.startswith(".")}
     for name in EXPERIMENTS:
-        assert {
-            f"{name}.csv",
-            f"{name}.parquet",
-            f"{name}_runs.csv",
-            f"{name}_runs.parquet",
-        } <= names
-        assert {f"{name}_convergence.{ext}" for ext in ("csv", "parquet", "tex")} <= names
-        assert f"{name}.tex" not in names and f"{name}_runs.tex" not in names  # too long
-    assert {"claims.tex", "claims_sensitivity.tex", "table1.tex", "table1.csv"} <= names
+        own = {p.name for p in (tmp_path / "experiments" / name).iterdir()}
+        assert {"episodes.csv", "episodes.parquet", "runs.csv", "runs.parquet"} <= own
+        assert {f"convergence.{ext}" for ext in ("csv", "parquet", "tex")} <= own
+        assert "episodes.tex" not in own and "runs.tex" not in own  # too long
+    assert {"claims.tex", "claims_sensitivity.tex", "table1.tex", "table1_outcomes.tex"} <= names
+    assert "experiments" in names and not any(n.startswith("fig") for n in names)
 
     source = source_of(tiny_data, "fig5")
     original = read_table(tiny_data / "fig5.parquet")
-    episodes_csv = tmp_path / "fig5.csv"
+    episodes_csv = tmp_path / "experiments" / "fig5" / "episodes.csv"
     assert episodes_csv.read_text().splitlines()[0] == f"# source: {source}"
     pd.testing.assert_frame_equal(
         pd.read_csv(episodes_csv, comment="#"), original, check_dtype=False
     )
-    pd.testing.assert_frame_equal(read_table(tmp_path / "fig5.parquet"), original)
-    assert read_metadata(tmp_path / "fig5.parquet")["source"] == source
+    own = tmp_path / "experiments" / "fig5"
+    pd.testing.assert_frame_equal(read_table(own / "episodes.parquet"), original)
+    assert read_metadata(own / "episodes.parquet")["source"] == source
 
-    runs = pd.read_csv(tmp_path / "fig5_runs.csv", comment="#")
+    runs = pd.read_csv(own / "runs.csv", comment="#")
     assert len(runs) == SEEDS * 4  # two maps, two methods
     assert {"converged", "convergence_episode", "steps_to_convergence"} <= set(runs.columns)
     assert {"settled", "settling_episode", "steps_to_settling"} <= set(runs.columns)
 
-    tex = (tmp_path / "fig5_convergence.tex").read_text()
+    tex = (own / "convergence.tex").read_text()
     assert tex.splitlines()[0] == f"% source: {source}"
     heading, body = rows_of(tex)
     assert len(body) == 4
@@ -126,30 +124,34 @@ def test_bundle_provenance_matches_the_data_and_every_file(tiny_data: Path, pape
     assert set(listed) == on_disk
     for path, entry in listed.items():
         assert entry["sha256"] == file_digest(paper / path)
-    assert listed["figures/fig5.pdf"]["source"] == ["fig5.parquet"]
+    assert listed["experiments/fig5/curves.pdf"]["source"] == ["fig5.parquet"]
     assert listed["tables/claims.tex"]["source"] == ["fig2.parquet", "fig5.parquet"]
     text = (paper / "PROVENANCE.md").read_text()
     assert all(entry["sha256"] in text for entry in record["data"])
 
 
 def test_bundle_figures_are_column_wide_truetype_and_name_their_data(tiny_data, paper):
-    stems = {p.stem for p in (paper / "figures").iterdir()}
-    assert stems == {"fig1_maps", *EXPERIMENTS, *(f"{n}_{k}" for n in EXPERIMENTS
-                                                    for k in ("convergence", "steps"))}  # fmt: skip
-    for pdf in (paper / "figures").glob("*.pdf"):
+    assert {p.stem for p in (paper / "figures").iterdir()} == {"fig1_maps"}
+    for name in EXPERIMENTS:
+        own = {p.name for p in (paper / "experiments" / name).iterdir()}
+        figures = {
+            f"{k}.{e}" for k in ("curves", "convergence", "steps") for e in ("pdf", "svg", "png")
+        }
+        assert own == figures | {"convergence.csv", "convergence.tex"}
+    for pdf in paper.rglob("*.pdf"):
         data = pdf.read_bytes()
         assert "Type3" not in pdf_fonts(data), pdf.name
         assert media_box(data)[2] == pytest.approx(252.0, abs=0.01), pdf.name
     source = source_of(tiny_data, "fig2")
     escaped = re.sub(r"([()])", r"\\\1", source).encode()
-    assert escaped in (paper / "figures" / "fig2_convergence.pdf").read_bytes()
-    assert f"<dc:source>{source}</dc:source>" in (paper / "figures" / "fig2.svg").read_text()
+    own = paper / "experiments" / "fig2"
+    assert escaped in (own / "convergence.pdf").read_bytes()
+    assert f"<dc:source>{source}</dc:source>" in (own / "curves.svg").read_text()
 
 
 def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
     tables = {p.name for p in (paper / "tables").iterdir()}
-    expected = {"claims", "claims_sensitivity", "table1", "table1_outcomes", "fig2_convergence",
-                "fig5_convergence"}  # fmt: skip
+    expected = {"claims", "claims_sensitivity", "table1", "table1_outcomes"}
     assert tables == {f"{n}.{e}" for n in expected for e in ("csv", "tex")} | {"preview.tex"}
     claims = pd.read_csv(paper / "tables" / "claims.csv", comment="#")
     assert {claim.split()[0] for claim in claims["claim"]} == {"C2", "C5"}
@@ -161,7 +163,7 @@ def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
     assert heading[:5] == ["claim", "map", "endpoint", "counted in", "verdict"]
     assert len(body) == len(claims)
     preview = (paper / "tables" / "preview.tex").read_text()
-    assert preview.count(r"\begin{table}") == len(expected)
+    assert preview.count(r"\begin{table}") == len(expected) + len(EXPERIMENTS)
 
 
 @pytest.mark.skipif(
@@ -182,9 +184,9 @@ def test_cli_export_latex_only_and_refusals(tiny_data: Path, tmp_path: Path, cap
     out = tmp_path / "tex"
     args = ["export", "fig5", "--format", "latex", "--data", str(tiny_data), "--out", str(out)]
     assert main(args) == 0
-    expected = ["claims.tex", "claims_sensitivity.tex", "fig5_convergence.tex", "table1.tex",
-                "table1_outcomes.tex"]  # fmt: skip
-    assert sorted(p.name for p in out.iterdir()) == expected
+    expected = ["claims.tex", "claims_sensitivity.tex", "experiments/fig5/convergence.tex",
+                "table1.tex", "table1_outcomes.tex"]  # fmt: skip
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*.tex")) == expected
     printed = capsys.readouterr().out.splitlines()
     assert sorted(printed) == [f"wrote {out / name}" for name in expected]
 
@@ -208,13 +210,13 @@ def test_a_new_bundle_removes_what_the_old_one_wrote_and_only_that(tiny_data, pa
     (out / "figures" / "mine.pdf").write_bytes(b"%PDF mine")
     bundle.write_bundle(tiny_data, out, ["fig5"], STUDY.registry(), study=STUDY, n_boot=N_BOOT)
     plt.close("all")
-    assert not (out / "figures" / "fig2.pdf").exists()
-    assert not (out / "tables" / "fig2_convergence.tex").exists()
-    assert (out / "figures" / "fig5.pdf").is_file()
+    assert not (out / "experiments" / "fig2" / "curves.pdf").exists()
+    assert not (out / "experiments" / "fig2" / "convergence.tex").exists()
+    assert (out / "experiments" / "fig5" / "curves.pdf").is_file()
     assert (out / "notes.txt").read_text() == "the researcher's own"
     assert (out / "figures" / "mine.pdf").read_bytes() == b"%PDF mine"
     listed = {e["path"] for e in json.loads((out / "PROVENANCE.json").read_text())["files"]}
-    assert "figures/mine.pdf" not in listed and "figures/fig5.pdf" in listed
+    assert "figures/mine.pdf" not in listed and "experiments/fig5/curves.pdf" in listed
     assert all((out / name).is_file() for name in listed)
 
 
@@ -233,8 +235,8 @@ def test_an_experiment_on_many_maps_gets_tables_but_no_per_map_figures(tiny_data
     bundle.write_bundle(
         tmp_path / "data", out, ["many"], STUDY.registry(), study=STUDY, n_boot=N_BOOT
     )
-    assert not (out / "figures").exists()
-    _, body = rows_of((out / "tables" / "many_convergence.tex").read_text())
+    assert not (out / "figures").exists() and not list(out.rglob("*.pdf"))
+    _, body = rows_of((out / "experiments" / "many" / "convergence.tex").read_text())
     assert len(body) == len(names) * 2  # each map with RSRL and Q-learning
 
 
@@ -246,5 +248,5 @@ def test_a_study_without_tables_or_maps_figure_gets_the_generic_bundle_only(tiny
     plt.close("all")
     tables = {p.name for p in (out / "tables").iterdir()}
     assert "claims.tex" in tables and not {"table1.tex", "table1_outcomes.csv"} & tables
-    assert not any(p.name.startswith("fig1_maps") for p in (out / "figures").iterdir())
+    assert not (out / "figures").exists()
     assert (out / "claims.md").read_text().startswith("# Plain claims\n")

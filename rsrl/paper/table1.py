@@ -65,6 +65,11 @@ def outcome_table(
     return table[list(columns)].rename(columns=columns).round(3)
 
 
+TYPESET_OUTCOMES = (
+    "map", "method", "converged fraction", "median convergence episode", "CI low", "CI high",
+    "median settling episode", f"mean return, last {summaries.FINAL_EPISODES}", "env steps per run (incl. shallow trials)",
+)  # fmt: skip
+"""The outcomes a reader of the paper's Table I needs in its LaTeX (the CSV has them all)."""
 TABLE_I_EXPERIMENT = "fig5"
 """The experiment run at Table I's parameters with both methods (the paper's Fig. 5)."""
 
@@ -82,7 +87,10 @@ def bundle_tables(
         return {
             "table1": Table(parameters, "Table I: parameters of the runs", (file,), parameters),
             "table1_outcomes": Table(
-                outcomes, "Outcomes at Table I's parameters, per map and method", (file,), outcomes
+                outcomes,
+                "Outcomes at Table I's parameters, per map and method",
+                (file,),
+                outcomes[[c for c in TYPESET_OUTCOMES if c in outcomes.columns]],
             ),
         }
     return {}

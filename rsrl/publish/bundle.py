@@ -46,6 +46,7 @@ from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.execution.verify import verify_tables
 from rsrl.files import atomic_write, file_digest
 from rsrl.limits import InputError
+from rsrl.model.config import PARAMETERS
 from rsrl.model.grid import parse_map
 from rsrl.publish import figures, latex, plots, style
 from rsrl.publish.study import Study
@@ -203,19 +204,40 @@ def readable_claims(table: pd.DataFrame) -> pd.DataFrame:
     return table[shown].rename(columns=CLAIM_COLUMNS)
 
 
-def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:
-    """A convergence table for a page: no id columns, the swept values under their symbol.
+TYPESET_CONVERGENCE = (
+    "map", "method", "parameter", "value", "runs", "converged_fraction",
+    "median_convergence_episode", "ci_low", "ci_high", "settled_fraction",
+    "median_settling_episode", "settling_ci_low", "settling_ci_high",
+)  # fmt: skip
+"""The columns of a convergence table that its LaTeX shows: what a paper's reader needs of both
+endpoints (the CSV and parquet have every column)."""
 
-    When one parameter is swept, its values get a column named after it (typeset as its
-    symbol); otherwise the ``parameter``/``value`` pair stays.
-    """
-    shown = table.drop(columns=["experiment", "config_id"])
+
+def readable_convergence(table: pd.DataFrame) -> pd.DataFrame:
+    """A convergence table for a page: both endpoints with their CIs, the swept values under
+    their parameter's name (typeset as its symbol) when one parameter is swept, else the
+    ``parameter``/``value`` pair; other headings in words."""
+    shown = table[[c for c in TYPESET_CONVERGENCE if c in table.columns]]
     swept = shown["parameter"].unique()
     if len(swept) == 1 and swept[0] == "method":
         shown = shown.drop(columns=["parameter", "value"])
     elif len(swept) == 1 and "," not in swept[0]:
         shown = shown.drop(columns=["parameter", "method"]).rename(columns={"value": swept[0]})
-    return shown.rename(columns=lambda name: name.replace("_", " "))
+    return shown.rename(columns=lambda name: name if name in PARAMETERS else name.replace("_", " "))
+
+
+def readable_sensitivity(table: pd.DataFrame) -> pd.DataFrame:
+    """The sensitivity table for a page: per claim, map, endpoint and count, its verdicts at
+    the tolerances in one column (``a / b / ...``, in the order its heading gives), so that it
+    fits a page; the CSV has a column per tolerance."""
+    keys = [c for c in results.SENSITIVITY_KEYS if c in table.columns and c != "experiment"]
+    tolerances = [c for c in table.columns if c not in results.SENSITIVITY_KEYS]
+    if not tolerances:
+        return table[keys]
+    verdicts = table[tolerances].astype(str).agg(" / ".join, axis=1)
+    values = [str(t).removeprefix("tolerance").strip() for t in tolerances]
+    heading = "verdicts at tolerance " + " / ".join(values)
+    return table[keys].assign(**{heading: verdicts})
 
 
 def report_tables(
@@ -242,7 +264,10 @@ def report_tables(
         heading = study.claims_heading if study is not None else "Claims and their verdicts"
         tables["claims"] = Table(verdicts, heading, sources, readable_claims(verdicts))
         tables["claims_sensitivity"] = Table(
-            sensitivity, "Verdicts under each convergence tolerance", sources, sensitivity
+            sensitivity,
+            "Verdicts under each convergence tolerance",
+            sources,
+            readable_sensitivity(sensitivity),
         )
     if study is not None and study.tables is not None:
         own = study.tables(files, frames, n_boot=n_boot, seed=seed)

@@ -4,8 +4,8 @@ One rule per kind of column, decided from its name, so every exported table roun
 episodes, steps, runs and other counts are whole numbers, their means keep one decimal (a mean
 of 47.6 steps is not 48); returns have one decimal; fractions
 and probabilities three; parameters are shown exactly as configured; other reals two decimals.
-A confidence bound (``ci_low``/``ci_high``, "CI low"/"CI high") is rounded like the estimate in
-the column just before it. Full precision stays in the parquet files.
+A confidence bound (``ci_low``/``ci_high``, "CI low"/"CI high", ``settling_ci_low``, ...) is
+rounded like the estimate in the column just before it. Full precision stays in the parquet files.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
     ),
     ("return", re.compile(r"return|reward")),
 )
-_CI_BOUND = re.compile(r"^ci[ _](low|high)$")
+_CI_BOUND = re.compile(r"^(?:.+[ _])?ci[ _](low|high)$")
+"""A confidence bound: ``ci_low``, ``CI high``, ``settling_ci_low``, ..."""
 
 
 def _normalised(name: object) -> str:
