@@ -34,16 +34,6 @@ class Sweep:
     description: str
     claims: tuple[ClaimSpec, ...]
 
-    def heading(self) -> str:
-        """Markdown: the title, the description, and what the table holds."""
-        maps = ", ".join(dict.fromkeys(self.episodes["map"]))
-        size = (
-            f"{self.episodes['config_id'].nunique()} configurations on {maps}, "
-            f"{self.metadata.get('seeds', '?')} runs each, {self.metadata.get('episodes', '?')} "
-            f"learning episodes per run (root seed {self.metadata.get('root_seed', '?')})."
-        )
-        return "\n\n".join(part for part in (f"# {self.title}", self.description, size) if part)
-
 
 def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) -> Sweep:
     """The sweep `experiment` from its table under `data` (verified: `verify_table`) and its

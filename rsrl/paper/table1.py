@@ -67,7 +67,8 @@ def outcome_table(
 
 TYPESET_OUTCOMES = (
     "map", "method", "converged fraction", "median convergence episode", "CI low", "CI high",
-    "median settling episode", f"mean return, last {summaries.FINAL_EPISODES}", "env steps per run (incl. shallow trials)",
+    "median settling episode", f"mean return, last {summaries.FINAL_EPISODES}",
+    "env steps per run (incl. shallow trials)",
 )  # fmt: skip
 """The outcomes a reader of the paper's Table I needs in its LaTeX (the CSV has them all)."""
 TABLE_I_EXPERIMENT = "fig5"

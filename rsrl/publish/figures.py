@@ -212,7 +212,9 @@ def show(fig: Figure) -> None:
 def table_view(table: pd.DataFrame, drop: Sequence[str] = ("experiment", "config_id")) -> Styler:
     """A table for reading: without the row index and the id columns, numbers to 3 decimals."""
     shown = table.drop(columns=list(drop), errors="ignore")
-    return shown.style.hide(axis="index").format(precision=3, thousands=",", na_rep="–")
+    return shown.style.hide(axis="index").format(
+        precision=3, thousands=",", na_rep="–", escape="html"
+    )  # a user's names are text, not markup
 
 
 def comparison_view(comparison: pd.DataFrame) -> Styler:

@@ -91,6 +91,51 @@ def resolve(
     return chosen
 
 
+MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~<>])")
+"""ASCII punctuation that Markdown may read as markup: escaped by a backslash in plain text."""
+
+
+def markdown_text(text: object) -> str:
+    """`text` (a user's title, a map name) as plain inline Markdown: HTML's special characters
+    as entities, Markdown's escaped, line breaks as one space, so it shows as written and
+    runs as nothing."""
+    plain = html.escape(" ".join(str(text).split()), quote=False)
+    return MARKDOWN_SPECIAL.sub(r"\\\1", plain)
+
+
+def markdown_block(text: object) -> str:
+    """`text` declared as Markdown (an experiment's description): its Markdown kept, any raw
+    HTML in it shown as text rather than run."""
+    return html.escape(str(text), quote=False)
+
+
+def markdown_rows(frame: pd.DataFrame) -> pd.DataFrame:
+    """`frame` with every text cell as `markdown_text`, for Markdown made from its rows."""
+    text = [c for c in frame.columns if frame[c].dtype == object]
+    return frame.assign(**{c: frame[c].map(markdown_text, na_action="ignore") for c in text})
+
+
+def sweep_heading(sweep: results.Sweep) -> str:
+    """A sweep page's heading as Markdown: its title, its description and what its table holds,
+    each user string escaped for where it lands."""
+    episodes, metadata = sweep.episodes, sweep.metadata
+    maps = ", ".join(markdown_text(name) for name in dict.fromkeys(episodes["map"]))
+    size = (
+        f"{episodes['config_id'].nunique()} configurations on {maps}, "
+        f"{metadata.get('seeds', '?')} runs each, {metadata.get('episodes', '?')} learning "
+        f"episodes per run (root seed {metadata.get('root_seed', '?')})."
+    )
+    parts = (f"# {markdown_text(sweep.title)}", markdown_block(sweep.description), size)
+    return "\n\n".join(part for part in parts if part)
+
+
+def figures_folder(figures: str | Path | None, experiment: str) -> Path | None:
+    """Where a sweep page saves experiment `experiment`'s figures: a folder of its own under
+    `figures` (``experiments/NAME``), where no other page's or map's figure can take its name;
+    None (nothing saved) when `figures` is None."""
+    return None if figures is None else Path(figures) / "experiments" / experiment
+
+
 def parameters_cell_index(notebook: nbformat.NotebookNode) -> int:
     """Index of the cell tagged ``parameters``."""
     for index, cell in enumerate(notebook.cells):
