@@ -59,9 +59,10 @@ def run(
     are the map's base ones, as with ``rsrl run --map``. `rules` is a built-in name, an import
     path ``module:attribute`` or a module-level rule function (its source is part of the cache
     key). Results are cached under `data` and written to ``data/NAME.parquet`` (default name
-    ``MAP_METHOD``); the rows equal those of the CLI for the same configuration and seeds,
-    whatever `jobs` or `backend`. Bad input raises `rsrl.InputError` before anything is
-    written, as the command line refuses it.
+    ``MAP_METHOD``, or ``MAP_METHOD_LEARNER`` for a `learner` other than Q-learning); the rows
+    equal those of the CLI for the same configuration and seeds, whatever `jobs` or `backend`.
+    Bad input raises `rsrl.InputError` before anything is written, as the command line refuses
+    it.
     """
     check_keys("parameter", parameters, LEARNER_PARAMETERS)
     check_run_size(seeds, episodes)

@@ -56,7 +56,8 @@ NEGATIVE_NUMBER = re.compile(
 """What argparse must take for a negative number, not an option: -1, -.5, -1e-3, -inf."""
 STOPPED = "finished units are cached and no file is half-written: rerun to resume"
 PACKAGE = Path(__file__).resolve().parent
-"""The installed package, whose files (code, registries, maps) no output may replace."""
+"""The installed package, whose files (code, registries, maps, notebooks) no output may
+replace."""
 
 
 class UsageError(InputError):
@@ -136,7 +137,11 @@ def build_parser() -> Parser:
     learner = run.add_argument_group("learner flags (with --map)")
     for parameter in PARAMETERS.values():
         _add_parameter(learner, parameter)
-    run.add_argument("--name", default=None, help="with --map: output name (default MAP_METHOD)")
+    run.add_argument(
+        "--name",
+        default=None,
+        help="with --map: output name (default MAP_METHOD, MAP_METHOD_LEARNER for another learner)",
+    )
     run.add_argument(
         "--root-seed",
         type=int,
@@ -335,10 +340,9 @@ def _check_output(flag: str, folder: Path) -> None:
     """Refuse an output folder before any work (`check_output_folder`): one that cannot be
     written, one inside the package's own files, or one that holds result tables (the results
     folder: an output there would sit among, or replace, what every reader reads)."""
-    from rsrl import paths
     from rsrl.execution.verify import holds_tables
 
-    check_output_folder(flag, folder, protected=(PACKAGE, paths.NOTEBOOKS))
+    check_output_folder(flag, folder, protected=(PACKAGE,))
     table = holds_tables(folder) if folder.is_dir() else None
     if table is not None:
         raise UsageError(
@@ -483,7 +487,6 @@ def _generate_maps(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from rsrl import paths
     from rsrl.api import default_jobs
     from rsrl.execution.verify import check_report_inputs
     from rsrl.paper import STUDY
@@ -543,7 +546,7 @@ def _report(args: argparse.Namespace) -> int:
         print(f"rendering {len(chosen)} page(s), {min(jobs, len(chosen))} at a time", flush=True)
     try:
         pages.render_all(
-            chosen, jobs, done, notebooks=paths.NOTEBOOKS, reports=args.reports, data=args.data,
+            chosen, jobs, done, reports=args.reports, data=args.data,
             registries=args.experiments, study=STUDY.name, force=args.force,
         )  # fmt: skip
     except pages.NotebookError as error:  # the input was fine; the notebook's code failed

@@ -114,7 +114,10 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         ),
         (["--alpha", "abc"], "argument --alpha: invalid float value: 'abc'"),
         (["--name", "../x"], "--name: name = '../x' is not a name; allowed: ASCII letters"),
-        (["--root-seed", "-1"], "--root-seed: root_seed = -1 is out of range; allowed: root_seed >= 0"),
+        (
+            ["--root-seed", "-1"],
+            "--root-seed: root_seed = -1 is out of range; allowed: root_seed >= 0",
+        ),
         (["--max-steps", "100000000000000000000"], "allowed: 1 <= max_steps <= 1,000,000,000"),
         (["--seeds", "100000000000000"], "allowed: 1 <= seeds <= 1,000,000"),
         (["--seeds", "1000000", "--episodes", "1000"], f"allowed: at most {MAX_ROWS:,}"),

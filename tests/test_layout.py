@@ -2,10 +2,10 @@
 
 The stages are folders: the model imports no other stage; statistics import the model at most;
 execution imports the model and statistics; publishing may import every stage; `rsrl.paper` is a
-client that only the faces (`cli`, `api`, `__main__`) hand in. The base modules at the top import
-no stage, no stage imports a face, and the folders import each other without a cycle. Every
-import statement counts, at module level or inside a function, absolute or relative, and so does
-`import_module("...")` with a literal name.
+client that only the faces (`cli`, `api`, `__main__`, `gym`) hand in. The base modules at the
+top import no stage, no stage imports a face, and the folders import each other without a
+cycle. Every import statement counts, at module level or inside a function, absolute or
+relative, and so does `import_module("...")` with a literal name.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "rsrl"
-FACES = ("cli", "api", "__main__")
+FACES = ("cli", "api", "__main__", "gym")
 BASE = ("paths", "files", "limits", "processes", "provenance")
 MAX_TOP_MODULES = 10
 FORBIDDEN = {

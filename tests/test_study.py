@@ -9,7 +9,7 @@ import pytest
 
 from rsrl.execution.registry import RegistryFile
 from rsrl.paper import STUDY
-from rsrl.publish.study import Report, Study, load_study
+from rsrl.publish.study import SWEEP_NOTEBOOK, Report, Study, load_study
 
 ROOM = "S...\n....\n...G\n"
 OWN = """
@@ -28,7 +28,7 @@ panels = [{ map = "room.txt", vary = { epsilon = [0.0, 0.1] } }]
 def own_study(tmp_path: Path) -> Study:
     (tmp_path / "room.txt").write_text(ROOM)
     registry = RegistryFile("own.toml", OWN, tmp_path)
-    page = Report("roomy", "Roomy", "sweep", ("roomy",))
+    page = Report("roomy", "Roomy", SWEEP_NOTEBOOK, ("roomy",))
     return Study("own", "My study", "Mine.", (registry,), {"roomy": page}, required=("roomy",))
 
 

@@ -32,6 +32,7 @@ from rsrl.limits import InputError, check_name, read_text
 from rsrl.model.config import (
     FIELD_NAMES,
     MAX_SEEDS,
+    PARAMETER_DEFAULTS,
     RULE_PHASE_METHODS,
     ConfigError,
     LearnerConfig,
@@ -464,9 +465,13 @@ def select(experiments: Mapping[str, Experiment], names: Iterable[str]) -> list[
 def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Experiment:
     """One configuration as an experiment, as `rsrl run --map` and `rsrl.run` make it.
 
-    Named ``MAP_METHOD`` unless `name` is given; its configuration id is ``NAME/MAP/METHOD``.
+    Named ``MAP_METHOD`` (``MAP_METHOD_LEARNER`` for a learner other than Q-learning) unless
+    `name` is given; its configuration id is ``NAME/MAP/METHOD``.
     """
-    name = check_name("name", f"{grid.name}_{learner.method}" if name is None else name)
+    if name is None:
+        other = "" if learner.learner == PARAMETER_DEFAULTS["learner"] else f"_{learner.learner}"
+        name = f"{grid.name}_{learner.method}{other}"
+    check_name("name", name)
     config_id = f"{name}/{grid.name}/{learner.method}"
     configuration = Configuration(name, config_id, grid, learner, ())
     return Experiment(name, name, (configuration,), "--map")

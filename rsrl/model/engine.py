@@ -18,7 +18,7 @@ from dataclasses import replace
 import numba
 import numpy as np
 
-from rsrl.model.config import LearnerConfig
+from rsrl.model.config import LEARNERS, LearnerConfig
 from rsrl.model.grid import Grid
 from rsrl.model.learner import (
     RuleError,
@@ -26,7 +26,9 @@ from rsrl.model.learner import (
     check_finite,
     initial_q,
     new_result,
+    table_count,
     trial_rules,
+    value_estimate,
 )
 from rsrl.model.reference import rule_action, run_episode
 from rsrl.model.rules import (
@@ -55,6 +57,9 @@ RANDOM_MOVE = RandomMove.code
 LEFT_OF = np.array([2, 3, 1, 0], dtype=np.int64)
 RIGHT_OF = np.array([3, 2, 0, 1], dtype=np.int64)
 BACK_OF = np.array([1, 0, 3, 2], dtype=np.int64)
+LEARNER_CODES = {name: code for code, name in enumerate(LEARNERS)}
+"""The code of each learner in the compiled loop."""
+Q_LEARNING, SARSA, EXPECTED_SARSA, DOUBLE_Q = (LEARNER_CODES[name] for name in LEARNERS)
 # Episode memory: one row of `memory` per rule of the chain. Wall-follow keeps
 # (following 0/1, heading, hit distance) in its first three cells, tabu the visits per state.
 FOLLOWING, HEADING, HIT_DISTANCE = 0, 1, 2
@@ -276,16 +281,76 @@ def _greedy_route_length(next_state, q, start, goal):
     return steps
 
 
+@numba.njit(cache=CACHE, inline="always")
+def _largest(q, state):
+    return max(max(q[state, 0], q[state, 1]), max(q[state, 2], q[state, 3]))
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _update(q, state, action, alpha, reward, gamma, future):
+    """The update of eq. 2 towards ``reward + gamma * future``, the same in every learner."""
+    q[state, action] = (1.0 - alpha) * q[state, action] + alpha * (reward + gamma * future)
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy_of(v0, v1, v2, v3, rng):
+    """As `rsrl.model.reference.greedy_action` on the values (v0, v1, v2, v3): the one best
+    action, else the tied ones' `_choose` pick in action order; 0 for a NaN row (the run then
+    fails its finiteness check). No scratch array: a store and reload per step costs more."""
+    best = max(max(v0, v1), max(v2, v3))
+    n_ties = (v0 == best) + (v1 == best) + (v2 == best) + (v3 == best)
+    if n_ties == 1:
+        return 0 if v0 == best else 1 if v1 == best else 2 if v2 == best else 3
+    if n_ties == 0:
+        return 0
+    pick = _choose(n_ties, rng)
+    for action, value in enumerate((v0, v1, v2, v3)):
+        if value == best:
+            if pick == 0:
+                return action
+            pick -= 1
+    return 3
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy(tables, k, state, rng):
+    """A greedy action on ``tables[k, state]``."""
+    return _greedy_of(
+        tables[k, state, 0], tables[k, state, 1], tables[k, state, 2], tables[k, state, 3], rng
+    )
+
+
+@numba.njit(cache=CACHE, inline="always")
+def _greedy_on_sum(a, b, state, rng):
+    """A greedy action on ``a[state] + b[state]``, Double Q-learning's acting values."""
+    return _greedy_of(
+        a[state, 0] + b[state, 0], a[state, 1] + b[state, 1], a[state, 2] + b[state, 2],
+        a[state, 3] + b[state, 3], rng,
+    )  # fmt: skip
+
+
 @numba.njit(cache=CACHE)
 def _run_episodes(
-    next_state, blocked_count, width, start, goal, codes,
+    next_state, blocked_count, width, start, goal, codes, learner,
     first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
-    rng, memory, q, steps_out, returns_out, reached_out, truncated_out,
+    rng, memory, tables, steps_out, returns_out, reached_out, truncated_out,
 ):  # fmt: skip
-    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state."""
+    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state.
+
+    `learner` is a code of `LEARNER_CODES`; `tables` holds its Q-table, or Double Q-learning's
+    A and B (the coin picks the index of the table to update: no branch on which).
+    The action is chosen in one place, at the top of the step (the rules inlined more than once
+    make the loop several times slower): SARSA's update therefore waits (`pending`) until the
+    next action has been drawn, before anything else changes Q, so its draws and arithmetic are
+    the reference's; after the last step of a truncated episode the loop turns once more only
+    to draw that action and update.
+    """
     goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
     observing = _observes(codes)
-    candidates = np.zeros(4, dtype=np.int64)  # zeros: a NaN row (no ties) still picks an action
+    double = learner == DOUBLE_Q
+    q = tables[0]
+    q2 = tables[tables.shape[0] - 1]
+    options = np.empty(4, dtype=np.int64)
     for index in range(first, last):
         shallow = index < ep_rule
         step_reward = r_rule_step if shallow else r_learn_step
@@ -293,44 +358,64 @@ def _run_episodes(
         prev = -1
         steps = 0
         total = 0.0
+        pending = False
+        last_state = 0
+        last_action = 0
+        last_reward = 0.0
         if shallow:
             _start_episode(codes, memory, start)
         while True:
             if shallow:
                 action = _rule_action(
                     codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-                    candidates,
+                    options,
                 )  # fmt: skip
                 if action < 0:
                     return state
             elif rng.random() < epsilon:
                 action = _choose(4, rng)
+            elif double:
+                action = _greedy_on_sum(q, q2, state, rng)
             else:
-                best = max(max(q[state, 0], q[state, 1]), max(q[state, 2], q[state, 3]))
-                n_ties = 0
-                for a in range(4):
-                    if q[state, a] == best:
-                        candidates[n_ties] = a
-                        n_ties += 1
-                action = candidates[_choose(n_ties, rng)]
+                action = _greedy(tables, 0, state, rng)
+            if pending:  # SARSA: the update of the step before, on the action just drawn
+                _update(q, last_state, last_action, alpha, last_reward, gamma, q[state, action])
+                pending = False
+                if steps >= max_steps:
+                    break
             following = next_state[state, action]
             if shallow and observing:
                 _observe(codes, memory, following)
             steps += 1
             terminal = following == goal
-            if terminal:
-                reward = r_goal
+            reward = r_goal if terminal else step_reward
+            if double:
+                k = 0 if rng.random() < 0.5 else 1
                 future = 0.0
-            else:
-                reward = step_reward
-                future = max(
-                    max(q[following, 0], q[following, 1]), max(q[following, 2], q[following, 3])
+                if not terminal:
+                    future = tables[1 - k, following, _greedy(tables, k, following, rng)]
+                tables[k, state, action] = (1.0 - alpha) * tables[k, state, action] + alpha * (
+                    reward + gamma * future
                 )
-            q[state, action] = (1.0 - alpha) * q[state, action] + alpha * (reward + gamma * future)
+            elif terminal:
+                _update(q, state, action, alpha, reward, gamma, 0.0)
+            elif learner == SARSA:
+                pending = True
+                last_state = state
+                last_action = action
+                last_reward = reward
+            elif learner == EXPECTED_SARSA:
+                future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
+                    (((q[following, 0] + q[following, 1]) + q[following, 2]) + q[following, 3])
+                    * 0.25
+                )
+                _update(q, state, action, alpha, reward, gamma, future)
+            else:
+                _update(q, state, action, alpha, reward, gamma, _largest(q, following))
             total += reward
             prev = state
             state = following
-            if terminal or steps >= max_steps:
+            if terminal or (steps >= max_steps and not pending):
                 break
         steps_out[index] = steps
         returns_out[index] = total
@@ -376,28 +461,31 @@ def run_fast(
 ) -> RunResult:
     """One run, as `rsrl.model.reference.run_reference`, on the compiled loop."""
     n_episodes = config.ep_rule + episodes
-    result = new_result(n_episodes, initial_q(grid, config))
+    result = new_result(n_episodes, initial_q(grid, config), table_count(config))
     rules = trial_rules(config, rules)
     codes = as_chain(rules).codes()
     first = 0
     if codes is None:
         rules = private_copy(rules)
+        q, *second = result.tables
         for index in range(config.ep_rule):
-            result.record(index, run_episode(grid, config, result.q, rng, rules))
+            result.record(index, run_episode(grid, config, q, rng, rules, *second))
         first, codes = config.ep_rule, ()
     with signals_deferred():  # the first call compiles: see `signals_deferred`
         failed_state = _run_episodes(
             grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-            np.asarray(codes, dtype=np.int64), first, n_episodes, config.ep_rule,
-            config.alpha, config.epsilon, config.gamma, config.r_goal, config.r_rule_step,
-            config.r_learn_step, config.max_steps, rng, new_memory(len(codes), grid.n_states),
-            result.q, result.steps, result.returns, result.reached_goal, result.truncated,
+            np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
+            config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
+            config.r_rule_step, config.r_learn_step, config.max_steps, rng,
+            new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
+            result.reached_goal, result.truncated,
         )  # fmt: skip
-        route = _greedy_route_length(grid.next_state, result.q, grid.start_state, grid.goal_state)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     check_finite(result)
-    return replace(result, route_length=int(route))
+    q = value_estimate(result.tables)
+    route = _greedy_route_length(grid.next_state, q, grid.start_state, grid.goal_state)
+    return replace(result, q=q, route_length=int(route))
 
 
 def rule_walk_lengths(
