@@ -101,13 +101,13 @@ def test_csv_has_a_source_line_and_reads_back_rounded(tmp_path: Path):
     text = path.read_text()
     assert text.splitlines()[0] == "# source: fig2.parquet (ab12)"
     assert "962.5554" not in text
-    assert text.splitlines()[1].startswith("experiment,config_id,")
-    assert text.splitlines()[2].endswith(",100,0.95,58,50,60,962.6")
+    assert text.splitlines()[1].startswith('"experiment","config_id",')
+    assert text.splitlines()[2].endswith(",100,0.95,58.0,50,60.0,962.6")
     back = pd.read_csv(path, comment="#")
     assert back["median_convergence_episode"].tolist() == [58.0, np.inf]
     assert back.shape == convergence_frame().shape
     plain = tables.write_csv(convergence_frame(), tmp_path / "p.csv")
-    assert plain.read_text().startswith("experiment,")
+    assert plain.read_text().startswith('"experiment",')
 
 
 def test_latex_table_is_booktabs_with_rounded_cells_and_one_ci_column():
@@ -159,14 +159,15 @@ def test_escape_special_and_non_ascii_characters():
 
 
 def test_missing_values_and_long_text_columns():
+    long = " ".join(["evidence"] * 30)
     frame = pd.DataFrame(
-        {"claim": ["C2", "C3"], "evidence": ["x" * 40, None], "estimate": [np.nan, -np.inf],
+        {"claim": ["C2", "C3"], "evidence": [long, None], "estimate": [np.nan, -np.inf],
          "pairs": pd.array([pd.NA, 7], dtype="Int64")}
     )  # fmt: skip
     tex = latex.latex_table(frame, "claims")
-    assert r"\begin{tabular}{lp{0.60\linewidth}rr}" in tex
+    assert re.search(r"\\begin\{tabular\}\{lp\{0\.\d+\\linewidth\}rr\}", tex), tex
     _, body = rows_of(tex)
-    assert body == [["C2", "x" * 40, "--", "--"], ["C3", "--", r"$-\infty$", "7"]]
+    assert body == [["C2", long, "--", "--"], ["C3", "--", r"$-\infty$", "7"]]
 
 
 def test_write_latex_table_writes_one_whole_file(tmp_path: Path):

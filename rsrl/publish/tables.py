@@ -10,6 +10,7 @@ rounded like the estimate in the column just before it. Full precision stays in 
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 from collections.abc import Mapping
@@ -119,13 +120,16 @@ def format_number(value: float) -> str:
 def write_csv(frame: pd.DataFrame, path: Path, source: str | None = None) -> Path:
     """Write `frame` rounded for reading as CSV at `path` (atomically), first line
     ``# source: ...`` when `source` is given; read it back with ``read_csv(path, comment="#")``.
+
+    Every text field is quoted (a name holding ``#``, a comma, a quote or a line break reads
+    back as it was, and never as a comment); numbers are not.
     """
     rounded = round_for_reading(frame)
 
     def write(temporary: Path) -> None:
-        with temporary.open("w", newline="") as handle:
+        with temporary.open("w", newline="", encoding="utf-8") as handle:
             if source:
                 handle.write(f"# source: {' '.join(source.split())}\n")
-            rounded.to_csv(handle, index=False, float_format=format_number)
+            rounded.to_csv(handle, index=False, quoting=csv.QUOTE_NONNUMERIC)
 
     return atomic_write(path, write)
