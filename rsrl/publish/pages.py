@@ -96,8 +96,9 @@ def resolve(
     return chosen
 
 
-MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~<>])")
-"""ASCII punctuation that Markdown may read as markup: escaped by a backslash in plain text."""
+MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~<>$])")
+"""ASCII punctuation that Markdown may read as markup (``$`` opens math in a notebook's page):
+escaped by a backslash in plain text."""
 
 
 def markdown_text(text: object) -> str:
@@ -116,7 +117,7 @@ def markdown_block(text: object) -> str:
 
 def markdown_rows(frame: pd.DataFrame) -> pd.DataFrame:
     """`frame` with every text cell as `markdown_text`, for Markdown made from its rows."""
-    text = [c for c in frame.columns if frame[c].dtype == object]
+    text = [c for c in frame.columns if pd.api.types.is_string_dtype(frame[c].dtype)]
     return frame.assign(**{c: frame[c].map(markdown_text, na_action="ignore") for c in text})
 
 
