@@ -166,6 +166,16 @@ panels = [{{ map = "room.txt", vary = {{ alpha = [{alpha}] }} }}]
 """
 
 
+def test_a_map_file_saved_with_other_line_ends_is_still_its_definition(tmp_path):
+    sweep = write_sweep(tmp_path, SMALL.format(alpha=0.5))
+    data = tmp_path / "data"
+    assert cli("run", "small", "--experiments", str(sweep), "--seeds", "2", "--episodes", "3",
+               "--out", str(data)) == 0  # fmt: skip
+    room = tmp_path / "room.txt"
+    room.write_bytes(room.read_bytes().replace(b"\n", b"\r\n"))
+    assert verify_table(data / "small.parquet", "small", STUDY.registry([sweep])).name == "small"
+
+
 def test_report_of_a_map_run_verifies_its_table(data, tmp_path, capfd):
     damage(data, "mine")
     assert cli("report", "mine", "--data", str(data), "--reports", str(tmp_path / "r")) == 2

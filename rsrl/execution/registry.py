@@ -28,6 +28,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rsrl.limits import InputError, check_name, read_text
 from rsrl.model.config import (
     FIELD_NAMES,
@@ -401,7 +403,8 @@ def _check_distinct(source: str, name: str, configurations: Sequence[Configurati
         raise RegistryError(f"{source}: experiment {name!r} has configuration {duplicate!r} twice")
     seen: dict[tuple[Any, ...], str] = {}
     for c in configurations:
-        identity = (c.grid.text, c.grid.start, c.grid.goal, c.learner)
+        cells = (c.grid.obstacles.tobytes(), c.grid.obstacles.shape, c.grid.start, c.grid.goal)
+        identity = (*cells, c.learner)
         other = seen.setdefault(identity, c.config_id)
         if other != c.config_id:
             raise RegistryError(
@@ -418,7 +421,8 @@ def _check_map_names(source: str, configurations: Iterable[Configuration]) -> No
     seen: dict[str, Grid] = {}
     for c in configurations:
         other = seen.setdefault(c.grid.name, c.grid)
-        if other.text != c.grid.text or (other.start, other.goal) != (c.grid.start, c.grid.goal):
+        same_cells = np.array_equal(other.obstacles, c.grid.obstacles)  # line ends aside
+        if not same_cells or (other.start, other.goal) != (c.grid.start, c.grid.goal):
             raise RegistryError(
                 f"{source}: two different maps are named {c.grid.name!r}; rename one file"
             )

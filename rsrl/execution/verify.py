@@ -123,9 +123,15 @@ def _configurations_differ(meta: Mapping[str, Any], experiment: Experiment) -> s
         parameters = {k: held.get(k) for k in FIELD_NAMES}
         if held.get("map") != c.grid.name or parameters != c.learner.to_dict():
             return f"configuration {c.config_id!r} has other parameters"
-        if meta.get("maps", {}).get(c.grid.name) != c.grid.text:
+        stored_map = meta.get("maps", {}).get(c.grid.name)
+        if stored_map is None or _lines(stored_map) != _lines(c.grid.text):
             return f"map {c.grid.name!r} has other cells"
     return None
+
+
+def _lines(text: str) -> list[str]:
+    """A map's rows, whatever its line ends (a file may have been saved with ``\r\n`` since)."""
+    return text.splitlines()
 
 
 def verify_tables(
