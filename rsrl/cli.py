@@ -399,6 +399,7 @@ def _run(args: argparse.Namespace) -> int:
             )
         if not args.experiment:
             raise UsageError("name experiments to run (fig2 fig3 fig4 fig5, all) or give --map")
+        _check_names("experiment", [n for n in args.experiment if n != "all"])
         experiments = select(STUDY.registry(args.experiments), args.experiment)
     settings = Settings(
         seeds=seeds, episodes=args.episodes, root_seed=root_seed, jobs=jobs, out=args.data,
@@ -449,6 +450,10 @@ def _maps(args: argparse.Namespace) -> int:
     check_whole("root_seed", args.root_seed, 0)
     _check_output("--out", args.out)
     grids = [load_map(spec) for spec in (args.map or BUNDLED_MAPS)]
+    names = [grid.name for grid in grids]
+    twice = next((name for name in names if names.count(name) > 1), None)
+    if twice is not None:  # each map is drawn to OUT/<name>.png
+        raise UsageError(f"--map: two maps are named {twice!r}; they would be drawn to one file")
     from rsrl.model.mapstats import walk_statistics  # the walks load numba, the drawing matplotlib
     from rsrl.publish.figures import draw_map
 
@@ -561,14 +566,19 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _check_pages(chosen: Sequence[Report], registry: Mapping[str, Experiment]) -> None:
-    """Refuse pages of one report that would share a file: a page named like the index, or a
-    user's experiment named like one of the study's own pages (its page would be the study's)."""
+    """Refuse pages of one report that would share a file: a page named twice or like the
+    index, or a user's experiment named like one of the study's own pages (its page would be
+    the study's)."""
     from rsrl.paper import STUDY
     from rsrl.publish.pages import INDEX
 
+    seen: set[str] = set()
     for page in chosen:
         if page.name == INDEX:
             raise UsageError(f"page {page.name!r} would be written over the index; rename it")
+        if page.name in seen:
+            raise UsageError(f"page {page.name!r} is asked for twice; name it once")
+        seen.add(page.name)
     for name, experiment in registry.items():
         if name in STUDY.pages and not STUDY.defines(experiment):
             raise UsageError(

@@ -314,6 +314,19 @@ def test_report_pages_that_would_share_a_file_are_refused(made, tmp_path, capfd)
     assert not (tmp_path / "r").exists()
 
 
+def test_a_page_or_a_map_drawing_asked_for_twice_is_refused(made, tmp_path, capfd):
+    reports = tmp_path / "r"
+    assert cli("report", "mine", "mine", "--data", str(made), "--reports", str(reports)) == 2
+    one_line(capfd, "page 'mine' is asked for twice")
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "room.txt").write_text("S.\n.G\n")
+    assert cli("maps", "--map", str(tmp_path / "a" / "room.txt"), "--map",
+               str(tmp_path / "b" / "room.txt"), "--out", str(reports)) == 2  # fmt: skip
+    one_line(capfd, "two maps are named 'room'")
+    assert not reports.exists()
+
+
 # --- 3. The inputs of a family are content-addressed -------------------------------------------
 
 
@@ -590,6 +603,7 @@ def test_every_command_refuses_a_name_that_is_not_one(made, tmp_path, capfd, nam
         ["report", name, "--data", str(made), "--reports", str(tmp_path / "r")],
         ["export", name, "--data", str(made), "--out", str(tmp_path / "e")],
         ["run", "--map", "map_a", "--name", name, "--out", str(tmp_path / "d")],
+        *([["run", name, "--out", str(tmp_path / "d")]] if name != "all" else []),
     )
     for args in commands:
         assert cli(*args) == 2

@@ -46,6 +46,10 @@ class Verified:
     def name(self) -> str:
         return self.path.stem
 
+    def describe(self) -> str:
+        """How an output names it as its source: file name and hash."""
+        return f"{self.path.name} (sha256 {self.sha256})"
+
 
 def unverified(table: Path) -> str | None:
     """Why `table` does not match its content record, or None when it does."""

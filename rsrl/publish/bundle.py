@@ -43,7 +43,7 @@ from rsrl import provenance
 from rsrl.execution import results
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata, read_table, write_table
-from rsrl.execution.verify import verify_tables
+from rsrl.execution.verify import Verified, verify_tables
 from rsrl.files import atomic_write, file_digest
 from rsrl.limits import InputError
 from rsrl.model.config import PARAMETERS
@@ -68,20 +68,8 @@ EXTENSIONS = {"csv": "csv", "parquet": "parquet", "latex": "tex"}
 Progress = Callable[[Path], None]
 
 
-@dataclass(frozen=True)
-class DataFile:
-    """An experiment's parquet table: where it is, its content hash and its metadata."""
-
-    path: Path
-    sha256: str
-    metadata: Mapping[str, Any]
-
-    @property
-    def name(self) -> str:
-        return self.path.stem
-
-    def describe(self) -> str:
-        return f"{self.path.name} (sha256 {self.sha256})"
+DataFile = Verified
+"""An experiment's parquet table, verified: where it is, its content hash and its metadata."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +94,7 @@ def data_files(
     """The experiment tables `data/NAME.parquet`, verified (`verify_table`: bytes, experiment,
     and `registry`'s definition), with their hash and metadata; `VerifyError` names the first
     that fails."""
-    verified = verify_tables(data, list(names), registry)
-    return [DataFile(v.path, v.sha256, v.metadata) for v in verified]
+    return verify_tables(data, list(names), registry)
 
 
 def experiment_folder(name: str) -> str:
