@@ -163,7 +163,8 @@ def test_bundle_tables_and_claims(tiny_data: Path, paper: Path):
     assert heading[:5] == ["claim", "map", "endpoint", "counted in", "verdict"]
     assert len(body) == len(claims)
     preview = (paper / "tables" / "preview.tex").read_text()
-    assert preview.count(r"\begin{table}") == len(expected) + len(EXPERIMENTS)
+    floats = re.findall(r"\\begin\{table\*?\}", preview)  # table* when wider than a column
+    assert len(floats) == len(expected) + len(EXPERIMENTS)
 
 
 @pytest.mark.skipif(
