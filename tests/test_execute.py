@@ -64,9 +64,11 @@ def test_rsrl_report_ends_a_failing_notebook_with_one_line(tmp_path, monkeypatch
             f"{page.notebook.name}: cell 3 failed (KeyError: 'x'); kept at /k"
         )
 
+    # a verified fig5 (every table a report reads is verified), the smallest there is
+    assert main(["run", "fig5", "--seeds", "1", "--episodes", "1", "--jobs", "1", "--out",
+                 str(tmp_path / "data")]) == 0  # fmt: skip
+    capsys.readouterr()
     monkeypatch.setattr(pages, "render", failing)
-    (tmp_path / "data").mkdir()
-    (tmp_path / "data" / "fig5.parquet").write_bytes(b"")
     code = main(["report", "fig1_maps", "--data", str(tmp_path / "data"),
                  "--reports", str(tmp_path / "reports")])  # fmt: skip
     assert code == 1

@@ -97,7 +97,8 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
 
 
 def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
-    for stem in ("fig1_maps", "fig2", "fig2_steps", "fig2_convergence"):
+    own = Path("experiments") / "fig2"  # an experiment's figures: a folder of its own
+    for stem in ("fig1_maps", own / "curves", own / "steps", own / "convergence"):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
