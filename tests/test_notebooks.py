@@ -266,16 +266,14 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
     assert made.returncode == 0, made.stderr
     page = (user_sweeps / "reports" / f"{name}.html").read_text()
     assert "Traceback" not in page
-    svg = {
-        stem: (user_sweeps / "reports" / "figures" / f"{stem}.svg").read_text()
-        for stem in (name, f"{name}_convergence")
-    }
+    own = user_sweeps / "reports" / "figures" / "experiments" / name  # its figures' folder
+    svg = {stem: (own / f"{stem}.svg").read_text() for stem in ("curves", "convergence")}
     for text in [*legends, *panels]:
-        assert text in svg[name], text
+        assert text in svg["curves"], text
     for drawn in svg.values():  # one panel per map of the data, no empty one
         assert f"({'abc'[len(panels)]}) " not in drawn
     if name == "grid2":
-        heatmap = (user_sweeps / "reports" / "figures" / "grid2_heatmap.svg").read_text()
+        heatmap = (own / "heatmap.svg").read_text()
         assert "Ep_rule" in heatmap and "(b) maze" in heatmap
         assert "over alpha × ep_rule" in page
     else:
@@ -313,5 +311,5 @@ def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, t
     assert made.returncode == 0, made.stderr
     assert (elsewhere / "reports" / "mine.html").is_file()
     assert _run_in(elsewhere, "export", "mine").returncode == 0
-    assert (elsewhere / "reports" / "export" / "mine.csv").is_file()
+    assert (elsewhere / "reports" / "export" / "experiments" / "mine" / "episodes.csv").is_file()
     assert not (ROOT / "reports" / "mine.html").exists()

@@ -54,6 +54,8 @@ from rsrl.statistics.claims import ClaimError, ClaimSpec, claim_from_mapping
 EXPERIMENT_KEYS = ("name", "title", "description", "seeds", "panels")
 PANEL_KEYS = ("map", "family", "set", "vary")
 FAMILY_FOLDER_KEY = "folder"
+MAP_SOURCE = "--map"
+"""The source of a one-configuration experiment of `rsrl run --map` or `rsrl.run` (`single`)."""
 
 
 class RegistryError(InputError):
@@ -478,4 +480,4 @@ def single(grid: Grid, learner: LearnerConfig, name: str | None = None) -> Exper
     check_name("name", name)
     config_id = f"{name}/{grid.name}/{learner.method}"
     configuration = Configuration(name, config_id, grid, learner, ())
-    return Experiment(name, name, (configuration,), "--map")
+    return Experiment(name, name, (configuration,), MAP_SOURCE)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rsrl.execution.registry import Experiment
+from rsrl.execution.registry import MAP_SOURCE, Experiment
 from rsrl.execution.store import read_metadata, record_path
 from rsrl.files import file_digest
 from rsrl.limits import InputError
@@ -77,7 +77,7 @@ def _mismatch(table: Path) -> tuple[str | None, str]:
 def remedy(name: str, metadata: Mapping[str, Any] | None = None) -> str:
     """What to run to write table `name` anew (a `--map` run is rerun with its map)."""
     maps = list((metadata or {}).get("maps", {}))
-    if (metadata or {}).get("source") == "--map" and len(maps) == 1:
+    if (metadata or {}).get("source") == MAP_SOURCE and len(maps) == 1:
         return f"rerun `rsrl run --map {maps[0]} --name {name} --force`"
     return f"rerun `rsrl run {name} --force`"
 
@@ -86,8 +86,9 @@ def verify_table(
     path: Path, experiment: str | None = None, registry: Mapping[str, Experiment] | None = None
 ) -> Verified:
     """The table at `path`, proven: its bytes match its content record, it holds `experiment`
-    (default: the name of its file) and, when `registry` defines that experiment, that
-    definition's source and configurations (ids, maps and parameters). Else `VerifyError`,
+    (default: the name of its file) and, when `registry` defines that experiment, comes from
+    the same kind of definition (`--map` or a registry file) with its configurations (ids, maps
+    and parameters). Else `VerifyError`,
     one line naming the file and what to run."""
     path = Path(path)
     name = path.stem if experiment is None else experiment
@@ -102,7 +103,7 @@ def verify_table(
         raise VerifyError(f"{path}: not readable parquet ({error}); {remedy(name)}") from None
     held = meta.get("experiment")
     defined = (registry or {}).get(name)
-    if held != name or (defined is not None and meta.get("source") != defined.source):
+    if held != name or (defined is not None and not _same_kind(meta.get("source"), defined)):
         shown = f"experiment {held!r} of {meta.get('source')!r}" if meta else "no rsrl metadata"
         wanted = f"{name!r}" + (f" of {defined.source}" if defined is not None else "")
         raise VerifyError(f"{path} holds {shown}, not {wanted}: {remedy(name, meta)}")
@@ -113,6 +114,13 @@ def verify_table(
                 f"{path}: {problem} than {name!r} of {defined.source} defines: {remedy(name)}"
             )
     return Verified(path, digest, meta)
+
+
+def _same_kind(source: object, experiment: Experiment) -> bool:
+    """Whether a table made from `source` can be `experiment`'s: a `--map` run for a `--map`
+    experiment, a registry file's for a registry file's. Which file is not compared (one file
+    is named relative to wherever a command ran); the configurations decide."""
+    return (source == MAP_SOURCE) == (experiment.source == MAP_SOURCE)
 
 
 def _configurations_differ(meta: Mapping[str, Any], experiment: Experiment) -> str | None:
