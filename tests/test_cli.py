@@ -100,7 +100,7 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
         (["--max-steps", "0"], "--max-steps: max_steps = 0 is out of range"),
         (["--seeds", "0"], "--seeds: seeds = 0 is out of range; allowed: 1 <= seeds <= 1,000,000"),
         (["--episodes", "-2"], "--episodes: episodes = -2 is out of range; allowed: 0 <= episodes"),
-        (["--jobs", "0"], "--jobs = 0 is out of range; allowed: jobs >= 1"),
+        (["--jobs", "0"], "--jobs: jobs = 0 is out of range; allowed: jobs >= 1"),
         (["--method", "sarsa"], "argument --method: invalid choice: 'sarsa'"),
         (["--method", "qlearning", "--ep-rule", "5"], "ep_rule = 5 with method qlearning"),
         (
@@ -113,8 +113,11 @@ def test_root_seed_changes_the_runs(user_map: Path, tmp_path: Path):
             "heuristic_scale = 3 with method optimistic-init",
         ),
         (["--alpha", "abc"], "argument --alpha: invalid float value: 'abc'"),
-        (["--name", "../x"], "--name = '../x' is not a plain file name"),
-        (["--root-seed", "-1"], "--root-seed = -1 is out of range"),
+        (["--name", "../x"], "--name: name = '../x' is not a name; allowed: ASCII letters"),
+        (
+            ["--root-seed", "-1"],
+            "--root-seed: root_seed = -1 is out of range; allowed: root_seed >= 0",
+        ),
         (["--max-steps", "100000000000000000000"], "allowed: 1 <= max_steps <= 1,000,000,000"),
         (["--seeds", "100000000000000"], "allowed: 1 <= seeds <= 1,000,000"),
         (["--seeds", "1000000", "--episodes", "1000"], f"allowed: at most {MAX_ROWS:,}"),

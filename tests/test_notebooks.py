@@ -105,7 +105,14 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
 
 
 def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
-    for stem in ("fig1_maps", "fig2", "fig2_steps", "fig2_convergence", "beyond_learners"):
+    own = Path("experiments") / "fig2"  # an experiment's figures: a folder of its own
+    for stem in (
+        "fig1_maps",
+        own / "curves",
+        own / "steps",
+        own / "convergence",
+        "beyond_learners",
+    ):
         for suffix in ("png", "svg", "pdf"):
             assert (rendered / "figures" / f"{stem}.{suffix}").stat().st_size > 0
     claims = pd.read_csv(rendered / "tables" / "claims.csv")
@@ -172,7 +179,7 @@ def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path
     assert (
         main(["export", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]) == 0
     )
-    exported = pd.read_csv(tmp_path / "fig5.csv", comment="#")
+    exported = pd.read_csv(tmp_path / "experiments" / "fig5" / "episodes.csv", comment="#")
     pd.testing.assert_frame_equal(
         exported, pd.read_parquet(tiny_data / "fig5.parquet"), check_dtype=False
     )
@@ -190,12 +197,14 @@ def test_report_refuses_unknown_names_and_missing_data(tmp_path: Path, capfd):
 
 def test_export_and_report_refuse_bad_names_and_unreadable_files(tiny_data, tmp_path, capfd):
     assert main(["export", str(tmp_path / "abs"), "--data", str(tiny_data)]) == 2
-    assert "is not a plain file name" in capfd.readouterr().err
+    assert "is not a name; allowed: ASCII letters" in capfd.readouterr().err
     junk = tmp_path / "junk"
     junk.mkdir()
     (junk / "fig2.parquet").write_text("not parquet")
     assert main(["export", "fig2", "--data", str(junk), "--out", str(tmp_path / "e")]) == 2
-    assert "fig2.parquet: not readable parquet" in capfd.readouterr().err
+    assert "fig2.parquet: not the table rsrl wrote (it has no content record" in (
+        capfd.readouterr().err
+    )
     assert main(["report", "--index", "--reports", str(tmp_path / "r")]) == 2
     assert "no convergence.csv; run `rsrl report --tables` first" in capfd.readouterr().err
     assert main(["info", str(junk / "fig2.parquet")]) == 2
@@ -296,16 +305,14 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
     assert made.returncode == 0, made.stderr
     page = (user_sweeps / "reports" / f"{name}.html").read_text()
     assert "Traceback" not in page
-    svg = {
-        stem: (user_sweeps / "reports" / "figures" / f"{stem}.svg").read_text()
-        for stem in (name, f"{name}_convergence")
-    }
+    own = user_sweeps / "reports" / "figures" / "experiments" / name  # its figures' folder
+    svg = {stem: (own / f"{stem}.svg").read_text() for stem in ("curves", "convergence")}
     for text in [*legends, *panels]:
-        assert text in svg[name], text
+        assert text in svg["curves"], text
     for drawn in svg.values():  # one panel per map of the data, no empty one
         assert f"({'abc'[len(panels)]}) " not in drawn
     if name == "grid2":
-        heatmap = (user_sweeps / "reports" / "figures" / "grid2_heatmap.svg").read_text()
+        heatmap = (own / "heatmap.svg").read_text()
         assert "Ep_rule" in heatmap and "(b) maze" in heatmap
         assert "over alpha × ep_rule" in page
     else:
@@ -343,5 +350,5 @@ def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, t
     assert made.returncode == 0, made.stderr
     assert (elsewhere / "reports" / "mine.html").is_file()
     assert _run_in(elsewhere, "export", "mine").returncode == 0
-    assert (elsewhere / "reports" / "export" / "mine.csv").is_file()
+    assert (elsewhere / "reports" / "export" / "experiments" / "mine" / "episodes.csv").is_file()
     assert not (ROOT / "reports" / "mine.html").exists()

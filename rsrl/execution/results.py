@@ -19,7 +19,7 @@ import pandas as pd
 
 from rsrl.execution import derived
 from rsrl.execution.registry import Experiment
-from rsrl.execution.store import read_metadata
+from rsrl.execution.verify import verify_table
 from rsrl.statistics import claims
 from rsrl.statistics.claims import ClaimSpec
 
@@ -41,23 +41,14 @@ class Sweep:
         """The learning curves (`derived.curves`: stored at the default bootstrap)."""
         return derived.curves(self.path, n_boot=n_boot, seed=seed)
 
-    def heading(self) -> str:
-        """Markdown: the title, the description, and what the table holds."""
-        maps = ", ".join(dict.fromkeys(self.runs["map"]))
-        size = (
-            f"{self.runs['config_id'].nunique()} configurations on {maps}, "
-            f"{self.metadata.get('seeds', '?')} runs each, {self.metadata.get('episodes', '?')} "
-            f"learning episodes per run (root seed {self.metadata.get('root_seed', '?')})."
-        )
-        return "\n\n".join(part for part in (f"# {self.title}", self.description, size) if part)
-
 
 def load_sweep(experiment: str, data: Path, registry: Mapping[str, Experiment]) -> Sweep:
-    """The sweep `experiment` from its table under `data` and its definition in `registry`."""
+    """The sweep `experiment` from its table under `data` (verified: `verify_table`) and its
+    definition in `registry`."""
     path = Path(data) / f"{experiment}.parquet"
     if not path.is_file():
         raise FileNotFoundError(f"{data}: no {path.name}; run `rsrl run {experiment}` first")
-    metadata = read_metadata(path)
+    metadata = dict(verify_table(path, experiment, registry).metadata)
     runs = derived.runs(path)
     stored = set(runs["experiment"].unique())
     if stored != {experiment}:

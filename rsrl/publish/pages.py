@@ -48,6 +48,7 @@ from traitlets.config import Config
 from rsrl.execution import derived, results, sources
 from rsrl.execution.registry import Experiment
 from rsrl.execution.store import read_metadata
+from rsrl.execution.verify import verify_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.publish.study import Report, Study, sweep_report
@@ -65,6 +66,8 @@ STAMP = ".inputs"
 """The fingerprint of the tables' inputs, beside them."""
 FINGERPRINT = re.compile(r'<meta name="rsrl-inputs" content="([0-9a-f]+)">')
 REMOVE_TAG = "remove"
+INDEX = "index"
+"""The index page's name (`reports/index.html`), which no other page may take."""
 TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
 EXTERNAL_SCRIPT = re.compile(r'<script src="https?://[^"]*">\s*</script>\n?')
 """A script the HTML template loads from the web."""
@@ -89,12 +92,59 @@ def resolve(
         elif name in experiments:
             chosen.append(sweep_report(name, experiments[name].title))
         elif table.is_file():
-            chosen.append(sweep_report(name, str(read_metadata(table).get("title", name))))
+            title = verify_table(table, name, experiments).metadata.get("title", name)
+            chosen.append(sweep_report(name, str(title)))
         else:
             found = sorted(p.stem for p in Path(data).glob("*.parquet"))
             allowed = ", ".join(dict.fromkeys([*named, *experiments, *found]))
             raise KeyError(f"unknown report {name!r}; allowed: {allowed}")
     return chosen
+
+
+MARKDOWN_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~<>$])")
+"""ASCII punctuation that Markdown may read as markup (``$`` opens math in a notebook's page):
+escaped by a backslash in plain text."""
+
+
+def markdown_text(text: object) -> str:
+    """`text` (a user's title, a map name) as plain inline Markdown: HTML's special characters
+    as entities, Markdown's escaped, line breaks as one space, so it shows as written and
+    runs as nothing."""
+    plain = html.escape(" ".join(str(text).split()), quote=False)
+    return MARKDOWN_SPECIAL.sub(r"\\\1", plain)
+
+
+def markdown_block(text: object) -> str:
+    """`text` declared as Markdown (an experiment's description): its Markdown kept, any raw
+    HTML in it shown as text rather than run."""
+    return html.escape(str(text), quote=False)
+
+
+def markdown_rows(frame: pd.DataFrame) -> pd.DataFrame:
+    """`frame` with every text cell as `markdown_text`, for Markdown made from its rows."""
+    text = [c for c in frame.columns if pd.api.types.is_string_dtype(frame[c].dtype)]
+    return frame.assign(**{c: frame[c].map(markdown_text, na_action="ignore") for c in text})
+
+
+def sweep_heading(sweep: results.Sweep) -> str:
+    """A sweep page's heading as Markdown: its title, its description and what its table holds,
+    each user string escaped for where it lands."""
+    runs, metadata = sweep.runs, sweep.metadata
+    maps = ", ".join(markdown_text(name) for name in dict.fromkeys(runs["map"]))
+    size = (
+        f"{runs['config_id'].nunique()} configurations on {maps}, "
+        f"{metadata.get('seeds', '?')} runs each, {metadata.get('episodes', '?')} learning "
+        f"episodes per run (root seed {metadata.get('root_seed', '?')})."
+    )
+    parts = (f"# {markdown_text(sweep.title)}", markdown_block(sweep.description), size)
+    return "\n\n".join(part for part in parts if part)
+
+
+def figures_folder(figures: str | Path | None, experiment: str) -> Path | None:
+    """Where a sweep page saves experiment `experiment`'s figures: a folder of its own under
+    `figures` (``experiments/NAME``), where no other page's or map's figure can take its name;
+    None (nothing saved) when `figures` is None."""
+    return None if figures is None else Path(figures) / "experiments" / experiment
 
 
 def parameters_cell_index(notebook: nbformat.NotebookNode) -> int:
@@ -505,7 +555,7 @@ def write_index(
         plateau=endpoints.TAIL,
         correction=claims.CORRECTION,
     )
-    return atomic_write(reports / "index.html", lambda t: t.write_text(page, encoding="utf-8"))
+    return atomic_write(reports / f"{INDEX}.html", lambda t: t.write_text(page, encoding="utf-8"))
 
 
 FAMILY_SHARES = "family_verdict_shares.csv"

@@ -4,12 +4,13 @@ One rule per kind of column, decided from its name, so every exported table roun
 episodes, steps, runs and other counts are whole numbers, their means keep one decimal (a mean
 of 47.6 steps is not 48); returns have one decimal; fractions
 and probabilities three; parameters are shown exactly as configured; other reals two decimals.
-A confidence bound (``ci_low``/``ci_high``, "CI low"/"CI high") is rounded like the estimate in
-the column just before it. Full precision stays in the parquet files.
+A confidence bound (``ci_low``/``ci_high``, "CI low"/"CI high", ``settling_ci_low``, ...) is
+rounded like the estimate in the column just before it. Full precision stays in the parquet files.
 """
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 from collections.abc import Mapping
@@ -40,7 +41,8 @@ _KIND_PATTERNS: tuple[tuple[Kind, re.Pattern[str]], ...] = (
     ),
     ("return", re.compile(r"return|reward")),
 )
-_CI_BOUND = re.compile(r"^ci[ _](low|high)$")
+_CI_BOUND = re.compile(r"^(?:.+[ _])?ci[ _](low|high)$")
+"""A confidence bound: ``ci_low``, ``CI high``, ``settling_ci_low``, ..."""
 
 
 def _normalised(name: object) -> str:
@@ -118,13 +120,16 @@ def format_number(value: float) -> str:
 def write_csv(frame: pd.DataFrame, path: Path, source: str | None = None) -> Path:
     """Write `frame` rounded for reading as CSV at `path` (atomically), first line
     ``# source: ...`` when `source` is given; read it back with ``read_csv(path, comment="#")``.
+
+    Every text field is quoted (a name holding ``#``, a comma, a quote or a line break reads
+    back as it was, and never as a comment); numbers are not.
     """
     rounded = round_for_reading(frame)
 
     def write(temporary: Path) -> None:
-        with temporary.open("w", newline="") as handle:
+        with temporary.open("w", newline="", encoding="utf-8") as handle:
             if source:
                 handle.write(f"# source: {' '.join(source.split())}\n")
-            rounded.to_csv(handle, index=False, float_format=format_number)
+            rounded.to_csv(handle, index=False, quoting=csv.QUOTE_NONNUMERIC)
 
     return atomic_write(path, write)
