@@ -138,8 +138,9 @@ def test_a_table_that_is_not_the_one_recorded_is_refused(copied: Path):
 
 def test_a_new_table_under_the_same_name_gets_new_derived_tables(copied: Path, paper_data: Path):
     derived.runs(copied)
-    shutil.copy(paper_data / "fig3.parquet", copied)
-    shutil.copy(paper_data / ".fig3.parquet.sha256", record_path(copied))
+    shutil.copy(paper_data / "fig3.parquet", copied)  # with a record of its own name
+    digest = (paper_data / ".fig3.parquet.sha256").read_text().split()[0]
+    record_path(copied).write_text(f"{digest}  {copied.name}\n")
     runs = derived.runs(copied)
     assert set(runs["experiment"]) == {"fig3"}
 

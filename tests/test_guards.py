@@ -448,7 +448,7 @@ panels = [{ map = "map_a", vary = { alpha = [0.6] } },
 
 def test_a_hostile_title_reaches_the_page_as_text(made):
     sweep = results.load_sweep("mine", made, {})
-    hostile = results.Sweep("mine", sweep.episodes, sweep.metadata, HOSTILE,
+    hostile = results.Sweep("mine", sweep.path, sweep.runs, sweep.metadata, HOSTILE,
                             "A *description* <img src=x onerror=alert(1)>", ())  # fmt: skip
     page = markdown2html_mistune(pages.sweep_heading(hostile))
     assert "<script" not in page and "<img" not in page
@@ -462,15 +462,14 @@ def test_a_hostile_title_reaches_the_page_as_text(made):
         pages.markdown_text(HOSTILE),
     ))  # fmt: skip
     assert "<script" not in caption
-    view = figures.table_view(pd.DataFrame({"map": ["<b>m</b>"], "runs": [3]})).to_html()
+    view = figures.table_view(pd.DataFrame({"map": ["<b>m</b>"], "runs": [3]}))._repr_html_()
     assert "<b>m</b>" not in view and "&lt;b&gt;m&lt;/b&gt;" in view
 
 
 def _summary(sweep: results.Sweep) -> pd.DataFrame:
     from rsrl.statistics import summaries
 
-    runs = summaries.run_convergence(sweep.episodes)
-    return summaries.config_summary(runs, n_boot=N_BOOT).assign(map="<script>m</script>")
+    return summaries.config_summary(sweep.runs, n_boot=N_BOOT).assign(map="<script>m</script>")
 
 
 def test_latex_escapes_every_user_string():

@@ -186,7 +186,7 @@ def test_cli_refuses_mixed_and_missing_targets(sweep, tmp_path, capfd):
     assert code("fig9") == 2
     assert "unknown experiment 'fig9'" in capfd.readouterr().err
     assert code("fig2", "--backend", "ray") == 2
-    assert "--backend = 'ray' is unknown; allowed: loky, dask" in capfd.readouterr().err
+    assert "--backend: backend = 'ray' is unknown; allowed: loky, dask" in capfd.readouterr().err
     assert code("fig2", "--scheduler", "tcp://127.0.0.1:1") == 2
     assert not (tmp_path / "o").exists()
 
