@@ -177,7 +177,10 @@ def test_the_rendered_pages_read_whole_in_a_browser(rendered: Path):
 
 def test_export_writes_the_episode_tables_as_csv(tiny_data: Path, tmp_path: Path):
     assert (
-        main(["export", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]) == 0
+        main(
+            ["export", "fig5", "--format", "csv", "--data", str(tiny_data), "--out", str(tmp_path)]
+        )
+        == 0
     )
     exported = pd.read_csv(tmp_path / "experiments" / "fig5" / "episodes.csv", comment="#")
     pd.testing.assert_frame_equal(

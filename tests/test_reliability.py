@@ -179,11 +179,7 @@ def test_a_foreign_file_in_a_tables_place_is_not_replaced(sweep, tmp_path, capfd
 
 def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capfd):
     data = tmp_path / "data"
-    data.mkdir()
-    for path in paper_data.iterdir():
-        if path.is_file():
-            (data / path.name).write_bytes(path.read_bytes())
-    assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 0
+    shutil.copytree(paper_data, data)  # one protocol (the notebook tests report on it)
     fig2 = select(STUDY.registry(), ["fig2"])
     run_experiments(fig2, settings(data, seeds=3, episodes=30))
     capfd.readouterr()
@@ -194,7 +190,9 @@ def test_report_refuses_tables_of_different_protocols(paper_data, tmp_path, capf
 
 def test_report_refuses_a_table_with_no_learning_episodes(paper_data, tmp_path, capfd):
     data = tmp_path / "data"
-    run_experiments(select(STUDY.registry(), ["all"]), settings(data, seeds=1, episodes=0))
+    shutil.copytree(paper_data, data)
+    fig2 = select(STUDY.registry(), ["fig2"])
+    run_experiments(fig2, settings(data, seeds=4, episodes=0, force=True))
     assert cli("report", "--tables", "--data", str(data), "--reports", str(tmp_path / "r")) == 2
     one_line_error(capfd, "the runs have no learning episodes (--episodes 0)")
     assert not (tmp_path / "r").exists()
