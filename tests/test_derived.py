@@ -4,6 +4,7 @@ computation runs, read with ast."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -66,6 +67,32 @@ def copied(paper_data: Path, tmp_path: Path) -> Path:
     for name in ("fig2.parquet", ".fig2.parquet.sha256"):
         shutil.copy(paper_data / name, tmp_path / name)
     return tmp_path / "fig2.parquet"
+
+
+def test_decided_claims_are_stored_once_and_decided_again_when_what_they_depend_on_changes(
+    copied: Path, monkeypatch
+):
+    from rsrl.paper import STUDY
+
+    declared = STUDY.registry()["fig2"].claims
+    expected = claims.claims_table(derived.runs(copied), declared, n_boot=40, seed=1)
+    first = derived.decided_claims(copied, declared, n_boot=40, seed=1)
+    pd.testing.assert_frame_equal(first, expected, check_exact=True)
+    stored = derived.derived_path(copied, derived.CLAIMS)
+    assert stored.is_file()
+    decisions = []
+    monkeypatch.setattr(
+        derived.claims, "claims_table", lambda *a, **k: decisions.append(k) or expected
+    )
+    again = derived.decided_claims(copied, declared, n_boot=40, seed=1)
+    pd.testing.assert_frame_equal(again, expected, check_exact=True)  # read back, dtypes too
+    assert decisions == []
+    derived.decided_claims(copied, declared, n_boot=41, seed=1)  # another bootstrap
+    stored.write_bytes(stored.read_bytes()[:-9] + b"damaged!!")  # bytes not as recorded
+    derived.decided_claims(copied, declared, n_boot=41, seed=1)
+    edited = [dataclasses.replace(declared[0], all_converge=0.5)]  # another definition
+    derived.decided_claims(copied, edited, n_boot=41, seed=1)
+    assert [k["n_boot"] for k in decisions] == [41, 41, 41]
 
 
 def test_missing_derived_tables_are_computed_from_the_file_in_configuration_pieces(

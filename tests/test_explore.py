@@ -3,11 +3,14 @@ runs in a kernel with its widgets driven from code, on tiny parameters."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import itertools
 import json
 from pathlib import Path
 
 import nbformat
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
@@ -17,7 +20,8 @@ from rsrl.model.grid import parse_map
 from rsrl.model.learner import run_generator
 from rsrl.model.rulespec import resolve_rules
 from rsrl.paper import STUDY
-from rsrl.publish import pages
+from rsrl.publish import explorer as explorer_module
+from rsrl.publish import figures, pages
 
 EXPLORE = Path(__file__).resolve().parents[1] / "notebooks" / "explore.ipynb"
 ROOM = "S......\n.##.#..\n.#...#.\n...#..G\n"
@@ -85,18 +89,25 @@ print("driven")
 """
 
 
-def test_the_explorer_notebook_runs_with_its_widgets_driven_from_code(tmp_path):
+def test_the_explorer_notebook_runs_with_its_widgets_driven_from_code(monkeypatch):
+    """The notebook's cells run in order, tiny parameters injected after its parameters cell,
+    then `DRIVE` moves the widgets. They run in this process, with ipywidgets' own kernel-less
+    comms: executed in a kernel through nbclient, a notebook whose Output widget clears and
+    redraws sometimes waits forever for a message the kernel already sent (an nbclient fault,
+    whatever the load), which a test must not inherit."""
     notebook = json.loads(EXPLORE.read_text())
     code = [c for c in notebook["cells"] if c["cell_type"] == "code"]
     assert all(not c["outputs"] and c["execution_count"] is None for c in code)
     assert notebook["metadata"]["kernelspec"]["name"] == pages.KERNEL
     driven = nbformat.read(EXPLORE, as_version=4)
+    pages.inject_parameters(driven, {"seeds": 3, "episodes": 10, "n_boot": 20})
     driven.cells.append(nbformat.v4.new_code_cell(DRIVE))
-    copy = tmp_path / "explore.ipynb"
-    nbformat.write(driven, copy)
-    executed = pages.execute(copy, {"seeds": 3, "episodes": 10, "n_boot": 20}, timeout=300)
-    outputs = executed.cells[-1].outputs
-    assert [o.get("text") for o in outputs if o.output_type == "stream"] == ["driven\n"]
-    first = next(c for c in executed.cells if "explorer.show()" in c.source)
-    assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {})
-               for o in first.outputs)  # fmt: skip
+    shown = []
+    monkeypatch.setattr(explorer_module, "display", shown.append)
+    monkeypatch.setattr(figures, "show", lambda fig: plt.close(fig))
+    namespace: dict[str, object] = {}
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        for index, cell in enumerate(c for c in driven.cells if c.cell_type == "code"):
+            exec(compile(cell.source, f"explore.ipynb code cell {index}", "exec"), namespace)
+    assert printed.getvalue().endswith("driven\n")
+    assert [type(widget).__name__ for widget in shown] == ["VBox"]  # the explorer, once

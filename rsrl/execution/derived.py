@@ -6,7 +6,12 @@ Each results table ``DATA/NAME.parquet`` has, beside it under ``DATA/derived/``:
 - ``NAME.sensitivity.parquet``: the run table at each tolerance of
   `claims.SENSITIVITY_TOLERANCES` (column `tolerance`), what the claims' sensitivity reads;
 - ``NAME.curves.parquet``: the learning curves, `summaries.learning_curves` at the default
-  bootstrap (`inference.N_BOOTSTRAP` replicates, seed `CURVES_SEED`).
+  bootstrap (`inference.N_BOOTSTRAP` replicates, seed `CURVES_SEED`);
+- ``NAME.claims.parquet``: the experiment's declared claims decided on its run table
+  (`claims.claims_table`), written by the first reader that decides them (`decided_claims`)
+  and keyed, beyond the two keys below, by the claims' definitions, the map families and the
+  bootstrap's replicates and seed, so that the pages, the index and the exports decide each
+  experiment's claims once.
 
 They are written whole with a SHA-256 record beside them, like the results tables
 (`rsrl.execution.store`), and carry the SHA-256 of the episode table they come from and the
@@ -25,7 +30,8 @@ what a table's readers need as it writes the table (`Deriver`), from the arrays 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Iterable, Iterator
+import json
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache, partial
 from itertools import pairwise
@@ -51,8 +57,9 @@ ANALYSIS_MODULES = ("rsrl.statistics.summaries", "rsrl.statistics.claims")
 those run): the roots of `analysis_version`."""
 CURVES_SEED = 0
 """Seed of the stored curves' bootstrap (the pages' default)."""
-RUNS, SENSITIVITY, CURVES = "runs", "sensitivity", "curves"
+RUNS, SENSITIVITY, CURVES, CLAIMS = "runs", "sensitivity", "curves", "claims"
 KINDS = (RUNS, SENSITIVITY, CURVES)
+"""The kinds derived from the episodes (the claims are derived from the run table)."""
 
 
 @cache
@@ -250,3 +257,60 @@ def curves(
     if (n_boot, seed) == (inference.N_BOOTSTRAP, CURVES_SEED):
         return _read(table, CURVES)
     return summaries.learning_curves(read_table(table), n_boot=n_boot, seed=seed)
+
+
+def claims_key(
+    table_sha256: str,
+    declared: Sequence[claims.ClaimSpec],
+    families: Mapping[str, str],
+    *,
+    n_boot: int,
+    seed: int,
+) -> str:
+    """What decided claims are a function of: the episodes (their table's SHA-256), the
+    analysis, the claims' definitions, the maps' families and the bootstrap."""
+    parts = {
+        "table_sha256": table_sha256,
+        "analysis_version": analysis_version(),
+        "claims": [repr(claim) for claim in declared],
+        "families": sorted(families.items()),
+        "n_boot": n_boot,
+        "seed": seed,
+    }
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def decided_claims(
+    table: Path,
+    declared: Sequence[claims.ClaimSpec],
+    families: Mapping[str, str] | None = None,
+    *,
+    n_boot: int,
+    seed: int,
+) -> pd.DataFrame:
+    """`claims.claims_table` of `table`'s run table: read from ``NAME.claims.parquet`` when it
+    was stored under the same `claims_key`, else decided now and stored (none declared: an
+    empty table, not stored)."""
+    runs_table = runs(table)
+    families = dict(families or {})
+    if not declared:
+        return claims.claims_table(runs_table, declared, n_boot=n_boot, seed=seed)
+    key = claims_key(recorded_digest(table), declared, families, n_boot=n_boot, seed=seed)
+    path = derived_path(table, CLAIMS)
+    if path.is_file() and unverified(path) is None:
+        try:
+            metadata = read_metadata(path)
+            if metadata.get("claims_key") == key:
+                return read_table(path).astype(metadata["dtypes"])
+        except (OSError, KeyError, TypeError, ValueError, pa.ArrowException):
+            pass  # damaged or of another layout: decided again below
+    decided = claims.claims_table(runs_table, declared, n_boot=n_boot, seed=seed, families=families)
+    metadata = {
+        "derived": CLAIMS,
+        "table": Path(table).name,
+        "claims_key": key,
+        "dtypes": {name: str(dtype) for name, dtype in decided.dtypes.items()},  # as decided
+        **provenance(),
+    }
+    write_table(decided, path, metadata)
+    return decided

@@ -88,6 +88,13 @@ def has_sensitivity(experiment: Experiment | None) -> bool:
     return experiment is not None and bool(experiment.claims) and not on_family(experiment)
 
 
+def families_of(experiment: Experiment | None) -> dict[str, str]:
+    """The family of each of `experiment`'s maps that belongs to one (map -> family)."""
+    if experiment is None:
+        return {}
+    return {c.grid.name: c.family for c in experiment.configurations if c.family}
+
+
 def derived_kinds(experiment: Experiment | None) -> tuple[str, ...]:
     """The derived tables `experiment`'s readers need: its run table; the run tables of the
     claims' sensitivity when that is decided (`has_sensitivity`); the learning curves, except
@@ -107,12 +114,9 @@ def decide(experiment: Experiment | None, table: Path, *, n_boot: int, seed: int
     an experiment the registry does not define (None: a ``--map`` run's table) declares none."""
     runs = derived.runs(table)
     declared = experiment.claims if experiment is not None else ()
-    families = (
-        {c.grid.name: c.family for c in experiment.configurations if c.family}
-        if experiment is not None
-        else {}
+    decided = derived.decided_claims(
+        table, declared, families_of(experiment), n_boot=n_boot, seed=seed
     )
-    decided = claims.claims_table(runs, declared, n_boot=n_boot, seed=seed, families=families)
     sensitivity = (
         claims.claims_sensitivity(
             derived.runs_by_tolerance(table), declared, n_boot=n_boot, seed=seed
