@@ -1,5 +1,5 @@
 """The explorer: one run traced cell by cell is the run itself, and `notebooks/explore.ipynb`
-runs in a kernel with its widgets driven from code, on tiny parameters."""
+runs with its widgets driven from code, on tiny parameters."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import itertools
 import json
 from pathlib import Path
 
-import nbformat
 import matplotlib.pyplot as plt
+import nbformat
 import numpy as np
 import pytest
 
