@@ -54,7 +54,7 @@ format: $(INSTALLED) ## ruff format and safe fixes
 test: lint ## lint, then the test suite on every core
 	$(BIN)/pytest -q -n auto --dist loadscope
 
-bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (prints figures)
+bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory; ends with the targets table
 	$(BIN)/python benchmarks/bench_engine.py
 	$(BIN)/python benchmarks/bench_runner.py
 	$(BIN)/python benchmarks/bench_report.py
@@ -62,6 +62,7 @@ bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory (p
 	$(BIN)/python benchmarks/bench_study.py
 	$(BIN)/python benchmarks/bench_limits.py
 	$(BIN)/python benchmarks/bench_start.py
+	$(BIN)/python benchmarks/bench_targets.py --all --pages
 
 # rsrl decides what is fresh, not Make: `rsrl run all` computes only what its cache lacks and
 # leaves fresh tables alone; `rsrl report` renders only the pages whose inputs (notebook,
