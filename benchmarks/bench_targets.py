@@ -74,7 +74,7 @@ def c_rate(seeds: int = 100, episodes: int = 600) -> tuple[int, float] | None:
                        check=True)  # fmt: skip
         arguments = [str(ROOT / "rsrl" / "model" / "maps" / "map_a.txt"), str(seeds),
                      str(episodes), repr(config.alpha), repr(config.epsilon), repr(config.gamma),
-                     repr(config.r_goal), repr(config.r_step), str(config.max_steps)]  # fmt: skip
+                     repr(config.r_goal), repr(config.r_learn_step), str(config.max_steps)]  # fmt: skip
         best = None
         for _ in range(3):
             out = subprocess.run([str(binary), *arguments], check=True, capture_output=True,
