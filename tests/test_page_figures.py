@@ -137,7 +137,7 @@ def page_figures(tiny: dict[str, pd.DataFrame]) -> dict[str, plt.Figure]:
     drawn["heatmap"] = figures.heatmap_figure(summary["heat"], x="alpha", y="ep_rule")
     decided = claims.claims_sensitivity(tiny["fig5"], STUDY.registry()["fig5"].claims, n_boot=50)
     drawn["sensitivity"] = figures.sensitivity_figure(decided)
-    effects = figures.paired_effects(runs["fig5"], "method", "rsrl", "qlearning", by="learner",
+    effects = comparisons.paired_effects(runs["fig5"], "method", "rsrl", "qlearning", by="learner",
                                      n_boot=20)  # fmt: skip
     drawn["effects"] = figures.effect_figure(effects, "learner", "RSRL − Q-learning")
     differences = comparisons.per_map_differences(runs["fig5"], "method", "rsrl", "qlearning")

@@ -12,7 +12,7 @@ from test_analysis import runs_table
 from rsrl.execution.registry import RegistryError, read_registry
 from rsrl.paper import STUDY
 from rsrl.publish import figures
-from rsrl.statistics import claims, summaries
+from rsrl.statistics import claims, comparisons, summaries
 
 LEARNER_CLAIMS = {c.id: c for c in STUDY.registry()["learners"].claims}
 
@@ -140,7 +140,9 @@ def test_bad_where_is_refused_naming_the_field(where: str, message: str):
 def test_paired_effects_on_one_map_and_on_a_group_of_maps():
     # pairs (5, 50), (6, 60), (7, 70): nothing censored, horizon 70, differences −45, −54, −63
     one = learner_runs({("rsrl", "sarsa"): [5, 6, 7], ("qlearning", "sarsa"): [50, 60, 70]})
-    effects = figures.paired_effects(one, "method", "rsrl", "qlearning", by="learner", n_boot=200)
+    effects = comparisons.paired_effects(
+        one, "method", "rsrl", "qlearning", by="learner", n_boot=200
+    )
     assert len(effects) == 2 * 2  # two endpoints × two counts
     row = effects[(effects["endpoint"] == "near-optimal") & (effects["count"] == claims.COUNTS[0])]
     row = row.iloc[0]
@@ -154,7 +156,7 @@ def test_paired_effects_on_one_map_and_on_a_group_of_maps():
     other = learner_runs(
         {("rsrl", "sarsa"): [10, 10, 10], ("qlearning", "sarsa"): [20, 20, 20]}, "map_b"
     )
-    family = figures.paired_effects(
+    family = comparisons.paired_effects(
         pd.concat([one, other]), "method", "rsrl", "qlearning", by="learner",
         group_of={"map_a": "fam", "map_b": "fam"}.get, n_boot=200,
     )  # fmt: skip
@@ -176,7 +178,9 @@ def test_the_effect_figure_has_a_panel_per_endpoint_and_count_and_a_point_per_le
             ("qlearning", "expected-sarsa"): [np.nan] * 3,
         }
     )
-    effects = figures.paired_effects(runs, "method", "rsrl", "qlearning", by="learner", n_boot=50)
+    effects = comparisons.paired_effects(
+        runs, "method", "rsrl", "qlearning", by="learner", n_boot=50
+    )
     assert list(dict.fromkeys(effects["learner"])) == ["sarsa", "expected-sarsa", "double-q"]
     never = effects[effects["learner"] == "expected-sarsa"]
     assert never["estimate"].isna().all() and set(never["maps"]) == {0}  # not estimable

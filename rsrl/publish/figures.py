@@ -186,103 +186,11 @@ def difference_figure(differences: Mapping[str, pd.DataFrame], unit: str) -> Fig
     return fig
 
 
-def paired_effects(
-    runs: pd.DataFrame,
-    parameter: str,
-    treatment: object,
-    control: object,
-    *,
-    by: str,
-    group_of: Callable[[str], str] | None = None,
-    counts: Sequence[str] = claims.COUNTS[:2],
-    n_boot: int = inference.N_BOOTSTRAP,
-    seed: int = 0,
-) -> pd.DataFrame:
-    """Per value of `by`, map group, endpoint and count: treatment − control with a 95 % CI.
-
-    The effect is the restricted-mean difference of `comparisons.per_map_differences` (negative:
-    the treatment reaches the endpoint sooner). A group of one map (`group_of` maps a map to
-    its group; default: each map its own) gets the paired bootstrap over runs
-    (`inference.paired_rmst_difference`); a group of several maps, the mean over its maps with a
-    percentile bootstrap over maps. A map on which no run of either arm reaches the endpoint
-    before the horizon has no estimable difference and is left out (NaN when no map is left).
-    Values of `by` come in their declared order. Columns: `by`, group, maps (those estimable),
-    endpoint, count, estimate, ci_low, ci_high.
-    """
-    group_of = group_of or str
-    declared = PARAMETERS[by].choices if by in PARAMETERS else ()
-    present = list(dict.fromkeys(runs[by]))
-    values = [v for v in declared if v in present] + [v for v in present if v not in declared]
-    rows = []
-    for value in values:
-        chosen = runs[runs[by] == value]
-        for group, members in chosen.groupby(chosen["map"].map(group_of), sort=False):
-            for endpoint in claims.ENDPOINTS:
-                for count in counts:
-                    differences = comparisons.per_map_differences(
-                        members, parameter, treatment, control, endpoint=endpoint, count=count
-                    )
-                    arms = [
-                        _arm_times(members[members["map"] == name], parameter, (treatment, control),
-                                   endpoint, count)
-                        for name in differences["map"]
-                    ]  # fmt: skip
-                    kept = [
-                        _estimable(times, horizon)
-                        for times, horizon in zip(arms, differences["horizon"], strict=True)
-                    ]
-                    found = _effect(
-                        differences[kept], [a for a, k in zip(arms, kept, strict=True) if k],
-                        n_boot, seed,
-                    )  # fmt: skip
-                    rows.append(
-                        {by: value, "group": group, "maps": sum(kept), "endpoint": endpoint,
-                         "count": count, "estimate": found[0], "ci_low": found[1],
-                         "ci_high": found[2]}
-                    )  # fmt: skip
-    return pd.DataFrame(rows)
-
-
-def _arm_times(
-    runs: pd.DataFrame, parameter: str, arms: tuple[object, object], endpoint: str, count: str
-) -> tuple[np.ndarray, ...]:
-    """(t_a, c_a, t_b, c_b) of one map's two arms, run i against run i."""
-    return tuple(
-        part
-        for value in arms
-        for part in claims.survival_times(
-            runs[runs[parameter] == value].sort_values("seed"), endpoint, count
-        )
-    )
-
-
-def _estimable(times: tuple[np.ndarray, ...], horizon: float) -> bool:
-    """Whether some run of either arm reaches the endpoint before `horizon`."""
-    t_a, c_a, t_b, c_b = times
-    return bool(np.any(~c_a & (t_a < horizon)) or np.any(~c_b & (t_b < horizon)))
-
-
-def _effect(
-    differences: pd.DataFrame, arms: list[tuple[np.ndarray, ...]], n_boot: int, seed: int
-) -> tuple[float, float, float]:
-    """(estimate, ci_low, ci_high): over runs on one map, over maps on several."""
-    if len(differences) == 0:
-        return (float("nan"),) * 3
-    if len(differences) == 1:
-        horizon = float(differences["horizon"].iloc[0])
-        found = inference.paired_rmst_difference(*arms[0], horizon, seed=seed, n_boot=n_boot)
-        return found.estimate, found.ci_low, found.ci_high
-    values = differences["difference"].to_numpy(float)
-    picks = inference.generator(seed).integers(0, len(values), size=(n_boot, len(values)))
-    low, high = inference.percentile_interval(values[picks].mean(axis=1))
-    return float(values.mean()), float(low), float(high)
-
-
 def effect_figure(effects: pd.DataFrame, by: str, what: str) -> Figure:
     """A panel per endpoint and count: each group's effect per value of `by`, with its CI.
 
-    `effects` is a `paired_effects` frame; `what` names the difference on the y axis (e.g.
-    "RSRL − the same learner without rules"). Below zero: the first is faster.
+    `effects` is a `comparisons.paired_effects` frame; `what` names the difference on the y
+    axis (e.g. "RSRL − the same learner without rules"). Below zero: the first is faster.
     """
     endpoints = list(dict.fromkeys(effects["endpoint"]))
     counts = list(dict.fromkeys(effects["count"]))
