@@ -8,6 +8,7 @@ INSTALLED := $(VENV)/.installed
 LAB := $(VENV)/.lab
 LOCK := requirements/lock.txt
 LOCK_VENV := .venv-lock
+UV_VERSION := 0.13.15
 # JupyterLab refuses to run as root unless told; root is common in containers.
 LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
 LAB_ARGS ?=
@@ -19,10 +20,14 @@ help: ## list the targets
 	@grep -hE '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
 		awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
 
+# uv installs the locked versions in seconds where pip takes a minute; where uv cannot be had
+# or cannot install (no PyPI, only a local index that pip is configured for), pip does it.
 $(INSTALLED): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym]'
+	{ $(BIN)/python -m pip install --quiet uv==$(UV_VERSION) && \
+	  $(BIN)/uv pip install --python $(BIN)/python --quiet -c $(LOCK) -e '.[dev,dask,gym]'; } || \
+	  $(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym]'
 	$(BIN)/python -m ipykernel install --sys-prefix --name rsrl --display-name "rsrl (.venv)"
 	touch $@
 

@@ -21,9 +21,11 @@ def dry_run(*arguments: str) -> str:
     return result.stdout
 
 
-def test_install_uses_the_lock_file():
-    commands = dry_run("install")
-    assert "pip install --quiet -c requirements/lock.txt -e '.[dev,dask,gym]'" in commands
+def test_install_uses_the_lock_file_with_uv_and_with_pip_where_uv_fails():
+    commands = " ".join(dry_run("install").replace("\\\n", " ").split())
+    locked = "--quiet -c requirements/lock.txt -e '.[dev,dask,gym]'"
+    assert f"uv pip install --python .venv/bin/python {locked}; }} ||" in commands
+    assert f"|| .venv/bin/python -m pip install {locked}" in commands
 
 
 def test_lab_allows_root_only_as_root_and_passes_lab_args():
