@@ -72,9 +72,10 @@ def c_rate(seeds: int = 100, episodes: int = 600) -> tuple[int, float] | None:
         binary = Path(folder) / "limit"
         subprocess.run([compiler, "-O2", "-o", str(binary), str(ROOT / "benchmarks" / "limit.c")],
                        check=True)  # fmt: skip
+        parameters = (config.alpha, config.epsilon, config.gamma, config.r_goal,
+                      config.r_learn_step)  # fmt: skip
         arguments = [str(ROOT / "rsrl" / "model" / "maps" / "map_a.txt"), str(seeds),
-                     str(episodes), repr(config.alpha), repr(config.epsilon), repr(config.gamma),
-                     repr(config.r_goal), repr(config.r_learn_step), str(config.max_steps)]  # fmt: skip
+                     str(episodes), *map(repr, parameters), str(config.max_steps)]  # fmt: skip
         best = None
         for _ in range(3):
             out = subprocess.run([str(binary), *arguments], check=True, capture_output=True,

@@ -73,7 +73,7 @@ def analysis_version() -> str:
 class _Part:
     """One function of the episodes that a derived table is made of."""
 
-    compute: Callable[[pd.DataFrame], pd.DataFrame]
+    compute: Callable[[summaries.Learning], pd.DataFrame]
     ordering: Callable[[pd.DataFrame], pd.DataFrame]
     """The same function where only the order of its configurations is wanted, at less cost
     (one bootstrap replicate instead of thousands)."""
@@ -126,7 +126,7 @@ class Deriver:
         """Every part on the configurations taken since the last call, kept per configuration."""
         if not self._batch:
             return
-        batch = pd.concat(self._batch, ignore_index=True)
+        batch = summaries.learning(pd.concat(self._batch, ignore_index=True))  # sorted once
         self._batch = []
         for kind in self.kinds:
             for name, part in _parts(kind).items():

@@ -94,8 +94,10 @@ def bootstrap_ci(
 
 
 @dataclass(frozen=True)
-class _Learning:
-    """An episode table sorted by run and episode, reduced to its learning-phase arrays."""
+class Learning:
+    """An episode table sorted by run and episode, reduced to its learning-phase arrays
+    (`learning`); what `run_convergence` and `learning_curves` compute from, so that several
+    of them on one table sort it once."""
 
     runs: pd.DataFrame
     """One row per run (configuration columns and seed), in config order then seed."""
@@ -112,8 +114,11 @@ class _Learning:
     """Environment steps of each run's rule phase."""
 
 
-def _learning(episodes: pd.DataFrame) -> _Learning:
-    """Validate and sort `episodes` (configurations in `_CONFIG_ORDER`, then seed, episode)."""
+def learning(episodes: pd.DataFrame | Learning) -> Learning:
+    """Validate and sort `episodes` (configurations in `_CONFIG_ORDER`, then seed, episode);
+    a `Learning` is returned as it is."""
+    if isinstance(episodes, Learning):
+        return episodes
     missing = [column for column in REQUIRED_COLUMNS if column not in episodes.columns]
     if missing:
         raise ValueError(f"the episode table lacks the columns: {', '.join(missing)}")
@@ -155,7 +160,7 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
             "learning episodes (episode - ep_rule) must run 1, 2, ... without gaps or repeats "
             "in every (config_id, seed)"
         )
-    return _Learning(
+    return Learning(
         runs=runs,
         run=run,
         episode=learn_episode,
@@ -168,7 +173,7 @@ def _learning(episodes: pd.DataFrame) -> _Learning:
 
 
 def run_convergence(
-    episodes: pd.DataFrame,
+    episodes: pd.DataFrame | Learning,
     *,
     window: int = endpoints.WINDOW,
     tolerance: float = endpoints.TOLERANCE,
@@ -198,7 +203,7 @@ def run_convergence(
     """
     if window < 1:
         raise ValueError(f"window = {window} must be at least 1")
-    data = _learning(episodes)
+    data = learning(episodes)
     n_runs = len(data.runs)
     learn_episodes = np.diff(data.first)
     prefix = np.concatenate(([0], np.cumsum(data.steps)))
@@ -247,7 +252,7 @@ def run_convergence(
 
 
 def _bounds(
-    data: _Learning, lengths: np.ndarray, window: int, tolerance: float, tail: int
+    data: Learning, lengths: np.ndarray, window: int, tolerance: float, tail: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every run's near-optimal and settling bounds (`rsrl.statistics.endpoints`), computed on
     blocks of runs of equal length; a run without learning episodes has both at episode 1."""
@@ -267,7 +272,7 @@ def _bounds(
 
 
 def learning_curves(
-    episodes: pd.DataFrame,
+    episodes: pd.DataFrame | Learning,
     *,
     n_boot: int = inference.N_BOOTSTRAP,
     confidence: float = inference.CONFIDENCE,
@@ -282,7 +287,7 @@ def learning_curves(
     so the shallow trials' cost is visible. Every run of a configuration must have the
     same number of learning episodes.
     """
-    data = _learning(episodes)
+    data = learning(episodes)
     prefix = np.concatenate(([0], np.cumsum(data.steps)))
     cumulative = data.rule_steps[data.run] + prefix[1:] - prefix[data.first[data.run]]
     config_ids = data.runs["config_id"].to_numpy()
