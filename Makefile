@@ -55,9 +55,11 @@ format: $(INSTALLED) ## ruff format and safe fixes
 	$(BIN)/ruff check --fix .
 
 # Two workers (one per core of the machines CI runs on); a module's tests stay on one worker, so
-# its fixtures are computed once.
-test: lint ## lint, then the test suite on every core
-	$(BIN)/pytest -q -n auto --dist loadscope
+# its fixtures are computed once. The quick suite leaves out the tests marked slow (whole
+# pipelines in subprocesses, kills, rendered pages, the wheel); SUITE=full runs every case, as CI does.
+SUITE ?= quick
+test: lint ## lint, then the quick tests on every core (SUITE=full: every case, as CI runs them)
+	$(BIN)/pytest -q -n auto --dist loadscope $(if $(filter full,$(SUITE)),,-m "not slow")
 
 bench: $(INSTALLED) ## benchmarks: engine, runner and report speed and memory; ends with the targets table
 	$(BIN)/python benchmarks/bench_engine.py

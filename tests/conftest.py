@@ -3,6 +3,7 @@ the runner, reliability and fault tests run on a room of their own."""
 
 from __future__ import annotations
 
+import fcntl
 from pathlib import Path
 
 import numpy as np
@@ -59,11 +60,20 @@ def write_sweep(folder: Path, registry: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def paper_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def paper_data(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> Path:
     """Every experiment of the paper's study at a tiny protocol (4 runs of 30 learning episodes,
-    the families' own seed counts overridden), computed once per session. Read it; a test that
-    writes copies it first."""
-    data = tmp_path_factory.mktemp("paper_data")
-    settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data, override_seeds=True)
-    run_experiments(select(STUDY.registry(), ["all"]), settings)
+    the families' own seed counts overridden), computed once per test run: the first of the
+    xdist workers to ask computes it under a lock, in the folder they share, and the others
+    wait for it. Read it; a test that writes copies it first."""
+    shared = tmp_path_factory.getbasetemp()
+    if worker_id != "master":  # each worker's base folder sits in the run's common one
+        shared = shared.parent
+    data, done = shared / "paper_data", shared / "paper_data.done"
+    with (shared / "paper_data.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            settings = Settings(seeds=4, episodes=30, root_seed=0, jobs=2, out=data,
+                                override_seeds=True)  # fmt: skip
+            run_experiments(select(STUDY.registry(), ["all"]), settings)
+            done.touch()
     return data

@@ -76,6 +76,7 @@ def test_rsrl_report_ends_a_failing_notebook_with_one_line(tmp_path, monkeypatch
     assert err == "rsrl: error: fig1_maps.ipynb: cell 3 failed (KeyError: 'x'); kept at /k\n"
 
 
+@pytest.mark.slow
 def test_rsrl_run_and_report_print_no_warnings(tmp_path):
     """The commands `make report` runs, as a user sees them: nothing on stderr."""
     rsrl = Path(sys.executable).with_name("rsrl")

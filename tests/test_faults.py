@@ -147,6 +147,7 @@ def finish(sweep: Path, out: Path) -> str:
     return err.read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("signum", "backend", "status", "group"),
     [
@@ -194,6 +195,7 @@ def test_a_killed_run_leaves_no_worker_and_resumes_to_a_clean_table(
     assert_no_temporaries(out)
 
 
+@pytest.mark.slow
 @retried
 def test_a_killed_worker_is_one_line_and_the_rerun_equals_a_clean_run(workload, tmp_path):
     sweep, clean = workload
@@ -238,6 +240,7 @@ def corrupt(rng: np.random.Generator, out: Path) -> str:
     return "nothing to damage yet"
 
 
+@pytest.mark.slow
 @retried
 def test_random_kills_and_corruptions_end_in_clean_tables(workload, tmp_path):
     sweep, clean = workload
@@ -260,6 +263,7 @@ def test_random_kills_and_corruptions_end_in_clean_tables(workload, tmp_path):
     assert "nothing to damage yet" not in done[-2:], done
 
 
+@pytest.mark.slow
 @retried
 def test_ctrl_c_is_one_line_exit_130_and_leaves_the_cache_intact(workload, tmp_path):
     sweep, clean = workload

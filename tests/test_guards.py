@@ -248,6 +248,7 @@ def test_an_output_folder_that_holds_tables_or_the_package_is_refused(data, tmp_
     assert snapshot(data) == before and not package.exists()
 
 
+@pytest.mark.slow
 def test_an_experiment_named_like_a_bundle_figure_keeps_its_own(made, tmp_path):
     data = tmp_path / "data"
     shutil.copytree(made, data)
@@ -513,6 +514,7 @@ def test_csv_keeps_hostile_text_as_written(tmp_path):
     pd.testing.assert_frame_equal(pd.read_csv(path, comment="#"), frame)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     not any(shutil.which(e) for e in TEX_ENGINES[:2]),
     reason="no pdflatex or lualatex: the overfull-box check needs one (Debian: "

@@ -62,6 +62,7 @@ def python(script: str, tmp_path: Path, **environment: str) -> subprocess.Comple
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_numba_compiles_leaves_an_engine_equal_to_the_reference(tmp_path):
     # With an empty compile cache the first run compiles for seconds; the signal lands then.
     # numba calls back into Python from C while compiling: an exception raised there was

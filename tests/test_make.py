@@ -46,3 +46,10 @@ def test_the_makefile_names_no_experiment():
 
     words = set((ROOT / "Makefile").read_text().replace("/", " ").split())
     assert not words & set(STUDY.registry()), "the Makefile restates the study's experiments"
+
+
+def test_the_quick_suite_leaves_out_the_slow_tests_and_ci_runs_every_case():
+    assert '-m "not slow"' in dry_run("test").splitlines()[-1]
+    assert "-m" not in dry_run("test", "SUITE=full").splitlines()[-1]
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert ci[-1] == "make test SUITE=full"

@@ -74,6 +74,7 @@ def test_the_rendered_pages_cover_every_notebook_of_the_study():
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", RENDERED)
 def test_each_report_renders_with_figures_and_without_code(rendered: Path, name: str):
     page = (rendered / f"{name}.html").read_text()
@@ -85,6 +86,7 @@ def test_each_report_renders_with_figures_and_without_code(rendered: Path, name:
     assert re.search(r"fig\d\.parquet</code> sha256 [0-9a-f]{16}…, 4 seeds", page)
 
 
+@pytest.mark.slow
 def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     fig2 = (rendered / "fig2_learning_rate.html").read_text()
     assert "near-optimal: share of runs that reach it" in fig2  # headers in words
@@ -104,6 +106,7 @@ def test_reports_hold_their_tables_and_verdicts(rendered: Path):
     assert "on blocks40 (40 maps) " in beyond
 
 
+@pytest.mark.slow
 def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
     own = Path("experiments") / "fig2"  # an experiment's figures: a folder of its own
     for stem in (
@@ -137,6 +140,7 @@ def test_figures_in_three_formats_and_the_csv_tables(rendered: Path):
     } <= set(convergence.columns)
 
 
+@pytest.mark.slow
 def test_index_links_every_report_under_the_claims_table(rendered: Path):
     index = (rendered / "index.html").read_text()
     assert index.index('<h2 id="claims">Claims</h2>') < index.index("<h2>Reports</h2>")
@@ -162,6 +166,7 @@ def test_index_links_every_report_under_the_claims_table(rendered: Path):
         assert f'id="{anchor}"' in (rendered / page).read_text(), (page, anchor)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     browser.find_chromium() is None,
     reason="no Chromium installed (Debian: apt-get install chromium)",
@@ -228,6 +233,7 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
     pd.testing.assert_frame_equal(new[old.columns], old, check_exact=False, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_fresh_pages_and_tables_are_not_recomputed(tiny_data: Path, rendered: Path, capfd):
     capfd.readouterr()
     assert report(tiny_data, rendered, *RENDERED) == 0
@@ -291,6 +297,24 @@ def _run_in(folder: Path, *args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.fixture(scope="module")
+def user_reports(user_sweeps: Path) -> Path:
+    """The user's two sweeps run, rendered, tabled and indexed, each command once, from the
+    folder that holds them (so into its own data/ and reports/)."""
+    sweeps = ("--experiments", "sweeps.toml")
+    commands = [
+        ("run", "discount", "grid2", *sweeps, "--seeds", "3", "--episodes", "20", "--jobs", "2"),
+        ("report", "discount", "grid2", *sweeps, "--jobs", "2"),
+        ("report", "--tables", *sweeps),
+        ("report", "--index", *sweeps),
+    ]
+    for command in commands:
+        done = _run_in(user_sweeps, *command)
+        assert done.returncode == 0, f"rsrl {' '.join(command)}:\n{done.stderr}"
+    return user_sweeps / "reports"
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "legends", "panels"),
     [
@@ -299,16 +323,11 @@ def _run_in(folder: Path, *args: str) -> subprocess.CompletedProcess:
     ],
 )
 def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
-    user_sweeps, name, legends, panels
+    user_reports, name, legends, panels
 ):
-    run = _run_in(user_sweeps, "run", name, "--experiments", "sweeps.toml", "--seeds", "3",
-                  "--episodes", "20", "--jobs", "1")  # fmt: skip
-    assert run.returncode == 0, run.stderr
-    made = _run_in(user_sweeps, "report", name, "--experiments", "sweeps.toml", "--jobs", "1")
-    assert made.returncode == 0, made.stderr
-    page = (user_sweeps / "reports" / f"{name}.html").read_text()
+    page = (user_reports / f"{name}.html").read_text()
     assert "Traceback" not in page
-    own = user_sweeps / "reports" / "figures" / "experiments" / name  # its figures' folder
+    own = user_reports / "figures" / "experiments" / name  # its figures' folder
     svg = {stem: (own / f"{stem}.svg").read_text() for stem in ("curves", "convergence")}
     for text in [*legends, *panels]:
         assert text in svg["curves"], text
@@ -321,37 +340,30 @@ def test_a_user_sweep_goes_from_toml_to_a_report_in_two_commands(
     else:
         assert "<strong>G1 · maze</strong> (a larger γ converges faster), in learning" in page
         assert "Discount factor on a maze" in page
+    assert not (ROOT / "reports" / f"{name}.html").exists()  # the working directory's folder
 
 
-def test_user_experiments_join_the_tables_and_the_index(user_sweeps: Path):
-    for name in ("discount", "grid2"):
-        _run_in(user_sweeps, "run", name, "--experiments", "sweeps.toml", "--seeds", "3",
-                "--episodes", "20", "--jobs", "1")  # fmt: skip
-        _run_in(user_sweeps, "report", name, "--experiments", "sweeps.toml", "--jobs", "1")
-    made = _run_in(user_sweeps, "report", "--tables", "--experiments", "sweeps.toml")
-    assert made.returncode == 0, made.stderr
-    convergence = pd.read_csv(user_sweeps / "reports" / "tables" / "convergence.csv")
+@pytest.mark.slow
+def test_user_experiments_join_the_tables_and_the_index(user_reports: Path):
+    convergence = pd.read_csv(user_reports / "tables" / "convergence.csv")
     assert set(convergence["experiment"]) == {"discount", "grid2"}
     assert len(convergence) == 2 + 8
-    claims = pd.read_csv(user_sweeps / "reports" / "tables" / "claims.csv")
+    claims = pd.read_csv(user_reports / "tables" / "claims.csv")
     assert set(claims["claim"]) == {"G1"} and len(claims) == 2 * 3  # endpoints × counts
-    index = _run_in(user_sweeps, "report", "--index", "--experiments", "sweeps.toml")
-    assert index.returncode == 0, index.stderr
-    page = (user_sweeps / "reports" / "index.html").read_text()
+    page = (user_reports / "index.html").read_text()
     assert "href='discount.html'>Discount factor on a maze" in page
     assert "href='grid2.html'>Two parameters" in page
 
 
-def test_run_report_and_export_use_the_working_directorys_folders(user_sweeps, tmp_path):
+def test_run_and_export_use_the_working_directorys_folders(user_sweeps, tmp_path):
+    """`rsrl run` and `rsrl export` write under the working directory (`rsrl report` too: the
+    user's sweeps are rendered into their folder's reports/, `user_reports`)."""
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     map_file = user_sweeps / "maze.txt"
     assert _run_in(elsewhere, "run", "--map", str(map_file), "--seeds", "2", "--episodes", "10",
                    "--name", "mine").returncode == 0  # fmt: skip
     assert (elsewhere / "data" / "mine.parquet").is_file()
-    made = _run_in(elsewhere, "report", "mine", "--jobs", "1")
-    assert made.returncode == 0, made.stderr
-    assert (elsewhere / "reports" / "mine.html").is_file()
     assert _run_in(elsewhere, "export", "mine").returncode == 0
     assert (elsewhere / "reports" / "export" / "experiments" / "mine" / "episodes.csv").is_file()
-    assert not (ROOT / "reports" / "mine.html").exists()
+    assert not (ROOT / "data" / "mine.parquet").exists()

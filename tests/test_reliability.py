@@ -405,6 +405,7 @@ def test_row_limits_follow_the_measured_bytes_per_row():
     assert max_table_rows(0) == (1 << 29) // 128  # a system that does not say: assume 1 GiB
 
 
+@pytest.mark.slow
 def test_a_read_only_compile_cache_falls_back_with_a_notice(tmp_path):
     # numba then finds no place to cache: as in a read-only installation with a read-only home.
     environment = os.environ | {"NUMBA_CACHE_LOCATOR_CLASSES": "ZipCacheLocator"}

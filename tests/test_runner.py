@@ -122,6 +122,7 @@ def test_job_counts_give_identical_tables(sweep, tmp_path):
         pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b))
 
 
+@pytest.mark.slow
 def test_dask_on_a_local_cluster_gives_the_same_tables(sweep, tmp_path):
     pytest.importorskip("distributed")
     local = run_experiments(experiments(sweep), settings(tmp_path / "loky", jobs=2))
@@ -137,6 +138,7 @@ def _cli(*args: str, cwd: Path) -> subprocess.Popen:
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_to_the_tables_of_a_clean_run(sweep, tmp_path):
     args = ("small", "--experiments", str(sweep), "--seeds", "300", "--episodes", "200",
             "--jobs", "1")  # fmt: skip

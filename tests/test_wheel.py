@@ -77,6 +77,7 @@ def venv(wheel: Path, tmp_path_factory) -> tuple[Path, dict[str, str]]:
     return folder, env
 
 
+@pytest.mark.slow
 def test_the_wheel_ships_every_notebook_the_reports_run(wheel: Path):
     package = ROOT / "rsrl"
     shipped = set(zipfile.ZipFile(wheel).namelist())
@@ -94,6 +95,7 @@ print(" ".join(sorted(KernelSpecManager().find_kernel_specs())))
 """Where the venv's `rsrl` comes from, and the kernels it sees."""
 
 
+@pytest.mark.slow
 def test_the_venv_imports_the_wheels_rsrl_and_sees_no_project_kernel(venv, tmp_path: Path):
     folder, env = venv
     module, kernels = _call([folder / "bin" / "python", "-c", PROBE], tmp_path, env).splitlines()
@@ -101,6 +103,7 @@ def test_the_venv_imports_the_wheels_rsrl_and_sees_no_project_kernel(venv, tmp_p
     assert "rsrl" not in kernels.split()  # so pages run on the venv's interpreter (kernel_for)
 
 
+@pytest.mark.slow
 def test_run_and_report_from_an_empty_folder(venv, tmp_path: Path):
     folder, env = venv
     rsrl = folder / "bin" / "rsrl"
