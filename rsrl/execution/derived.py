@@ -40,9 +40,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from rsrl.execution import sources
+from rsrl.execution.runs import as_read
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.execution.verify import recorded_digest, unverified
 from rsrl.provenance import provenance
@@ -108,45 +110,55 @@ few, few enough that their memory stays at a few hundred MB."""
 
 @dataclass
 class Deriver:
-    """Derived tables of one results table, fed one configuration's episodes at a time."""
+    """Derived tables of one results table, fed one configuration's episodes at a time.
+
+    The episodes come as read (pandas) or as the runner builds them (Arrow, converted a batch
+    at a time: one conversion of many configurations costs much less than one each). Each
+    part is computed a batch at a time and its rows put in the order of configurations once,
+    at the end.
+    """
 
     kinds: tuple[str, ...]
-    _pieces: dict[tuple[str, str], dict[str, pd.DataFrame]] = field(default_factory=dict)
-    _batch: list[pd.DataFrame] = field(default_factory=list)
-    _firsts: list[pd.DataFrame] = field(default_factory=list)
+    _results: dict[tuple[str, str], list[pd.DataFrame]] = field(default_factory=dict)
+    _batch: list[pd.DataFrame | pa.Table] = field(default_factory=list)
+    _firsts: list[pd.DataFrame | pa.Table] = field(default_factory=list)
 
-    def add(self, episodes: pd.DataFrame) -> None:
+    def add(self, episodes: pd.DataFrame | pa.Table) -> None:
         """Take the episodes of one configuration (all its runs)."""
         self._batch.append(episodes)
-        self._firsts.append(episodes[episodes["seed"] == episodes["seed"].iloc[0]])
+        if isinstance(episodes, pa.Table):
+            seeds = episodes.column("seed")
+            self._firsts.append(episodes.filter(pc.equal(seeds, seeds[0])))
+        else:
+            self._firsts.append(episodes[episodes["seed"] == episodes["seed"].iloc[0]])
         if sum(len(frame) for frame in self._batch) >= BATCH_ROWS:
             self._compute()
 
     def _compute(self) -> None:
-        """Every part on the configurations taken since the last call, kept per configuration."""
+        """Every part on the configurations taken since the last call."""
         if not self._batch:
             return
-        batch = summaries.learning(pd.concat(self._batch, ignore_index=True))  # sorted once
+        batch = summaries.learning(_frame(self._batch))  # sorted once
         self._batch = []
         for kind in self.kinds:
             for name, part in _parts(kind).items():
-                pieces = self._pieces.setdefault((kind, name), {})
-                for config_id, piece in part.compute(batch).groupby("config_id", sort=False):
-                    pieces[config_id] = piece
+                self._results.setdefault((kind, name), []).append(part.compute(batch))
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """Each kind's table, configurations in the order its functions give them."""
         if not self._firsts:
             raise ValueError("no configuration was given")
         self._compute()
-        sample = pd.concat(self._firsts, ignore_index=True)
+        sample = _frame(self._firsts)
         made = {}
         for kind in self.kinds:
             frames = []
             for name, part in _parts(kind).items():
-                pieces = self._pieces[kind, name]
                 order = part.ordering(sample)["config_id"].unique()
-                frame = pd.concat([pieces[c] for c in order], ignore_index=True)
+                rank = pd.Series(np.arange(len(order)), index=order)
+                frame = pd.concat(self._results[kind, name], ignore_index=True)
+                rows = np.argsort(rank[frame["config_id"]].to_numpy(), kind="stable")
+                frame = frame.take(rows).reset_index(drop=True)
                 frames.append(frame.assign(tolerance=float(name)) if kind == SENSITIVITY else frame)
             made[kind] = pd.concat(frames, ignore_index=True)
         return made
@@ -154,6 +166,13 @@ class Deriver:
     def store(self, table: Path, table_sha256: str) -> list[Path]:
         """Write every kind beside `table`, keyed by its SHA-256; the paths written."""
         return [_write(table, kind, frame, table_sha256) for kind, frame in self.tables().items()]
+
+
+def _frame(pieces: list[pd.DataFrame | pa.Table]) -> pd.DataFrame:
+    """Episode pieces of one kind (all read, or all built in Arrow) as one DataFrame."""
+    if isinstance(pieces[0], pa.Table):
+        return as_read(pa.concat_tables(pieces))
+    return pd.concat(pieces, ignore_index=True)
 
 
 def _write(table: Path, kind: str, frame: pd.DataFrame, table_sha256: str) -> Path:

@@ -36,7 +36,7 @@ from tqdm import tqdm
 from rsrl.execution import derived, results
 from rsrl.execution.cache import Cache, unit_key
 from rsrl.execution.registry import Configuration, Experiment
-from rsrl.execution.runs import Chunk, Labels, as_read, episode_arrow, run_chunk
+from rsrl.execution.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.execution.store import read_metadata, write_tables
 from rsrl.execution.verify import check_replaceable, recorded_digest, unverified
 from rsrl.files import remove_stale_temporaries
@@ -330,7 +330,7 @@ def _write_experiment(
             chunk = _load_chunks(c, settings, cache, computed)
             table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
             if kinds:
-                deriver.add(as_read(table))
+                deriver.add(table)
             yield table
 
     write_tables(tables(), path, metadata | provenance())

@@ -72,26 +72,34 @@ def _paired_times(
     runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
     count: str,
 ) -> Iterator[tuple[str, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]]:  # fmt: skip
-    """Per map with both configurations: (map, treatment's (times, censored), control's).
+    """Per map with both configurations, in map order: (map, treatment's (times, censored),
+    control's), each arm's runs by seed.
 
     Run i of one is paired with run i of the other; a map whose two configurations ran
-    different seeds is refused, as the claims refuse it.
+    different seeds is refused, as the claims refuse it. An arm of several configurations on
+    one map (another parameter differs) pairs its runs of one seed in the table's order of
+    configurations. The times are computed once for the whole table (each is a function of
+    its run alone) and split by map and arm.
     """
-    for map_name, group in runs.groupby("map", sort=True):
-        arms = [
-            group[group[parameter] == value].sort_values("seed") for value in (treatment, control)
-        ]
-        if any(arm.empty for arm in arms):
-            continue
-        seeds = [arm["seed"].to_numpy() for arm in arms]
-        if len(seeds[0]) != len(seeds[1]) or np.any(seeds[0] != seeds[1]):
+    times, censored = survival_times(runs, endpoint, count)
+    maps = runs["map"].to_numpy(dtype=str)
+    seeds = runs["seed"].to_numpy(np.int64)
+    arms = []
+    for value in (treatment, control):
+        rows = np.flatnonzero((runs[parameter] == value).to_numpy())
+        rows = rows[np.lexsort((seeds[rows], maps[rows]))]  # by map, then seed
+        names, starts = np.unique(maps[rows], return_index=True)
+        pieces = np.split(rows, starts[1:]) if len(rows) else []
+        arms.append(dict(zip(names, pieces, strict=True)))
+    for map_name in sorted(arms[0].keys() & arms[1].keys()):
+        first, second = (arm[map_name] for arm in arms)
+        if len(first) != len(second) or np.any(seeds[first] != seeds[second]):
             raise ValueError(
                 f"map {map_name}: {parameter} = {treatment} and {control} ran different seeds "
-                f"({len(seeds[0])} and {len(seeds[1])} runs, not the same ones); pairs need "
+                f"({len(first)} and {len(second)} runs, not the same ones); pairs need "
                 "run i of both"
             )
-        first, second = (survival_times(arm, endpoint, count) for arm in arms)
-        yield str(map_name), first, second
+        yield str(map_name), (times[first], censored[first]), (times[second], censored[second])
 
 
 def improvement_probability(
