@@ -22,11 +22,15 @@ help: ## list the targets
 
 # uv installs the locked versions in seconds where pip takes a minute; where uv cannot be had
 # or cannot install (no PyPI, only a local index that pip is configured for), pip does it.
+# --compile-bytecode: uv, unlike pip, writes no .pyc files by default, and where Python may not
+# write them either (PYTHONDONTWRITEBYTECODE, a read-only venv) every process would compile
+# numpy, pandas, scipy and matplotlib from source again: 19 s instead of 3 s to import them.
 $(INSTALLED): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	{ $(BIN)/python -m pip install --quiet uv==$(UV_VERSION) && \
-	  $(BIN)/uv pip install --python $(BIN)/python --quiet -c $(LOCK) -e '.[dev,dask,gym]'; } || \
+	  $(BIN)/uv pip install --python $(BIN)/python --quiet --compile-bytecode -c $(LOCK) \
+	    -e '.[dev,dask,gym]'; } || \
 	  $(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev,dask,gym]'
 	$(BIN)/python -m ipykernel install --sys-prefix --name rsrl --display-name "rsrl (.venv)"
 	touch $@

@@ -23,9 +23,10 @@ def dry_run(*arguments: str) -> str:
 
 def test_install_uses_the_lock_file_with_uv_and_with_pip_where_uv_fails():
     commands = " ".join(dry_run("install").replace("\\\n", " ").split())
-    locked = "--quiet -c requirements/lock.txt -e '.[dev,dask,gym]'"
-    assert f"uv pip install --python .venv/bin/python {locked}; }} ||" in commands
-    assert f"|| .venv/bin/python -m pip install {locked}" in commands
+    locked = "-c requirements/lock.txt -e '.[dev,dask,gym]'"
+    uv = f"uv pip install --python .venv/bin/python --quiet --compile-bytecode {locked}; }} ||"
+    assert uv in commands  # uv writes no .pyc files unless asked; pip does by default
+    assert f"|| .venv/bin/python -m pip install --quiet {locked}" in commands
 
 
 def test_lab_allows_root_only_as_root_and_passes_lab_args():
