@@ -4,6 +4,7 @@ the runner, reliability and fault tests run on a room of their own."""
 from __future__ import annotations
 
 import fcntl
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,13 @@ from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.model.grid import Grid, parse_map
 from rsrl.paper import STUDY
+
+# A suite started in the background by a shell (`make test &`) inherits SIGINT ignored, and
+# so would every command it starts: the interrupt tests send SIGINT as a terminal's Ctrl-C does,
+# to processes that take it the default way. Set here, the Python handler reaches each worker's
+# tests, and its children start with the default disposition (a handler is reset at exec).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 TINY_MAPS = {
     # A 1x2 strip: the start is a dead end whose only move enters the goal.

@@ -103,19 +103,32 @@ def test_ctrl_c_while_numba_compiles_leaves_an_engine_equal_to_the_reference(tmp
     assert done.stderr == ""
 
 
+IMPORT_TIME = "import time:"
+
+
 @pytest.mark.parametrize(
     ("signum", "status", "said"),
     [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "stopped by SIGTERM")],
 )
 def test_a_signal_while_python_imports_rsrl_is_one_line(tmp_path, signum, status, said):
+    # -X importtime writes a line to stderr as each module's import finishes: the signal is
+    # sent on the first module of the package (the package itself is imported before its
+    # __main__ runs), which `rsrl.__main__.main` imports with the command, while the rest of
+    # the command and everything the run needs (numpy, pandas, numba...) is still to come.
     process = subprocess.Popen(
-        [sys.executable, "-m", "rsrl", "run", "--map", "map_a", "--seeds", "1", "--out",
-         str(tmp_path / "data")],
+        [sys.executable, "-X", "importtime", "-m", "rsrl", "run", "--map", "map_a", "--seeds",
+         "1", "--out", str(tmp_path / "data")],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    time.sleep(0.3)  # Python itself starts in a few hundredths; importing numpy and the rest
-    process.send_signal(signum)  # takes the better part of a second
-    _, stderr = process.communicate(timeout=60)
+    said_before = []
+    for line in process.stderr:
+        said_before.append(line)
+        if line.startswith(IMPORT_TIME) and line.rsplit("|", 1)[-1].strip().startswith("rsrl."):
+            break
+    process.send_signal(signum)
+    _, rest = process.communicate(timeout=60)
+    stderr = "".join(line for line in [*said_before, *rest.splitlines(keepends=True)]
+                     if not line.startswith(IMPORT_TIME))  # fmt: skip
     assert process.returncode == status, stderr
     assert stderr == f"rsrl: {said}; no file is half-written: rerun to resume\n"
     assert not (tmp_path / "data").exists()

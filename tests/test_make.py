@@ -14,10 +14,14 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="make is no
 
 
 def dry_run(*arguments: str) -> str:
-    """The commands `make -n -B ARGUMENTS` would run, in the repository."""
+    """The commands `make -n -B ARGUMENTS` would run, in the repository, as a make of its own:
+    not as a sub-make of a `make test SUITE=full` that runs this suite, whose variables would
+    reach it through MAKEFLAGS."""
+    alone = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     result = subprocess.run(
-        ["make", "-n", "-B", *arguments], cwd=ROOT, capture_output=True, text=True, check=True
-    )
+        ["make", "-n", "-B", *arguments], cwd=ROOT, env=alone, capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
     return result.stdout
 
 
@@ -50,7 +54,10 @@ def test_the_makefile_names_no_experiment():
 
 
 def test_the_quick_suite_leaves_out_the_slow_tests_and_ci_runs_every_case():
-    assert '-m "not slow"' in dry_run("test").splitlines()[-1]
-    assert "-m" not in dry_run("test", "SUITE=full").splitlines()[-1]
+    def pytest_line(*arguments: str) -> str:
+        return next(line for line in dry_run(*arguments).splitlines() if "/pytest " in line)
+
+    assert pytest_line("test").endswith('-m "not slow"')
+    assert " -m " not in pytest_line("test", "SUITE=full")
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert ci[-1] == "make test SUITE=full"
