@@ -15,9 +15,10 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="make is no
 
 def dry_run(*arguments: str) -> str:
     """The commands `make -n -B ARGUMENTS` would run, in the repository, as a make of its own:
-    not as a sub-make of a `make test SUITE=full` that runs this suite, whose variables would
-    reach it through MAKEFLAGS."""
-    alone = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    not as a sub-make of the `make test SUITE=full` that runs this suite, whose variables reach
+    it through MAKEFLAGS and the environment."""
+    outer = ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "SUITE")
+    alone = {k: v for k, v in os.environ.items() if k not in outer}
     result = subprocess.run(
         ["make", "-n", "-B", *arguments], cwd=ROOT, env=alone, capture_output=True, text=True,
         check=True,
