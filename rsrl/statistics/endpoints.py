@@ -98,9 +98,12 @@ def final_plateau(steps: ArrayLike, reached: ArrayLike, *, tail: int = TAIL) -> 
         raise ValueError(f"tail = {tail} must be at least 1")
     recent_steps, recent_reached = steps[:, -tail:], reached[:, -tail:]
     run = np.broadcast_to(np.arange(len(steps))[:, None], recent_steps.shape)[recent_reached]
-    pairs, counts = np.unique(
-        np.column_stack((run, recent_steps[recent_reached])), axis=0, return_counts=True
-    )
+    counted = recent_steps[recent_reached].astype(np.int64)
+    # (run, steps) pairs as one key, ordered as the pairs are (steps are counts, >= 0): a
+    # one-dimensional unique, many times faster than one over rows
+    span = int(counted.max()) + 1 if len(counted) else 1
+    keys, counts = np.unique(run * span + counted, return_counts=True)
+    pairs = np.column_stack((keys // span, keys % span))
     # within each run: highest count first, then the smallest step count
     order = np.lexsort((pairs[:, 1], -counts, pairs[:, 0]))
     first = order[np.diff(pairs[order, 0], prepend=-1) != 0]

@@ -140,7 +140,9 @@ def learning(episodes: pd.DataFrame | Learning) -> Learning:
     config = rank[codes]
     seed = episodes["seed"].to_numpy(np.int64)
     episode = episodes["episode"].to_numpy(np.int64)
-    order = np.lexsort((episode, seed, config))
+    # the runner writes a table in this order already: then the sort is the identity
+    ordered = len(config) < 2 or _nondecreasing(config, seed, episode)
+    order = np.arange(len(config)) if ordered else np.lexsort((episode, seed, config))
     config, seed = config[order], seed[order]
     new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
     run = np.cumsum(new_run) - 1
@@ -170,6 +172,17 @@ def learning(episodes: pd.DataFrame | Learning) -> Learning:
         first=first,
         rule_steps=rule_steps,
     )
+
+
+def _nondecreasing(*keys: np.ndarray) -> bool:
+    """Whether the rows are in lexicographic order of `keys` (first key first), ties kept."""
+    after = np.zeros(len(keys[0]) - 1, dtype=bool)  # row i+1 already after row i
+    for key in keys:
+        step = np.diff(key)
+        if np.any((step < 0) & ~after):
+            return False
+        after |= step > 0
+    return True
 
 
 def run_convergence(
