@@ -157,7 +157,7 @@ class Deriver:
                 order = part.ordering(sample)["config_id"].unique()
                 rank = pd.Series(np.arange(len(order)), index=order)
                 frame = pd.concat(self._results[kind, name], ignore_index=True)
-                rows = np.argsort(rank[frame["config_id"]].to_numpy(), kind="stable")
+                rows = np.argsort(rank.loc[frame["config_id"]].to_numpy(), kind="stable")
                 frame = frame.take(rows).reset_index(drop=True)
                 frames.append(frame.assign(tolerance=float(name)) if kind == SENSITIVITY else frame)
             made[kind] = pd.concat(frames, ignore_index=True)
