@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import stat
 
 import matplotlib.pyplot as plt
@@ -231,6 +232,29 @@ def test_save_figure_writes_three_identical_files(tmp_path):
     ]
     again = plots.save_figure(fig, tmp_path / "one", "fig2")
     assert [path.read_bytes() for path in again] == [path.read_bytes() for path in second]
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def test_a_settled_figure_keeps_its_layout_and_crops_as_tight_does():
+    reference = io.BytesIO()
+    figure().savefig(reference, format="png", dpi=100, bbox_inches="tight")
+    fig = figure()
+    assert fig.get_layout_engine() is not None
+    area = plots.settle(fig, dpi=100)
+    assert fig.get_layout_engine() is None  # each later save is one draw, with no layout pass
+    positions = [ax.get_position().bounds for ax in fig.axes]
+    shown = plots.png_bytes(fig, dpi=100)
+    assert [ax.get_position().bounds for ax in fig.axes] == positions
+    width, height = _png_size(shown)
+    expected_width, expected_height = _png_size(reference.getvalue())
+    assert abs(width - expected_width) <= 1 and abs(height - expected_height) <= 1
+    assert abs(width - area.width * 100) <= 1 and abs(height - area.height * 100) <= 1
+    assert plots.settle(fig, dpi=100) is area  # settled once for its size
+    fig.set_size_inches(fig.get_size_inches() * 2)
+    assert plots.settle(fig, dpi=100).width > 1.5 * area.width  # resized: settled again
 
 
 def test_difference_figure_leaves_out_maps_that_are_not_estimable():

@@ -457,11 +457,12 @@ def evidence_anchor(experiment: str) -> HTML:
 
 
 def show(fig: Figure) -> None:
-    """Display `fig` now (so text after it follows it) and close it; tick labels that would
-    overlap are turned or thinned first (`plots.tidy_ticks`)."""
-    from IPython.display import display
+    """Display `fig` now (so text after it follows it), as a PNG at its own dpi cropped to what
+    is drawn, and close it; tick labels that would overlap are turned or thinned first, unless
+    `plots.save_figure` did so already (`plots.settle`)."""
+    from IPython.display import Image, display
 
-    display(plots.tidy_ticks(fig))
+    display(Image(plots.png_bytes(fig), format="png"))
     plt.close(fig)
 
 

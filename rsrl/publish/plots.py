@@ -11,9 +11,11 @@ from __future__ import annotations
 import io
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
 from string import ascii_lowercase
+from weakref import WeakKeyDictionary
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
@@ -24,6 +26,7 @@ from matplotlib.axes import Axes
 from matplotlib.axis import Axis
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
@@ -486,16 +489,25 @@ def _intersect(a: Bbox, b: Bbox, slack: float = 0.5) -> bool:
     return min(a.x1, b.x1) - max(a.x0, b.x0) > slack and min(a.y1, b.y1) - max(a.y0, b.y0) > slack
 
 
+@contextmanager
+def _at_dpi(fig: Figure, dpi: float | None) -> Iterator[None]:
+    """Within: `fig` at `dpi` (its own when None), as `savefig` sets it while it draws."""
+    own = fig.dpi
+    fig.dpi = own if dpi is None else dpi
+    try:
+        yield
+    finally:
+        fig.dpi = own
+
+
 def _label_boxes(fig: Figure, axes: Sequence[Axis], dpi: float | None) -> dict[Axis, list[Bbox]]:
-    """The drawn extents of each axis's tick labels, in tick order, once `fig` is drawn (at
-    `dpi` into a discarded PNG when given: drawn at the dpi it is saved at, a figure saved
-    twice gives the same bytes)."""
-    if dpi is None:
-        fig.canvas.draw()
-    else:
-        fig.savefig(io.BytesIO(), format="png", dpi=dpi)
-    renderer = fig.canvas.get_renderer()
-    return {axis: [t.get_window_extent(renderer) for t in _drawn_labels(axis)] for axis in axes}
+    """The drawn extents of each axis's tick labels, in tick order, with `fig` laid out and its
+    text measured at `dpi` (its own when None) without rasterizing: measured at the dpi it is
+    saved at, a figure saved twice gives the same bytes."""
+    with _at_dpi(fig, dpi):
+        fig.draw_without_rendering()
+        renderer = fig.canvas.get_renderer()
+        return {axis: [t.get_window_extent(renderer) for t in _drawn_labels(axis)] for axis in axes}
 
 
 def _spacing(boxes: Sequence[Bbox]) -> int:
@@ -510,10 +522,16 @@ def tidy_ticks(fig: Figure, dpi: float | None = None) -> Figure:
     """Make tick labels that overlap readable and return `fig`: x labels are turned 40°, then,
     like y labels, thinned to every k-th (from the first) so that no two kept ones overlap.
 
-    The figure is drawn once to measure its text (twice when labels were turned), at `dpi`
+    The figure is laid out once to measure its text (twice when labels were turned), at `dpi`
     when given (that of the files it is saved to); axes whose labels are clear of each other
     are left as they are.
     """
+    _tidy(fig, dpi)
+    return fig
+
+
+def _tidy(fig: Figure, dpi: float | None) -> bool:
+    """`tidy_ticks`; whether it changed a label after its last measuring draw."""
     axes = [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)]
     boxes = _label_boxes(fig, axes, dpi)
     turned = [axis for axis in axes if axis.axis_name == "x" and _spacing(boxes[axis]) > 1]
@@ -521,9 +539,11 @@ def tidy_ticks(fig: Figure, dpi: float | None = None) -> Figure:
         _turn(axis)
     if turned:
         boxes = _label_boxes(fig, axes, dpi)
+    thinned = False
     for axis, drawn in boxes.items():
         step = _spacing(drawn)
         if step > 1:
+            thinned = True
             labels = _drawn_labels(axis)
             axis.set_ticks(
                 [text.get_position()[axis.axis_name == "y"] for text in labels],
@@ -531,7 +551,55 @@ def tidy_ticks(fig: Figure, dpi: float | None = None) -> Figure:
             )
             if axis in turned:
                 _turn(axis)
-    return fig
+    return thinned
+
+
+_SETTLED: WeakKeyDictionary[Figure, tuple[tuple[float, float], bool, Bbox | None]] = (
+    WeakKeyDictionary()
+)
+"""Figures `settle` has laid out: their size then, whether cropped, and the crop."""
+
+
+def settle(fig: Figure, dpi: float | None = None, *, tight: bool = True) -> Bbox | None:
+    """Tidy `fig`'s tick labels (`tidy_ticks`, at `dpi`), fix its axes where its layout engine
+    puts them, and return the area a save shows: with `tight`, what is drawn plus
+    :rc:`savefig.pad_inches` (in inches, as ``bbox_inches="tight"`` finds it); else None.
+
+    Each later save or display then draws the figure once, where ``bbox_inches="tight"`` and a
+    layout engine each draw it once more first; a figure settled before at the same size is
+    left as it is. Its layout is kept from then on: resize it and settle it again.
+    """
+    size = tuple(fig.get_size_inches())
+    known = _SETTLED.get(fig)
+    if known is not None and known[:2] == (size, tight):
+        return known[2]
+    changed = _tidy(fig, dpi)
+    area = None
+    with _at_dpi(fig, dpi):
+        if changed:  # lay it out again with its thinned labels
+            fig.draw_without_rendering()
+        if tight:
+            area = fig.get_tightbbox(fig.canvas.get_renderer())
+    if area is not None:
+        pad = mpl.rcParams["savefig.pad_inches"]
+        engine = fig.get_layout_engine()
+        if pad == "layout" and isinstance(engine, ConstrainedLayoutEngine):
+            area = area.padded(engine.get()["w_pad"], engine.get()["h_pad"])
+        else:
+            area = area.padded(0.0 if pad == "layout" else pad)
+    with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)
+    _SETTLED[fig] = (size, tight, area)
+    return area
+
+
+def png_bytes(fig: Figure, dpi: float | None = None) -> bytes:
+    """`fig` as PNG at `dpi` (its own when None), cropped as `settle` finds it: what a
+    notebook shows of it, drawn once."""
+    buffer = io.BytesIO()
+    area = settle(fig, dpi)
+    fig.savefig(buffer, format="png", dpi=fig.dpi if dpi is None else dpi, bbox_inches=area)
+    return buffer.getvalue()
 
 
 def _turn(axis: Axis) -> None:
@@ -553,7 +621,8 @@ def save_figure(
     Saved in the journal style's settings (`rsrl.publish.style`: TrueType fonts in PDF, text as text
     in SVG). With `width` (``"column"``, ``"page"`` or inches) the figure is resized to it, aspect
     kept, and the page is exactly that wide; without, the page is cropped to what is drawn. Tick
-    labels that would overlap at that size are turned or thinned (`tidy_ticks`). `source`
+    labels that would overlap at that size are turned or thinned, and the layout is then kept
+    (`settle`), so that each format is one draw. `source`
     (the data the figure shows) goes into each file's metadata. Output is deterministic (no dates, a
     fixed SVG id salt) and each file is written atomically with mode 0644, so an interrupted save
     never leaves a partial figure.
@@ -563,7 +632,7 @@ def save_figure(
         fig.set_size_inches(style.figure_size(width, height / inches))
         if fig.get_layout_engine() is None:
             fig.set_layout_engine("constrained")
-    tidy_ticks(fig, dpi=PNG_DPI)
+    area = settle(fig, dpi=PNG_DPI, tight=width is None)
     paths = []
     with mpl.rc_context(dict(style.SAVE_RC)):
         for fmt in FIGURE_FORMATS:
@@ -575,7 +644,7 @@ def save_figure(
                 format=fmt,
                 dpi=PNG_DPI,
                 metadata=metadata,
-                bbox_inches="tight" if width is None else None,
+                bbox_inches=area,
             )
             paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
     return tuple(paths)
