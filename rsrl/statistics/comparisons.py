@@ -160,7 +160,18 @@ def per_map_differences(
     (`inference.common_horizon`), so both are comparable; a map where no run of either arm
     reaches the endpoint before it has no estimate (NaN). Columns: map, difference, horizon.
     """
-    rows = []
+    rows = [
+        row for *row, _ in _map_differences(runs, parameter, treatment, control, endpoint, count)
+    ]
+    return pd.DataFrame(rows, columns=["map", "difference", "horizon"])
+
+
+def _map_differences(
+    runs: pd.DataFrame, parameter: str, treatment: object, control: object, endpoint: str,
+    count: str,
+) -> Iterator[tuple[str, float, float, tuple[np.ndarray, ...]]]:  # fmt: skip
+    """`per_map_differences`' rows with the times they come from: (map, difference, horizon,
+    (t_a, c_a, t_b, c_b)), the two arms run i against run i."""
     for map_name, (t_a, c_a), (t_b, c_b) in _paired_times(
         runs, parameter, treatment, control, endpoint, count
     ):
@@ -170,8 +181,7 @@ def per_map_differences(
             difference = inference.restricted_mean(t_a, c_a, horizon) - inference.restricted_mean(
                 t_b, c_b, horizon
             )
-        rows.append({"map": map_name, "difference": difference, "horizon": horizon})
-    return pd.DataFrame(rows, columns=["map", "difference", "horizon"])
+        yield map_name, difference, horizon, (t_a, c_a, t_b, c_b)
 
 
 def route_quality(runs: pd.DataFrame, parameter: str, values: Sequence[object]) -> pd.DataFrame:
@@ -319,14 +329,13 @@ def paired_effects(
         for group, members in chosen.groupby(chosen["map"].map(group_of), sort=False):
             for endpoint in ENDPOINTS:
                 for count in counts:
-                    differences = per_map_differences(
-                        members, parameter, treatment, control, endpoint=endpoint, count=count
+                    paired = list(
+                        _map_differences(members, parameter, treatment, control, endpoint, count)
                     )
-                    arms = [
-                        _arm_times(members[members["map"] == name], parameter, (treatment, control),
-                                   endpoint, count)
-                        for name in differences["map"]
-                    ]  # fmt: skip
+                    differences = pd.DataFrame(
+                        [row for *row, _ in paired], columns=["map", "difference", "horizon"]
+                    )
+                    arms = [times for *_, times in paired]
                     kept = [
                         _estimable(times, horizon)
                         for times, horizon in zip(arms, differences["horizon"], strict=True)
@@ -341,19 +350,6 @@ def paired_effects(
                          "ci_high": found[2]}
                     )  # fmt: skip
     return pd.DataFrame(rows)
-
-
-def _arm_times(
-    runs: pd.DataFrame, parameter: str, arms: tuple[object, object], endpoint: str, count: str
-) -> tuple[np.ndarray, ...]:
-    """(t_a, c_a, t_b, c_b) of one map's two arms, run i against run i."""
-    return tuple(
-        part
-        for value in arms
-        for part in survival_times(
-            runs[runs[parameter] == value].sort_values("seed"), endpoint, count
-        )
-    )
 
 
 def _estimable(times: tuple[np.ndarray, ...], horizon: float) -> bool:
