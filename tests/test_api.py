@@ -14,7 +14,7 @@ import pytest
 
 import rsrl
 from rsrl.cli import build_parser, main
-from rsrl.execution import runner
+from rsrl.execution import runner, units
 from rsrl.model.config import PARAMETERS
 from rsrl.model.rulespec import RuleSpecError, resolve_rules, rules_identity, spec_of
 
@@ -61,7 +61,8 @@ def count_computed(monkeypatch: pytest.MonkeyPatch) -> list[int]:
         calls.append(1)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(runner, "run_chunk", counting)
+    for module in (units, runner):  # in a worker's unit, and the runner's own fallback
+        monkeypatch.setattr(module, "run_chunk", counting)
     return calls
 
 

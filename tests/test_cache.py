@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from rsrl.execution import cache
 from rsrl.execution.cache import unit_key
 from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import load_map
@@ -26,7 +26,7 @@ def test_the_key_depends_on_numpy_and_numba_versions(monkeypatch):
     before = key()
     monkeypatch.setattr(np, "__version__", "0.0.0-other")
     with_other_numpy = key()
-    monkeypatch.setattr(numba, "__version__", "0.0.0-other")
+    monkeypatch.setattr(cache, "_numba_version", lambda: "0.0.0-other")  # as installed
     with_other_numba = key()
     assert len({before, with_other_numpy, with_other_numba}) == 3
     monkeypatch.undo()

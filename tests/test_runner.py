@@ -16,6 +16,7 @@ import pytest
 from conftest import ROOM, write_sweep
 
 import rsrl.execution.runner as runner
+import rsrl.execution.units as units
 from rsrl.cli import main
 from rsrl.execution.cache import Cache
 from rsrl.execution.registry import select
@@ -59,7 +60,8 @@ def count_units(monkeypatch):
         calls.append(args[2])
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(runner, "run_chunk", counting)
+    for module in (units, runner):  # in a worker's unit, and the runner's own fallback
+        monkeypatch.setattr(module, "run_chunk", counting)
     return calls
 
 

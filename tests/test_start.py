@@ -157,3 +157,12 @@ def test_the_pipeline_imports_scipy_and_numba_only_where_it_uses_them():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     loaded = {m.split(".")[0] for m in json.loads(done.stdout)}
     assert sorted(loaded & set(HEAVY)) == []
+
+
+def test_a_worker_loads_the_engine_and_no_table_or_statistics_library():
+    code = "import json, sys\nimport rsrl.execution.units, rsrl.model.engine\n"
+    code += "print(json.dumps(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = set(json.loads(done.stdout))
+    assert "numba" in loaded
+    assert sorted(loaded & {"pandas", "pyarrow", "scipy.stats", "rsrl.statistics"}) == []

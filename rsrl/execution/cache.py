@@ -15,6 +15,8 @@ import hashlib
 import json
 import sys
 import zipfile
+from functools import cache
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -23,15 +25,18 @@ from rsrl.execution.runs import OUTCOMES, RUN_OUTCOMES, Chunk
 from rsrl.files import atomic_write
 from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import Grid
+from rsrl.model.learner import ENGINE_VERSION
 from rsrl.model.rulespec import rules_identity
+
+
+@cache
+def _numba_version() -> str:
+    """The installed compiler's version, read without importing it."""
+    return version("numba")
 
 
 def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) -> str:
     """The cache key of a configuration's runs (without the seeds)."""
-    import numba  # the engine and its compiler, once something is to run
-
-    from rsrl.model.engine import ENGINE_VERSION
-
     identity = {
         "obstacles": hashlib.sha256(np.packbits(grid.obstacles).tobytes()).hexdigest(),
         "shape": list(grid.obstacles.shape),
@@ -43,7 +48,7 @@ def unit_key(grid: Grid, learner: LearnerConfig, root_seed: int, episodes: int) 
         "episodes": episodes,
         "engine": ENGINE_VERSION,
         "numpy": np.__version__,
-        "numba": numba.__version__,
+        "numba": _numba_version(),
     }
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 

@@ -112,33 +112,45 @@ few, few enough that their memory stays at a few hundred MB."""
 class Deriver:
     """Derived tables of one results table, fed one configuration's episodes at a time.
 
-    The episodes come as read (pandas) or as the runner builds them (Arrow, converted a batch
-    at a time: one conversion of many configurations costs much less than one each). Each
-    part is computed a batch at a time and its rows put in the order of configurations once,
-    at the end.
+    The episodes come as read (pandas), or as the runner builds them (Arrow) with their
+    `summaries.Outcomes`, the arrays the runner holds: then only each run's first row is
+    converted, once per batch, and no row is sorted (`summaries.learning_of_runs`). Each part
+    is computed a batch of configurations at a time and its rows put in the order of
+    configurations once, at the end.
     """
 
     kinds: tuple[str, ...]
     _results: dict[tuple[str, str], list[pd.DataFrame]] = field(default_factory=dict)
-    _batch: list[pd.DataFrame | pa.Table] = field(default_factory=list)
+    _batch: list[pd.DataFrame | tuple[pa.Table, summaries.Outcomes]] = field(default_factory=list)
     _firsts: list[pd.DataFrame | pa.Table] = field(default_factory=list)
 
-    def add(self, episodes: pd.DataFrame | pa.Table) -> None:
-        """Take the episodes of one configuration (all its runs)."""
-        self._batch.append(episodes)
+    def add(
+        self, episodes: pd.DataFrame | pa.Table, outcomes: summaries.Outcomes | None = None
+    ) -> None:
+        """Take the episodes of one configuration (all its runs): a frame as read, or the Arrow
+        table the runner builds with its `outcomes`."""
         if isinstance(episodes, pa.Table):
+            if outcomes is None:
+                raise ValueError("episodes built in Arrow come with their outcomes")
+            n_runs, n_episodes = outcomes.steps.shape
+            self._batch.append((episodes.take(np.arange(n_runs) * n_episodes), outcomes))
             seeds = episodes.column("seed")
             self._firsts.append(episodes.filter(pc.equal(seeds, seeds[0])))
         else:
+            self._batch.append(episodes)
             self._firsts.append(episodes[episodes["seed"] == episodes["seed"].iloc[0]])
-        if sum(len(frame) for frame in self._batch) >= BATCH_ROWS:
+        if sum(_rows(piece) for piece in self._batch) >= BATCH_ROWS:
             self._compute()
 
     def _compute(self) -> None:
         """Every part on the configurations taken since the last call."""
         if not self._batch:
             return
-        batch = summaries.learning(_frame(self._batch))  # sorted once
+        if isinstance(self._batch[0], tuple):
+            runs = as_read(pa.concat_tables([first for first, _ in self._batch]))
+            batch = summaries.learning_of_runs(runs, [outcomes for _, outcomes in self._batch])
+        else:
+            batch = summaries.learning(_frame(self._batch))  # sorted once
         self._batch = []
         for kind in self.kinds:
             for name, part in _parts(kind).items():
@@ -166,6 +178,11 @@ class Deriver:
     def store(self, table: Path, table_sha256: str) -> list[Path]:
         """Write every kind beside `table`, keyed by its SHA-256; the paths written."""
         return [_write(table, kind, frame, table_sha256) for kind, frame in self.tables().items()]
+
+
+def _rows(piece: pd.DataFrame | tuple[pa.Table, summaries.Outcomes]) -> int:
+    """Episode rows of a piece of a batch."""
+    return piece[1].steps.size if isinstance(piece, tuple) else len(piece)
 
 
 def _frame(pieces: list[pd.DataFrame | pa.Table]) -> pd.DataFrame:

@@ -38,27 +38,17 @@ from rsrl.execution.cache import Cache, unit_key
 from rsrl.execution.registry import Configuration, Experiment
 from rsrl.execution.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.execution.store import read_metadata, write_tables
+from rsrl.execution.units import Unit, compute
 from rsrl.execution.verify import check_replaceable, recorded_digest, unverified
 from rsrl.files import remove_stale_temporaries
-from rsrl.model.config import LearnerConfig
-from rsrl.model.grid import Grid
 from rsrl.model.rulespec import rules_identity
 from rsrl.processes import bind_to_parent
 from rsrl.provenance import provenance
+from rsrl.statistics.summaries import Outcomes
 
 SEEDS_PER_UNIT = 25
 BACKENDS = ("loky", "dask")
 CACHE_FOLDER = ".cache"
-
-
-@dataclass(frozen=True)
-class Unit:
-    """A chunk of runs of one distinct configuration: the grain of work and of the cache."""
-
-    key: str
-    grid: Grid
-    learner: LearnerConfig
-    seeds: range
 
 
 @dataclass(frozen=True)
@@ -132,29 +122,6 @@ def _key(configuration: Configuration, settings: Settings) -> str:
     return unit_key(
         configuration.grid, configuration.learner, settings.root_seed, settings.episodes
     )
-
-
-def _compute(
-    unit: Unit,
-    episodes: int,
-    root_seed: int,
-    cache_root: Path | None,
-    parent: int | None,
-    import_path: Sequence[str] = (),
-) -> tuple[Unit, Chunk]:
-    """Compute a unit; a worker that shares the disk stores it too (`cache_root`).
-
-    A local worker first binds itself to the main process `parent`, so that it dies with it,
-    and takes the main process's `import_path`: a worker started by an earlier run (loky keeps
-    its pool) would not see a folder of rules added to ``sys.path`` since.
-    """
-    if parent is not None:
-        bind_to_parent(parent)
-        sys.path[:] = [*import_path, *(entry for entry in sys.path if entry not in import_path)]
-    chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
-    if cache_root is not None:
-        Cache(cache_root).save(unit.key, chunk, unit.learner)
-    return unit, chunk
 
 
 def _workers_share_disk(settings: Settings) -> bool:
@@ -236,9 +203,9 @@ def _execute(
     if settings.backend == "dask":
         yield from _on_dask(units, common, settings.scheduler, workers)
     elif workers <= 1:
-        yield from (_compute(u, **common) for u in units)
+        yield from (compute(u, **common) for u in units)
     else:
-        tasks = (delayed(_compute)(u, **common) for u in units)
+        tasks = (delayed(compute)(u, **common) for u in units)
         with parallel_config(backend="loky", n_jobs=workers), warnings.catch_warnings():
             # A stopped run abandons its queue of units; joblib's warning about them is not news.
             warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
@@ -252,7 +219,7 @@ def _on_dask(
     processes (on 127.0.0.1) when none is given; in the order they finish.
 
     Each unit is a task of its own, submitted by this process's client: a worker runs
-    `_compute` and nothing else, so it never opens a client of its own (whose clean-up, when a
+    `compute` and nothing else, so it never opens a client of its own (whose clean-up, when a
     stopped run closes the cluster under it, would print a traceback).
     """
     from dask.distributed import Client, LocalCluster, as_completed
@@ -275,7 +242,7 @@ def _on_dask(
         client = stack.enter_context(Client(address))
         if scheduler is None:  # bind the local workers now, before their first unit
             client.run(bind_to_parent, os.getpid())
-        finished = as_completed(client.map(_compute, list(units), pure=False, **common))
+        finished = as_completed(client.map(compute, list(units), pure=False, **common))
         for future in finished:
             yield future.result()
 
@@ -330,7 +297,8 @@ def _write_experiment(
             chunk = _load_chunks(c, settings, cache, computed)
             table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
             if kinds:
-                deriver.add(table)
+                held = Outcomes(chunk.steps, chunk.returns, chunk.reached_goal, c.learner.ep_rule)
+                deriver.add(table, held)
             yield table
 
     write_tables(tables(), path, metadata | provenance())

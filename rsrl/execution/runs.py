@@ -8,16 +8,19 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import pyarrow as pa
 
 from rsrl.model.config import FIELD_NAMES, PARAMETERS, PROTOCOL, LearnerConfig
 from rsrl.model.grid import Cell, Grid, parse_map
 from rsrl.model.learner import RunResult, run_generator
 from rsrl.model.rules import Rule
 from rsrl.model.rulespec import resolve_rules
+
+if TYPE_CHECKING:  # imported where a table is built: a worker computes runs, never tables
+    import pandas as pd
+    import pyarrow as pa
 
 Engine = Callable[[Grid, LearnerConfig, int, np.random.Generator, Rule], RunResult]
 
@@ -31,7 +34,6 @@ then the outcomes of each episode, `shortest_path` (L* of the map, so that each 
 what its analysis needs) and `final_route_length`: the length of the greedy route of the run's
 final Q-table from the start (-1 when it does not reach the goal), the same on every row of
 the run."""
-_ARROW_TYPES = {float: pa.float64(), int: pa.int64()}
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,9 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
     much faster than a DataFrame of Python strings for the tens of millions of rows of a large
     sweep; parquet stores them dictionary-encoded and they read back as plain strings.
     """
+    import pyarrow as pa
+
+    arrow_types = {float: pa.float64(), int: pa.int64()}
     n_runs, n_episodes = chunk.steps.shape
     n_rows = n_runs * n_episodes
     episode = np.tile(np.arange(1, n_episodes + 1, dtype=np.int64), n_runs)
@@ -121,7 +126,7 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
         value = getattr(config, name)
         if PARAMETERS[name].kind is str:
             return text(value)
-        return pa.repeat(pa.scalar(value, _ARROW_TYPES[PARAMETERS[name].kind]), n_rows)
+        return pa.repeat(pa.scalar(value, arrow_types[PARAMETERS[name].kind]), n_rows)
 
     columns = {
         "experiment": text(labels.experiment),
@@ -149,6 +154,8 @@ def episode_table(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
 def as_read(table: pa.Table) -> pd.DataFrame:
     """An episode table built in Arrow as pandas reads it back from its parquet file: the
     dictionary-encoded text columns as plain strings."""
+    import pyarrow as pa
+
     plain = [pa.string() if pa.types.is_dictionary(f.type) else f.type for f in table.schema]
     return table.cast(
         pa.schema([pa.field(f.name, t) for f, t in zip(table.schema, plain, strict=True)])

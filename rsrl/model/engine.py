@@ -46,9 +46,6 @@ from rsrl.model.rules import (
 )
 from rsrl.processes import signals_deferred
 
-ENGINE_VERSION = "2"
-"""Bump when a change alters any result for some seed: it is part of every cache key."""
-
 TOWARDS_GOAL = TowardsGoal.code
 NO_BACKTRACK = NoBacktrack.code
 WALL_FOLLOW = WallFollow.code

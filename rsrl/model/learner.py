@@ -14,6 +14,11 @@ from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import Grid
 from rsrl.model.rules import RANDOM_TRIALS, Rule, goal_distance
 
+ENGINE_VERSION = "2"
+"""Bump when a change alters any result of the loops (reference and engine) for some seed: it
+is part of every cache key. Kept here, with what every loop shares, so that a key is made
+without importing the compiler."""
+
 
 def run_generator(root_seed: int, run: int) -> np.random.Generator:
     """The generator of run `run`: ``SeedSequence(root_seed, spawn_key=(run,))``."""

@@ -13,9 +13,10 @@ configurations share its table. Nothing here reads files or runs experiments.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from itertools import pairwise
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -125,16 +126,7 @@ def learning(episodes: pd.DataFrame | Learning) -> Learning:
     codes, uniques = pd.factorize(episodes["config_id"])
     first_row = np.empty(len(uniques), dtype=np.int64)
     first_row[codes[::-1]] = np.arange(len(codes))[::-1]  # each configuration's first row
-    optional = [column for column in _OPTIONAL_COLUMNS if column in episodes]
-    meta = [
-        "experiment",
-        "config_id",
-        "map",
-        "method",
-        *CONTRACT_PARAMETERS,
-        *optional,
-        "shortest_path",
-    ]
+    meta = _configuration_columns(episodes)
     configs = episodes[meta].iloc[first_row].reset_index(drop=True)
     rank = np.argsort(configs.sort_values(list(_CONFIG_ORDER), kind="stable").index.to_numpy())
     config = rank[codes]
@@ -147,8 +139,7 @@ def learning(episodes: pd.DataFrame | Learning) -> Learning:
     new_run = np.concatenate(([True], (config[1:] != config[:-1]) | (seed[1:] != seed[:-1])))
     run = np.cumsum(new_run) - 1
     n_runs = int(run[-1]) + 1 if len(run) else 0
-    per_run = [column for column in PER_RUN_COLUMNS if column in episodes]
-    runs = episodes[[*meta, "seed", *per_run]].iloc[order[new_run]].reset_index(drop=True)
+    runs = episodes[_run_columns(episodes)].iloc[order[new_run]].reset_index(drop=True)
 
     steps = episodes["steps"].to_numpy(np.int64)[order]
     learn = (episodes["phase"] == "learn").to_numpy()[order]
@@ -170,6 +161,69 @@ def learning(episodes: pd.DataFrame | Learning) -> Learning:
         returns=episodes["return"].to_numpy(float)[order][learn],
         reached=episodes["reached_goal"].to_numpy(bool)[order][learn],
         first=first,
+        rule_steps=rule_steps,
+    )
+
+
+def _configuration_columns(table: pd.DataFrame) -> list[str]:
+    """The columns of `table` that name and describe a configuration, in a run table's order."""
+    optional = [column for column in _OPTIONAL_COLUMNS if column in table]
+    return ["experiment", "config_id", "map", "method", *CONTRACT_PARAMETERS, *optional,
+            "shortest_path"]  # fmt: skip
+
+
+def _run_columns(table: pd.DataFrame) -> list[str]:
+    """The columns of a `Learning`'s `runs`: the configuration's, `seed`, the per-run ones."""
+    per_run = [column for column in PER_RUN_COLUMNS if column in table]
+    return [*_configuration_columns(table), "seed", *per_run]
+
+
+class Outcomes(NamedTuple):
+    """One configuration's episode outcomes as a runner holds them: arrays of shape (runs,
+    episodes), runs in seed order and episodes in order, the first `ep_rule` of each the rule
+    phase."""
+
+    steps: np.ndarray
+    returns: np.ndarray
+    reached: np.ndarray
+    ep_rule: int
+
+
+def learning_of_runs(runs: pd.DataFrame, outcomes: Sequence[Outcomes]) -> Learning:
+    """`learning` of the episode table of several configurations from what a runner holds:
+    `runs`, a row per run with the episode table's columns (as read), configuration after
+    configuration, and each configuration's `Outcomes` in the same order. No episode row is
+    built or sorted; the configurations stay in the order given."""
+    pieces = []
+    start = 0
+    for steps, returns, reached, ep_rule in outcomes:
+        n_runs, n_episodes = steps.shape
+        length = n_episodes - ep_rule
+        pieces.append(
+            (
+                np.repeat(np.arange(start, start + n_runs, dtype=np.int64), length),
+                np.tile(np.arange(1, length + 1, dtype=np.int64), n_runs),
+                steps[:, ep_rule:].astype(np.int64).reshape(-1),
+                returns[:, ep_rule:].astype(float).reshape(-1),
+                reached[:, ep_rule:].astype(bool).reshape(-1),
+                np.full(n_runs, length, dtype=np.int64),
+                steps[:, :ep_rule].sum(axis=1, dtype=np.int64),
+            )
+        )
+        start += n_runs
+    if start != len(runs):
+        raise ValueError(f"{len(runs)} runs given with the outcomes of {start}")
+    run, episode, steps, returns, reached, lengths, rule_steps = (
+        np.concatenate(column) for column in zip(*pieces, strict=True)
+    )
+    return Learning(
+        runs=runs[_run_columns(runs)].reset_index(drop=True),
+        run=run,
+        episode=episode,
+        steps=steps,
+        returns=returns,
+        reached=reached,
+        first=np.concatenate(([0], np.cumsum(lengths))),
         rule_steps=rule_steps,
     )
 
