@@ -446,7 +446,9 @@ def _value_rows(
     endpoint = metric.replace("_", "-")
     if len(arms) >= 3 and claim.compare is None:
         matrix = np.column_stack([_metric(arm, metric) for arm in arms])
-        steps = [_value_signs(matrix[:, j + 1] - matrix[:, j]) for j in range(len(arms) - 1)]
+        with np.errstate(invalid="ignore"):  # inf − inf: two runs that never reach the goal
+            neighbours = np.diff(matrix, axis=1)
+        steps = [_value_signs(neighbours[:, j]) for j in range(len(arms) - 1)]
         return [
             _trend_row(
                 claim,
@@ -463,7 +465,8 @@ def _value_rows(
             )
         ]
     treatment, control = (arms[-1], arms[0]) if claim.compare is None else (arms[0], arms[1])
-    difference = _metric(treatment, metric) - _metric(control, metric)
+    with np.errstate(invalid="ignore"):
+        difference = _metric(treatment, metric) - _metric(control, metric)
     smaller, larger = _value_signs(difference)
     wins, losses = (smaller, larger) if claim.direction == "decreasing" else (larger, smaller)
     supports = inference.sign_test(wins, losses, "greater")
