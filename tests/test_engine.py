@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import independent
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rsrl.execution.runs import greedy_path
+from rsrl.model import engine
 from rsrl.model.config import LEARNERS, RULE_PHASE_METHODS, LearnerConfig
 from rsrl.model.engine import rule_walk_lengths, run_fast
 from rsrl.model.families import MapFamily, generate
@@ -346,3 +349,27 @@ def test_every_learner_compiled_equals_reference_on_random_maps(
     rule = resolve_rules(rules)
     ours = run_fast(grid, config, 8, run_generator(seed, 0), rule)
     assert_identical(ours, run_reference(grid, config, 8, run_generator(seed, 0), rule))
+
+
+def test_signals_are_held_only_for_a_call_with_argument_types_not_yet_run(monkeypatch):
+    held = []
+
+    @contextlib.contextmanager
+    def counting():
+        held.append(1)
+        yield
+
+    monkeypatch.setattr(engine, "signals_deferred", counting)
+    monkeypatch.setattr(engine, "_COMPILED_FOR", set())
+    grid, config = load_map("map_a"), LearnerConfig(ep_rule=2)
+    first = run_fast(grid, config, 5, run_generator(0, 0))
+    again = run_fast(grid, config, 5, run_generator(0, 0))
+    assert held == [1]  # the first call may compile; the second runs the machine code
+    np.testing.assert_array_equal(first.steps, again.steps)
+    run_fast(grid, config, 5, run_generator(0, 1))
+    assert held == [1]
+    same = engine._argument_types((np.zeros(3), 1, 0.5))
+    assert engine._argument_types((np.zeros(3), 2, 0.7)) == same
+    for other in ((np.zeros(3, dtype=np.int64), 1, 0.5), (np.zeros((3, 2)).T, 1, 0.5),
+                  (np.zeros(3), 1.0, 0.5)):  # fmt: skip
+        assert engine._argument_types(other) != same  # another dtype, layout or scalar type

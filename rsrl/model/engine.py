@@ -449,6 +449,22 @@ def _rule_walks(
     return lengths, -1
 
 
+_COMPILED_FOR: set[tuple[object, ...]] = set()
+"""The argument types `_run_episodes` has been called with in this process. numba compiles
+(or loads from its cache) on the first call with each; a later call runs the machine code
+and needs no `signals_deferred`, whose six signal calls cost about a quarter of a
+millisecond, a sixth of a short run."""
+
+
+def _argument_types(arguments: tuple[object, ...]) -> tuple[object, ...]:
+    """What numba's choice of compiled code depends on: each array's dtype, dimensions and
+    layout, each other value's type."""
+    return tuple(
+        (a.dtype, a.ndim, a.flags.c_contiguous) if isinstance(a, np.ndarray) else type(a)
+        for a in arguments
+    )
+
+
 def run_fast(
     grid: Grid,
     config: LearnerConfig,
@@ -468,15 +484,21 @@ def run_fast(
         for index in range(config.ep_rule):
             result.record(index, run_episode(grid, config, q, rng, rules, *second))
         first, codes = config.ep_rule, ()
-    with signals_deferred():  # the first call compiles: see `signals_deferred`
-        failed_state = _run_episodes(
-            grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-            np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
-            config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
-            config.r_rule_step, config.r_learn_step, config.max_steps, rng,
-            new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
-            result.reached_goal, result.truncated,
-        )  # fmt: skip
+    arguments = (
+        grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
+        np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
+        config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
+        config.r_rule_step, config.r_learn_step, config.max_steps, rng,
+        new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
+        result.reached_goal, result.truncated,
+    )  # fmt: skip
+    types = _argument_types(arguments)
+    if types in _COMPILED_FOR:
+        failed_state = _run_episodes(*arguments)
+    else:
+        with signals_deferred():  # this call compiles or loads the code: see `signals_deferred`
+            failed_state = _run_episodes(*arguments)
+        _COMPILED_FOR.add(types)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     check_finite(result)
