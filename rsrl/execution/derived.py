@@ -48,7 +48,7 @@ from rsrl.execution.runs import as_read
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.execution.verify import recorded_digest, unverified
 from rsrl.provenance import provenance
-from rsrl.statistics import claims, inference, summaries
+from rsrl.statistics import claims, endpoints, inference, summaries
 
 FOLDER = "derived"
 """The folder, beside the results tables, of their derived tables."""
@@ -75,26 +75,29 @@ def analysis_version() -> str:
 class _Part:
     """One function of the episodes that a derived table is made of."""
 
+    key: tuple[object, ...]
+    """Parts of equal key are the same function: computed once for every kind that has it
+    (the run table is the sensitivity's part at the default tolerance)."""
     compute: Callable[[summaries.Learning], pd.DataFrame]
     ordering: Callable[[pd.DataFrame], pd.DataFrame]
     """The same function where only the order of its configurations is wanted, at less cost
     (one bootstrap replicate instead of thousands)."""
 
 
+def _run_table(tolerance: float) -> _Part:
+    at = partial(summaries.run_convergence, tolerance=tolerance)
+    return _Part(("run_convergence", tolerance), at, at)
+
+
 def _parts(kind: str) -> dict[str, _Part]:
     """The functions of the episodes a derived table of `kind` is made of, by part name."""
     if kind == RUNS:
-        return {RUNS: _Part(summaries.run_convergence, summaries.run_convergence)}
+        return {RUNS: _run_table(endpoints.TOLERANCE)}
     if kind == SENSITIVITY:
-        return {
-            f"{tolerance:g}": _Part(
-                partial(summaries.run_convergence, tolerance=tolerance),
-                partial(summaries.run_convergence, tolerance=tolerance),
-            )
-            for tolerance in claims.SENSITIVITY_TOLERANCES
-        }
+        return {f"{t:g}": _run_table(t) for t in claims.SENSITIVITY_TOLERANCES}
     curves = partial(summaries.learning_curves, seed=CURVES_SEED)
-    return {CURVES: _Part(partial(curves, n_boot=inference.N_BOOTSTRAP), partial(curves, n_boot=1))}
+    full, one = partial(curves, n_boot=inference.N_BOOTSTRAP), partial(curves, n_boot=1)
+    return {CURVES: _Part(("learning_curves",), full, one)}
 
 
 def derived_path(table: Path, kind: str) -> Path:
@@ -152,9 +155,12 @@ class Deriver:
         else:
             batch = summaries.learning(_frame(self._batch))  # sorted once
         self._batch = []
+        done: dict[tuple[object, ...], pd.DataFrame] = {}
         for kind in self.kinds:
             for name, part in _parts(kind).items():
-                self._results.setdefault((kind, name), []).append(part.compute(batch))
+                if part.key not in done:
+                    done[part.key] = part.compute(batch)
+                self._results.setdefault((kind, name), []).append(done[part.key])
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """Each kind's table, configurations in the order its functions give them."""
@@ -162,11 +168,14 @@ class Deriver:
             raise ValueError("no configuration was given")
         self._compute()
         sample = _frame(self._firsts)
+        orders: dict[tuple[object, ...], np.ndarray] = {}
         made = {}
         for kind in self.kinds:
             frames = []
             for name, part in _parts(kind).items():
-                order = part.ordering(sample)["config_id"].unique()
+                if part.key not in orders:
+                    orders[part.key] = part.ordering(sample)["config_id"].unique()
+                order = orders[part.key]
                 rank = pd.Series(np.arange(len(order)), index=order)
                 frame = pd.concat(self._results[kind, name], ignore_index=True)
                 rows = np.argsort(rank.loc[frame["config_id"]].to_numpy(), kind="stable")
