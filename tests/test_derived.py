@@ -222,7 +222,7 @@ def test_module_files_follow_every_import_and_the_packages_data(package: Path):
     assert sources.module_files(["fakepkg.a"], ["rsrl"]) == []  # not a followed package
 
 
-def test_a_page_is_stale_when_code_it_imports_changes_and_not_otherwise(
+def test_a_page_is_stale_when_code_it_imports_changes_not_its_comments_nor_other_modules(
     package: Path, tmp_path: Path
 ):
     notebook = tmp_path / "page.ipynb"
@@ -231,8 +231,16 @@ def test_a_page_is_stale_when_code_it_imports_changes_and_not_otherwise(
     before = pages.page_code(notebook, study="fakepkg.a")
     (package / "c.py").write_text("Y = 3\n")  # imported by nobody
     assert pages.page_code(notebook, study="fakepkg.a") == before
+    (package / "b.py").write_text("import json\n\n# a comment\nX = 1  # one\n")
+    assert pages.page_code(notebook, study="fakepkg.a") == before  # the same code
     (package / "b.py").write_text("import json\nX = 2\n")  # imported inside a function of a
-    assert pages.page_code(notebook, study="fakepkg.a") != before
+    changed = pages.page_code(notebook, study="fakepkg.a")
+    assert changed != before
+    (package / "b.py").write_text('"""Now documented."""\nimport json\nX = 2\n')
+    documented = pages.page_code(notebook, study="fakepkg.a")
+    assert documented != changed  # a docstring counts
+    (package / "maps" / "x.txt").write_text("S.G\n# a comment in a data file counts\n")
+    assert pages.page_code(notebook, study="fakepkg.a") != documented
 
 
 def test_a_cell_that_is_not_python_is_searched_for_imports_as_text():

@@ -234,9 +234,15 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
 
 
 @pytest.mark.slow
-def test_fresh_pages_and_tables_are_not_recomputed(tiny_data: Path, rendered: Path, capfd):
+def test_fresh_pages_and_tables_are_not_recomputed(
+    tiny_data: Path, rendered: Path, capfd, monkeypatch
+):
+    def no_process(*args, **kwargs):
+        raise AssertionError("a process was started for fresh pages")
+
+    monkeypatch.setattr(pages, "ProcessPoolExecutor", no_process)  # they are known here
     capfd.readouterr()
-    assert report(tiny_data, rendered, *RENDERED) == 0
+    assert report(tiny_data, rendered, *RENDERED, "--jobs", "2") == 0
     assert report(tiny_data, rendered, "--tables", "--index") == 0
     out = capfd.readouterr().out
     assert out.count("fresh (inputs unchanged)") == len(RENDERED) + 1

@@ -53,13 +53,21 @@ def module_file(name: str) -> Path | None:
 
 def _imports(path: Path, name: str) -> frozenset[str]:
     """The module names `path` (module `name`) imports, anywhere in it."""
-    return _parsed_imports(path, name, path.stat().st_mtime_ns)
+    return _parsed_imports(path.read_bytes(), path, name)
 
 
 @cache
-def _parsed_imports(path: Path, name: str, modified: int) -> frozenset[str]:
-    """`_imports` of `path` as it was at time `modified` (a file edited since is read again)."""
-    tree = ast.parse(path.read_bytes(), filename=str(path))
+def _tree(source: bytes, path: Path) -> ast.Module:
+    """The syntax tree of `source`, the text of `path`: kept by content, so that a file edited
+    since is parsed again however close in time the edits, and parsed once for its imports
+    and its digest."""
+    return ast.parse(source, filename=str(path))
+
+
+@cache
+def _parsed_imports(source: bytes, path: Path, name: str) -> frozenset[str]:
+    """`_imports` of `path` whose text is `source`."""
+    tree = _tree(source, path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
     for node in ast.walk(tree):
@@ -141,15 +149,30 @@ def _data_files(folder: Path) -> list[Path]:
 
 
 def code_digest(files: Iterable[Path]) -> str:
-    """SHA-256 of `files`: each one's path (relative to its top-level package's parent) and bytes.
+    """SHA-256 of `files`: each one's path (relative to its top-level package's parent) and
+    what it says: a Python module's syntax tree, any other file's bytes.
 
-    The relative path keeps the digest the same in another checkout of the same code.
+    The relative path keeps the digest the same in another checkout of the same code. The
+    syntax tree leaves out comments, blank lines and how lines are wrapped, so an edit of those
+    recomputes nothing; an edit of code or of a docstring changes the digest (a module that
+    does not parse counts by its bytes).
     """
     digest = hashlib.sha256()
     for path in sorted(files):
         digest.update(_relative(path).encode() + b"\0")
-        digest.update(path.read_bytes())
+        digest.update(_meaning(path.read_bytes(), path))
     return digest.hexdigest()
+
+
+@cache
+def _meaning(source: bytes, path: Path) -> bytes:
+    """What `path`, whose text is `source`, says, for `code_digest`."""
+    if path.suffix != ".py":
+        return source
+    try:
+        return ast.dump(_tree(source, path)).encode()
+    except (SyntaxError, ValueError):
+        return source
 
 
 def _relative(path: Path) -> str:

@@ -367,6 +367,32 @@ def render(
     fingerprint is unchanged.
     """
     started = time.perf_counter()
+    files, values, stamp = _inputs(report, reports, data, parameters, registries, study)
+    page = reports / f"{report.name}.html"
+    if not force and _recorded(page, FINGERPRINT) == stamp:
+        return Rendered(page, True, time.perf_counter() - started)
+    notebook = report.notebook
+    executed = execute(notebook, values, kernel)
+    meta = (
+        f'<meta name="rsrl-inputs" content="{stamp}">'
+        f'<meta name="rsrl-title" content="{html.escape(report.title)}">'
+    )
+    text = to_html(executed, report.title, provenance_footer(files))
+    text = text.replace("<head>", f"<head>\n{meta}", 1)
+    atomic_write(page, lambda t: t.write_text(text, encoding="utf-8"))
+    return Rendered(page, False, time.perf_counter() - started)
+
+
+def _inputs(
+    report: Report,
+    reports: Path,
+    data: Path,
+    parameters: Mapping[str, Any] | None = None,
+    registries: Sequence[Path] = (),
+    study: str = "",
+) -> tuple[list[Path], dict[str, Any], str]:
+    """What `render` computes `report`'s page from: its data files, the parameter values its
+    notebook declares, and their fingerprint with its notebook's and its code's."""
     files = page_inputs(report, data)
     notebook = report.notebook
     offered = {
@@ -380,19 +406,20 @@ def render(
     declared = declared_parameters(notebook)
     values = {name: value for name, value in offered.items() if name in declared}
     code = page_code(notebook.resolve(), study if "study" in declared else "")
-    stamp = fingerprint(f"{file_digest(notebook)}:{code}", files, values, registries)
+    return files, values, fingerprint(f"{file_digest(notebook)}:{code}", files, values, registries)
+
+
+def _fresh(report: Report, reports: Path, data: Path, **arguments: Any) -> Rendered | None:
+    """`render`'s answer for a page whose inputs are unchanged, without a process of its own;
+    None when it is to be rendered."""
+    started = time.perf_counter()
+    if arguments.get("force"):
+        return None
+    known = {k: v for k, v in arguments.items() if k in ("parameters", "registries", "study")}
+    stamp = _inputs(report, reports, data, **known)[2]
     page = reports / f"{report.name}.html"
-    if not force and _recorded(page, FINGERPRINT) == stamp:
-        return Rendered(page, True, time.perf_counter() - started)
-    executed = execute(notebook, values, kernel)
-    meta = (
-        f'<meta name="rsrl-inputs" content="{stamp}">'
-        f'<meta name="rsrl-title" content="{html.escape(report.title)}">'
-    )
-    text = to_html(executed, report.title, provenance_footer(files))
-    text = text.replace("<head>", f"<head>\n{meta}", 1)
-    atomic_write(page, lambda t: t.write_text(text, encoding="utf-8"))
-    return Rendered(page, False, time.perf_counter() - started)
+    fresh = _recorded(page, FINGERPRINT) == stamp
+    return Rendered(page, True, time.perf_counter() - started) if fresh else None
 
 
 def render_all(
@@ -414,18 +441,21 @@ def render_all(
                 on_done(report, rendered)
             bar.update()
 
-        if jobs <= 1 or len(chosen) <= 1:
+        # Fresh pages are known here, without starting a process for them.
+        checked = {report.name: _fresh(report, **arguments) for report in chosen}
+        stale = [report for report in chosen if checked[report.name] is None]
+        if jobs <= 1 or len(stale) <= 1:
             results = []
             for report in chosen:
-                results.append(render(report, **arguments))
+                results.append(checked[report.name] or render(report, **arguments))
                 finished(report, results[-1])
             return results
-        workers = min(jobs, len(chosen))
+        workers = min(jobs, len(stale))
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {report.name: pool.submit(render, report, **arguments) for report in chosen}
+            futures = {report.name: pool.submit(render, report, **arguments) for report in stale}
             done = {}
             for report in chosen:  # in order, so that messages read as a list
-                done[report.name] = futures[report.name].result()
+                done[report.name] = checked[report.name] or futures[report.name].result()
                 finished(report, done[report.name])
         return [done[report.name] for report in chosen]
 
