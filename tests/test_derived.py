@@ -270,6 +270,7 @@ def test_report_progress_is_shown_when_asked_and_quiet_without_a_terminal(monkey
     monkeypatch.setattr(
         pages, "render", lambda report, **_: pages.Rendered(Path(report.name), False, 0.0)
     )
+    monkeypatch.setattr(pages, "_fresh", lambda report, **_: None)  # both are to be rendered
     lines = []
     done = pages.render_all(chosen, 1, lambda report, _: lines.append(report.name))
     assert [r.path.name for r in done] == lines == ["one", "two"]

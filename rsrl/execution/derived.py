@@ -15,10 +15,11 @@ Each results table ``DATA/NAME.parquet`` has, beside it under ``DATA/derived/``:
 
 They are written whole with a SHA-256 record beside them, like the results tables
 (`rsrl.execution.store`), and carry the SHA-256 of the episode table they come from and the
-`analysis_version`: a hash of the source of the statistics they call and everything those
-import (`rsrl.execution.sources`), so an edit of a definition recomputes them and nothing else
-does. A derived table is used only if its bytes match its record and both keys match; else it
-is computed again from the episodes and stored, by whoever asks first.
+`analysis_version`: a hash of the code (syntax trees: comments do not count) of the statistics
+they call and everything those import (`rsrl.execution.sources`), so an edit of a definition
+recomputes them and nothing else does. A derived table is used only if its bytes match its
+record and both keys match; else it is computed again from the episodes and stored, by
+whoever asks first.
 
 The statistics are called one configuration at a time: every row of a run table or a curve is
 a function of one configuration's runs, and the order of the configurations is the one the
@@ -66,7 +67,7 @@ KINDS = (RUNS, SENSITIVITY, CURVES)
 
 @cache
 def analysis_version() -> str:
-    """A hash of `FORMAT` and of the source of `ANALYSIS_MODULES` and all they import."""
+    """A hash of `FORMAT` and of the code of `ANALYSIS_MODULES` and all they import."""
     code = sources.code_digest(sources.module_files(ANALYSIS_MODULES))
     return hashlib.sha256(f"{FORMAT}:{code}".encode()).hexdigest()[:20]
 
