@@ -86,14 +86,29 @@ def _watch(parent: int) -> None:
 
 
 def alive(pid: int) -> bool:
-    """Whether process `pid` exists (one owned by another user counts as alive)."""
+    """Whether process `pid` exists and has not finished (one owned by another user counts as
+    alive; a zombie, dead but not yet reaped by its parent, does not: it writes nothing more)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    return _state(pid) != "Z"
+
+
+def _state(pid: int) -> str | None:
+    """The state letter of process `pid` from /proc (R, S, D, Z, ...); None where unknown."""
+    fields = _stat_fields(pid)
+    return fields[0] if fields else None
+
+
+def _stat_fields(pid: int) -> list[str]:
+    """The fields of /proc/PID/stat after the command name (field 3 on); empty where unknown."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return []
 
 
 START_SLACK = 1.0
@@ -113,8 +128,8 @@ def alive_since(pid: int, moment: float) -> bool:
 
 def _start_time(pid: int) -> float | None:
     """When process `pid` started, in seconds since the epoch, from /proc; None where unknown."""
+    fields = _stat_fields(pid)
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
         boot = next(
             int(line.split()[1])
             for line in Path("/proc/stat").read_text().splitlines()

@@ -23,6 +23,7 @@ from rsrl.execution.registry import select
 from rsrl.execution.runner import Settings, run_experiments
 from rsrl.execution.runs import Chunk, run_chunk
 from rsrl.execution.store import read_metadata
+from rsrl.files import remove_stale_temporaries
 from rsrl.model.config import LearnerConfig
 from rsrl.model.grid import parse_map
 from rsrl.paper import STUDY
@@ -212,6 +213,19 @@ def test_only_rsrls_own_temporaries_of_dead_processes_are_removed(sweep, tmp_pat
     run_experiments(experiments(sweep, ["other"]), settings(out, seeds=2, episodes=2))
     assert all(path.read_text() == "keep" for path in mine)
     assert alive.exists() and not dead.exists() and not reused.exists()
+
+
+def test_a_temporary_of_a_finished_but_unreaped_writer_is_removed(tmp_path):
+    """A worker killed with its run is a zombie until something reaps it; it writes no more."""
+    writer = subprocess.Popen(["true"])
+    os.waitid(os.P_PID, writer.pid, os.WEXITED | os.WNOWAIT)  # exited, left unreaped
+    left = tmp_path / f".rsrl-{writer.pid}-125-150.npz.abc.tmp"
+    left.write_text("half a unit")
+    try:
+        remove_stale_temporaries(tmp_path)
+        assert not left.exists()
+    finally:
+        writer.wait()
 
 
 def test_the_cache_keeps_each_runs_route_length_and_checks_its_shape(tmp_path, capsys):
