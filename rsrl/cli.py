@@ -562,8 +562,10 @@ def _report(args: argparse.Namespace) -> int:
     if everything or args.index:
         files = [args.data / f"{e.name}.parquet" for e in tabled]
         families = {c.grid.name: c.family for e in tabled for c in e.configurations if c.family}
-        index = pages.write_index(args.reports, tables, STUDY, files, families)
-        print(f"wrote {index}")
+        index = pages.write_index(
+            args.reports, tables, STUDY, files, families, registry, force=args.force
+        )
+        print(f"{'fresh (inputs unchanged)' if index.fresh else 'wrote'} {index.path}")
     return 0
 
 

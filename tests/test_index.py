@@ -35,10 +35,11 @@ FAMILY = {"m1": "fam", "m2": "fam", "m3": "fam"}
 
 
 @pytest.fixture
-def index(tmp_path: Path) -> str:
-    """The index of two experiments: K1 on two named maps (K1 on map_b only near-optimal),
-    K1 "all converge" on one, and F1 on a family of three maps; a page holding the anchor of
-    the first experiment's evidence and one without."""
+def drawn_from(tmp_path: Path) -> tuple[Path, Path, Study, dict[str, Experiment]]:
+    """What an index of two experiments is drawn from: K1 on two named maps (K1 on map_b only
+    near-optimal), K1 "all converge" on one, and F1 on a family of three maps; a page holding
+    the anchor of the first experiment's evidence and one without. (reports, tables, study,
+    registry)"""
     rows = [
         claim_row("exp1", "K1", "map_a", endpoint, count, verdict)
         for endpoint, verdicts in (
@@ -80,9 +81,45 @@ def index(tmp_path: Path) -> str:
         name="test", title="A <study>", introduction="What is checked.", registries=(),
         pages={n: Report(n, n, tmp_path / f"{n}.ipynb", ()) for n in ("page1", "page2")},
     )  # fmt: skip
-    path = pages.write_index(reports, tables, study, [], FAMILY, registry)
+    return reports, tables, study, registry
+
+
+@pytest.fixture
+def index(drawn_from) -> str:
+    reports, tables, study, registry = drawn_from
+    path = pages.write_index(reports, tables, study, [], FAMILY, registry).path
     assert (tables / pages.FAMILY_SHARES).is_file()
     return path.read_text()
+
+
+def test_the_index_is_rewritten_when_what_it_is_drawn_from_changes_and_only_then(drawn_from):
+    reports, tables, study, registry = drawn_from
+
+    def write(**changes) -> bool:
+        """Whether writing the index wrote it (else it was fresh)."""
+        arguments = {"data_files": [], "families": FAMILY, "registry": registry, **changes}
+        return not pages.write_index(reports, tables, study, **arguments).fresh
+
+    assert write()
+    assert not write()
+    assert write(force=True)
+    (tables / pages.FAMILY_SHARES).unlink()
+    assert write() and (tables / pages.FAMILY_SHARES).is_file()
+    claims_csv = tables / "claims.csv"
+    claims_csv.write_text(claims_csv.read_text().replace("contradicted", "inconclusive", 1))
+    assert write()
+    assert not write()
+    page = reports / "page2.html"
+    page.write_text(page.read_text().replace("<body>", "<body><a id='evidence-fams'></a>"))
+    assert write()
+    assert "page2.html#evidence-fams" in (reports / "index.html").read_text()
+    assert write(families={**FAMILY, "m3": "other"})
+    data = reports.parent / "fig.parquet"
+    pd.DataFrame({"episode": [1, 2]}).to_parquet(data)
+    assert write(data_files=[data])
+    assert not write(data_files=[data])
+    pd.DataFrame({"episode": [1, 3]}).to_parquet(data)
+    assert write(data_files=[data])
 
 
 class Rows(HTMLParser):

@@ -245,8 +245,8 @@ def test_fresh_pages_and_tables_are_not_recomputed(
     assert report(tiny_data, rendered, *RENDERED, "--jobs", "2") == 0
     assert report(tiny_data, rendered, "--tables", "--index") == 0
     out = capfd.readouterr().out
-    assert out.count("fresh (inputs unchanged)") == len(RENDERED) + 1
-    assert "wrote" not in out.replace("wrote " + str(rendered / "index.html"), "")
+    assert out.count("fresh (inputs unchanged)") == len(RENDERED) + 2  # pages, tables, index
+    assert "wrote" not in out
 
 
 USER_MAP = """\

@@ -530,7 +530,8 @@ def write_index(
     data_files: Sequence[Path],
     families: Mapping[str, str] | None = None,
     registry: Mapping[str, Experiment] | None = None,
-) -> Path:
+    force: bool = False,
+) -> Rendered:
     """`reports/index.html`: the study's title and introduction, then its verdicts drawn.
 
     First the verdict matrix: a row per claim and map (its statement beside it, linked to the
@@ -542,20 +543,36 @@ def write_index(
     drawn the same way and every claim row as a table. The full tables are under `tables/`
     (`claims.csv`, `claims_sensitivity.csv`, and `FAMILY_SHARES`, written here). `registry`
     (default: the study's) gives the claims' statements and the experiments' titles.
+
+    Like a page, the index records the fingerprint of what it is drawn from (the claim tables,
+    the data files, the pages' titles and evidence anchors, the statements, the code) and is
+    left alone while that is unchanged, unless `force`.
     """
+    started = time.perf_counter()
     families = dict(families or {})
     registry = study.registry() if registry is None else registry
     texts = claims.claim_texts(c for e in registry.values() for c in e.claims)
-    all_rows = pd.read_csv(tables / "claims.csv")
+    listed = rendered_pages(reports, list(study.pages))
+    words = _Words(
+        texts, {n: e.title for n, e in registry.items()}, _evidence_links(reports, listed)
+    )
+    claim_tables = [tables / "claims.csv", tables / "claims_sensitivity.csv"]
+    drawn_from = {
+        "study": (study.title, study.introduction),
+        "families": sorted(families.items()),
+        "words": [sorted(w.items()) for w in (words.texts, words.titles, words.links)],
+        "pages": listed,
+    }
+    stamp = fingerprint(module_code(__name__), [*claim_tables, *data_files], drawn_from, ())
+    index = reports / f"{INDEX}.html"
+    all_rows = pd.read_csv(claim_tables[0])
     on_family = all_rows["map"].isin(list(families))
+    whole = not on_family.any() or (tables / FAMILY_SHARES).is_file()
+    if not force and whole and _recorded(index, FINGERPRINT) == stamp:
+        return Rendered(index, True, time.perf_counter() - started)
     rows, per_map = all_rows[~on_family], all_rows[on_family]
     columns = _matrix_columns(all_rows)
-    words = _Words(
-        texts,
-        {n: e.title for n, e in registry.items()},
-        _evidence_links(reports, list(study.pages)),
-    )
-    sensitivity = pd.read_csv(tables / "claims_sensitivity.csv")
+    sensitivity = pd.read_csv(claim_tables[1])
     strips = ""
     if not per_map.empty:
         shares = comparisons.verdict_shares(per_map, families.get, texts)
@@ -566,6 +583,7 @@ def write_index(
             shares=FAMILY_SHARES,
         )
     page = INDEX_TEMPLATE.format(
+        stamp=stamp,
         title=html.escape(study.title),
         introduction=study.introduction,
         legend=_legend(),
@@ -574,7 +592,7 @@ def write_index(
         rows=_reading_html(rows[list(INDEX_COLUMNS)]),
         links="\n".join(
             f"<li><a href='{html.escape(name)}.html'>{html.escape(title)}</a></li>"
-            for name, title in rendered_pages(reports, list(study.pages))
+            for name, title in listed
         ),
         sensitivity=_sensitivity_matrix(sensitivity, columns, words),
         tolerances=", ".join(c.removeprefix("tolerance ") for c in _tolerances(sensitivity)),
@@ -585,7 +603,8 @@ def write_index(
         plateau=endpoints.TAIL,
         correction=claims.CORRECTION,
     )
-    return atomic_write(reports / f"{INDEX}.html", lambda t: t.write_text(page, encoding="utf-8"))
+    atomic_write(index, lambda t: t.write_text(page, encoding="utf-8"))
+    return Rendered(index, False, time.perf_counter() - started)
 
 
 FAMILY_SHARES = "family_verdict_shares.csv"
@@ -612,11 +631,11 @@ class _Words:
     links: Mapping[str, str]
 
 
-def _evidence_links(reports: Path, order: Sequence[str]) -> dict[str, str]:
-    """Experiment -> ``page.html#evidence-NAME``: the first rendered page (in `order`, then the
-    others) that holds the anchor where that experiment's claims are shown."""
+def _evidence_links(reports: Path, listed: Sequence[tuple[str, str]]) -> dict[str, str]:
+    """Experiment -> ``page.html#evidence-NAME``: the first of the `listed` pages (name, title)
+    that holds the anchor where that experiment's claims are shown."""
     links: dict[str, str] = {}
-    for name, _ in rendered_pages(reports, order):
+    for name, _ in listed:
         text = (reports / f"{name}.html").read_text(encoding="utf-8", errors="replace")
         for anchor in EVIDENCE.findall(text):
             links.setdefault(html.unescape(anchor), f"{name}.html#evidence-{anchor}")
@@ -810,6 +829,7 @@ map, its effect and paired outcomes), and the number of maps with each verdict u
 
 INDEX_TEMPLATE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
+<meta name="rsrl-inputs" content="{stamp}">
 <meta name="viewport" content="width=device-width, initial-scale=1"><title>{title}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 80rem; margin: 2rem auto; padding: 0 1rem;
