@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rsrl.model.grid import MapError, load_map, parse_map, shortest_path
+from rsrl.model.grid import ACTION_DELTAS, MapError, load_map, parse_map, shortest_path
 
 
 def test_file_top_row_is_the_highest_y():
@@ -34,6 +34,34 @@ def test_moves_follow_action_order_and_blocked_moves_stay():
     assert grid.next_state[beside_wall, 3] == beside_wall
     assert grid.blocked_count[beside_wall] == 2
     assert grid.blocked_count[centre] == 0
+
+
+def test_every_move_of_random_maps_is_the_cell_by_cell_rule():
+    """Each move leads to the neighbour in its direction, or stays when that neighbour is an
+    obstacle or off the grid; blocked moves are counted per state."""
+    rng = np.random.default_rng(np.random.SeedSequence(20261217))
+    checked = 0
+    while checked < 40:
+        height, width = rng.integers(1, 9, size=2)
+        cells = np.where(rng.random((height, width)) < 0.3, "#", ".")
+        free = np.argwhere(cells == ".")
+        if len(free) < 2:
+            continue
+        (sy, sx), (gy, gx) = free[rng.choice(len(free), 2, replace=False)]
+        cells[sy, sx], cells[gy, gx] = "S", "G"
+        try:
+            grid = parse_map("\n".join("".join(row) for row in cells) + "\n")
+        except MapError:  # goal unreachable
+            continue
+        checked += 1
+        for y in range(grid.height):
+            for x in range(grid.width):
+                s = grid.state((x, y))
+                moves = [(x + dx, y + dy) for dx, dy in ACTION_DELTAS]
+                expected = [grid.state(c) if grid.is_free(c) else s for c in moves]
+                assert grid.next_state[s].tolist() == expected
+                assert grid.blocked_count[s] == expected.count(s)
+        assert grid.next_state.dtype == grid.blocked_count.dtype == np.int64
 
 
 def test_shortest_path_goes_around_obstacles():

@@ -115,24 +115,22 @@ class Grid:
 
 
 def _transition_tables(obstacles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per state and action, the state a move leads to (itself when the target cell is an
+    obstacle or off the grid), and per state the number of such blocked moves."""
     import numpy as np
 
     height, width = obstacles.shape
+    ys, xs = np.divmod(np.arange(height * width), width)
     next_state = np.empty((height * width, 4), dtype=np.int64)
-    blocked_count = np.zeros(height * width, dtype=np.int64)
-    for y in range(height):
-        for x in range(width):
-            s = y * width + x
-            for a, (dx, dy) in enumerate(ACTION_DELTAS):
-                nx, ny = x + dx, y + dy
-                if 0 <= nx < width and 0 <= ny < height and not obstacles[ny, nx]:
-                    next_state[s, a] = ny * width + nx
-                else:
-                    next_state[s, a] = s
-                    blocked_count[s] += 1
+    for a, (dx, dy) in enumerate(ACTION_DELTAS):
+        nx, ny = xs + dx, ys + dy
+        free = (nx >= 0) & (nx < width) & (ny >= 0) & (ny < height)
+        free[free] = ~obstacles[ny[free], nx[free]]
+        next_state[:, a] = np.where(free, ny * width + nx, ys * width + xs)
+    blocked_count = (next_state == np.arange(height * width)[:, None]).sum(axis=1)
     next_state.setflags(write=False)
     blocked_count.setflags(write=False)
-    return next_state, blocked_count
+    return next_state, blocked_count.astype(np.int64)
 
 
 def shortest_path(grid: Grid, source: Cell | None = None) -> list[Cell] | None:
@@ -142,6 +140,7 @@ def shortest_path(grid: Grid, source: Cell | None = None) -> list[Cell] | None:
     """
     begin = grid.state(source if source is not None else grid.start)
     goal = grid.goal_state
+    moves = grid.next_state.tolist()
     parent = {begin: begin}
     queue = deque([begin])
     while queue:
@@ -151,8 +150,7 @@ def shortest_path(grid: Grid, source: Cell | None = None) -> list[Cell] | None:
             while path[-1] != begin:
                 path.append(parent[path[-1]])
             return [grid.cell(p) for p in reversed(path)]
-        for a in range(4):
-            t = int(grid.next_state[s, a])
+        for t in moves[s]:
             if t not in parent:
                 parent[t] = s
                 queue.append(t)
