@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from rsrl.files import atomic_write
 from rsrl.model.config import METHOD_NAMES, PARAMETERS
 from rsrl.model.grid import Grid, shortest_path
-from rsrl.publish import plots, style, tables
+from rsrl.publish import figure_files, plots, style, tables
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 from rsrl.statistics.endpoints import ENDPOINTS
 
@@ -689,9 +689,20 @@ def comparison_view(comparison: pd.DataFrame) -> ReadingTable:
 
 
 def save(fig: Figure, folder: str | Path | None, stem: str) -> None:
-    """Save `fig` as PNG, SVG and PDF under `folder` when one is given; else write nothing."""
-    if folder is not None:
+    """Save `fig` as PNG, SVG and PDF under `folder` when one is given; else write nothing.
+
+    While a page is rendered, the files are written beside its kernel, which goes on at once
+    (`rsrl.publish.figure_files`); the page is written once they are."""
+    if folder is None:
+        return
+    jobs = figure_files.jobs_folder()
+    if jobs is None:
         plots.save_figure(fig, folder, stem)
+        return
+    area = plots.settle(fig, dpi=figure_files.PNG_DPI)
+    figure_files.hand_over(
+        fig, Path(folder), stem, area, style.SAVE_RC, plots.save_metadata(), jobs
+    )
 
 
 def draw_map(grid: Grid, out: Path) -> Path:

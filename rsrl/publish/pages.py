@@ -51,6 +51,7 @@ from rsrl.execution.store import read_metadata
 from rsrl.execution.verify import verify_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
+from rsrl.publish import figure_files
 from rsrl.publish.study import Report, Study, sweep_report
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
@@ -213,18 +214,23 @@ def execute(
     """The notebook at `path`, executed in its own folder with `parameters` injected.
 
     A failing cell raises `NotebookError` after the partially executed notebook is saved to
-    `FAILED_DIR` for inspection.
+    `FAILED_DIR` for inspection. The figures the notebook saves are written by a thread of
+    this process while the kernel goes on (`figure_files.Saver`), and all of them are written
+    when this returns.
     """
     notebook = nbformat.read(path, as_version=4)
     inject_parameters(notebook, parameters or {})
-    with tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets:
+    with (
+        tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets,
+        figure_files.Saver() as saver,
+    ):
         client = NotebookClient(
             notebook, kernel_name=kernel_for(kernel), timeout=timeout,
             config=_kernel_config(Path(sockets)),
             resources={"metadata": {"path": str(path.parent)}},
         )  # fmt: skip
         try:
-            client.execute()
+            client.execute(env=saver.environment)
         except (CellExecutionError, CellTimeoutError) as error:
             saved = FAILED_DIR / path.name
             atomic_write(saved, lambda t: nbformat.write(notebook, t))

@@ -12,9 +12,9 @@ import io
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from functools import partial
 from pathlib import Path
 from string import ascii_lowercase
+from typing import Any
 from weakref import WeakKeyDictionary
 
 import matplotlib as mpl
@@ -31,18 +31,14 @@ from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
-from rsrl.files import atomic_write
 from rsrl.publish import style
+from rsrl.publish.figure_files import FIGURE_FORMATS, PNG_DPI, write_files
 from rsrl.statistics.summaries import optimal_return
 
 PALETTE = style.PALETTE
 """Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
 BAND_ALPHA = 0.25
 """Opacity of confidence bands."""
-FIGURE_FORMATS = ("png", "svg", "pdf")
-"""Formats `save_figure` writes, in the order of the paths it returns."""
-PNG_DPI = 200
-"""Resolution of saved PNG files."""
 _SOURCE_KEY = {"png": "Source", "svg": "Source", "pdf": "Subject"}
 """The metadata entry that names a figure's data, per format."""
 _X_LABELS = {
@@ -633,18 +629,14 @@ def save_figure(
         if fig.get_layout_engine() is None:
             fig.set_layout_engine("constrained")
     area = settle(fig, dpi=PNG_DPI, tight=width is None)
-    paths = []
-    with mpl.rc_context(dict(style.SAVE_RC)):
-        for fmt in FIGURE_FORMATS:
-            metadata = dict(style.SAVE_METADATA[fmt])
-            if source:
-                metadata[_SOURCE_KEY[fmt]] = source
-            write = partial(
-                fig.savefig,
-                format=fmt,
-                dpi=PNG_DPI,
-                metadata=metadata,
-                bbox_inches=area,
-            )
-            paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
-    return tuple(paths)
+    return write_files(fig, Path(directory), stem, area, style.SAVE_RC, save_metadata(source))
+
+
+def save_metadata(source: str | None = None) -> dict[str, dict[str, Any]]:
+    """Per format, what a saved figure file records: the journal style's fields, and `source`
+    (the data the figure shows) when given."""
+    metadata = {fmt: dict(style.SAVE_METADATA[fmt]) for fmt in FIGURE_FORMATS}
+    if source:
+        for fmt, fields in metadata.items():
+            fields[_SOURCE_KEY[fmt]] = source
+    return metadata

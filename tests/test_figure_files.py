@@ -1,0 +1,104 @@
+"""Figures handed over by a page's kernel are written by the rendering process, byte for byte
+as the kernel would have written them, in the order they were handed over; a failure to write
+one is raised when the page is done, and an interrupted page leaves no job behind."""
+
+from __future__ import annotations
+
+import inspect
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import pytest
+
+from rsrl.publish import figure_files, figures, plots, style
+
+
+def draw(level: float):
+    fig, ax = plt.subplots(figsize=(4, 3), layout="constrained")
+    ax.plot([0, 1, 2], [0, level, 4], label="a run")
+    ax.fill_between([0, 1, 2], [0, 0.5, 3], [1, 2, 5], alpha=0.25)
+    ax.set(xlabel="learning episode", ylabel="steps", title="α = 0.5")
+    ax.legend()
+    return fig
+
+
+@pytest.fixture(autouse=True)
+def agg_backend():
+    plt.switch_backend("Agg")
+    yield
+    plt.close("all")
+
+
+def files(folder: Path) -> dict[str, bytes]:
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+
+
+def test_a_kernels_figures_are_written_beside_it_as_it_would_write_them(tmp_path, monkeypatch):
+    monkeypatch.delenv(figure_files.JOBS_VARIABLE, raising=False)
+    for level, stem in ((2.0, "first"), (3.0, "second")):
+        figures.save(draw(level), tmp_path / "in place", stem)
+    kernel = "\n".join([
+        "import matplotlib; matplotlib.use('Agg')",
+        "import matplotlib.pyplot as plt",
+        "from rsrl.publish import figures",
+        inspect.getsource(draw),
+        "for level, stem in ((2.0, 'first'), (3.0, 'second')):",
+        f"    figures.save(draw(level), {str(tmp_path / 'handed over')!r}, stem)",
+    ])  # fmt: skip
+    saver = figure_files.Saver()  # not started: the kernel's jobs wait for it
+    subprocess.run([sys.executable, "-c", kernel], env=saver.environment, check=True)
+    assert len(list(saver.folder.glob(f"*{figure_files.JOB_SUFFIX}"))) == 2
+    assert not (tmp_path / "handed over").exists()
+    with saver:
+        pass
+    assert not saver.folder.exists()
+    written = files(tmp_path / "handed over")
+    assert sorted(written) == sorted(
+        f"{s}.{f}" for s in ("first", "second") for f in figure_files.FIGURE_FORMATS
+    )
+    assert written == files(tmp_path / "in place")
+
+
+def test_jobs_are_written_in_the_order_they_were_handed_over(tmp_path):
+    with figure_files.Saver() as saver:
+        for level in (1.0, 2.0, 3.0):
+            fig = draw(level)
+            area = plots.settle(fig, dpi=figure_files.PNG_DPI)
+            metadata = plots.save_metadata()
+            figure_files.hand_over(
+                fig, tmp_path / "out", "same", area, style.SAVE_RC, metadata, saver.folder
+            )
+    last = plots.save_figure(draw(3.0), tmp_path / "last", "same")
+    assert files(tmp_path / "out") == {path.name: path.read_bytes() for path in last}
+
+
+def hand_over_to(folder: Path, saver: figure_files.Saver) -> None:
+    fig = draw(1.0)
+    area = plots.settle(fig, dpi=figure_files.PNG_DPI)
+    figure_files.hand_over(
+        fig, folder, "fig", area, style.SAVE_RC, plots.save_metadata(), saver.folder
+    )
+
+
+def test_a_failure_to_write_is_raised_when_the_page_is_done_and_names_the_file(tmp_path):
+    taken = tmp_path / "a file"
+    taken.write_text("not a folder")
+    with pytest.raises(OSError) as raised, figure_files.Saver() as saver:
+        hand_over_to(taken, saver)
+        hand_over_to(tmp_path / "fine", saver)
+    assert str(taken) in str(raised.value)
+    assert taken.read_text() == "not a folder"
+    assert not (tmp_path / "fine").exists()  # nothing is written after a failure
+
+
+def test_an_interrupted_page_leaves_no_job_and_raises_its_own_exception(tmp_path):
+    taken = tmp_path / "a file"
+    taken.write_text("not a folder")
+    with pytest.raises(KeyboardInterrupt), figure_files.Saver() as saver:
+        hand_over_to(taken, saver)
+        raise KeyboardInterrupt
+    assert not saver.folder.exists()
+    assert os.environ.get(figure_files.JOBS_VARIABLE) is None
