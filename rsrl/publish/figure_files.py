@@ -9,8 +9,8 @@ process writes each job's files as it comes, in the order they were handed over,
 is written only once every file is. The files are byte-identical to a save in the kernel. A
 notebook run anywhere else (in Jupyter) has no such folder, and writes its figures itself.
 
-This module imports matplotlib alone (no pyplot, no seaborn), so that the rendering process
-is ready to write before the kernel has its first figure.
+This module loads matplotlib alone (no pyplot, no seaborn), and only once it writes or hands
+over a figure; the saver loads it as the kernel starts, to be ready for the first figure.
 """
 
 from __future__ import annotations
@@ -25,13 +25,13 @@ from collections.abc import Mapping
 from functools import partial
 from pathlib import Path
 from types import TracebackType
-from typing import Any
-
-import matplotlib as mpl
-from matplotlib.figure import Figure
-from matplotlib.transforms import Bbox
+from typing import TYPE_CHECKING, Any
 
 from rsrl.files import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import Bbox
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
 """Formats a figure is saved in, in the order of the paths `write_files` returns."""
@@ -56,6 +56,8 @@ def write_files(
 ) -> tuple[Path, ...]:
     """Write `fig` as `directory/stem`.png, .svg and .pdf (in that order, each atomically) with
     the `rc` settings in force, showing `area` (inches; None: the whole figure)."""
+    import matplotlib as mpl
+
     paths = []
     with mpl.rc_context(dict(rc)):
         for fmt in FIGURE_FORMATS:
@@ -85,6 +87,8 @@ def hand_over(
 
     `rc` is applied over the settings in force here, all of which go with the job; the
     figure goes without its pyplot window, so that the saver never starts pyplot."""
+    import matplotlib as mpl
+
     settings = {k: v for k, v in mpl.rcParams.items() if k != "backend"} | dict(rc)
     manager, fig.canvas.manager = fig.canvas.manager, None
     try:
@@ -136,6 +140,8 @@ class Saver:
             raise self._failure
 
     def _work(self) -> None:
+        import matplotlib  # noqa: F401  (while the kernel starts)
+
         while True:
             closing = self._closing.wait(POLL_SECONDS)  # then a last look finds every job
             for job in sorted(self.folder.glob(f"*{JOB_SUFFIX}"), key=_order):

@@ -33,17 +33,11 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import nbformat
 import pandas as pd
-from jupyter_client.kernelspec import NATIVE_KERNEL_NAME, KernelSpecManager
-from nbclient import NotebookClient
-from nbclient.exceptions import CellExecutionError, CellTimeoutError
-from nbconvert import HTMLExporter
-from nbconvert.preprocessors import TagRemovePreprocessor
 from tqdm import tqdm
-from traitlets.config import Config
 
 from rsrl.execution import derived, results, sources
 from rsrl.execution.registry import Experiment
@@ -54,6 +48,9 @@ from rsrl.provenance import dependency_versions, git_commit, package_version
 from rsrl.publish import figure_files
 from rsrl.publish.study import Report, Study, sweep_report
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
+
+if TYPE_CHECKING:
+    from traitlets.config import Config
 
 KERNEL = "rsrl"
 CELL_TIMEOUT = 600
@@ -188,6 +185,8 @@ def _failed_cell(notebook: nbformat.NotebookNode) -> tuple[int, str]:
 def _kernel_config(sockets: Path) -> Config:
     """Kernel manager settings: local sockets (IPC) where the OS has them, so nothing is sent
     over TCP in plain text; Windows keeps TCP."""
+    from traitlets.config import Config
+
     if os.name != "posix":
         return Config()
     return Config({"KernelManager": {"transport": "ipc", "ip": str(sockets / "kernel")}})
@@ -200,6 +199,8 @@ def kernel_for(name: str) -> str:
     it); a `pip install` registers none, and ipykernel's kernel (``python3``) runs on the
     interpreter that runs rsrl, which is the one the package was installed into.
     """
+    from jupyter_client.kernelspec import NATIVE_KERNEL_NAME, KernelSpecManager
+
     if name != KERNEL or name in KernelSpecManager().find_kernel_specs():
         return name
     return NATIVE_KERNEL_NAME
@@ -218,6 +219,9 @@ def execute(
     this process while the kernel goes on (`figure_files.Saver`), and all of them are written
     when this returns.
     """
+    from nbclient import NotebookClient  # the notebook machinery loads when a page runs
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError
+
     notebook = nbformat.read(path, as_version=4)
     inject_parameters(notebook, parameters or {})
     with (
@@ -251,6 +255,9 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
     are the template's scripts from the web (require.js, MathJax), which no page uses: a page
     is whole offline, and a browser shows no failed load.
     """
+    from nbconvert import HTMLExporter
+    from nbconvert.preprocessors import TagRemovePreprocessor
+
     exporter = HTMLExporter(
         exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
     )
