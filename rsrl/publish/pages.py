@@ -232,6 +232,7 @@ def execute(
             notebook, kernel_name=kernel_for(kernel), timeout=timeout,
             config=_kernel_config(Path(sockets)),
             resources={"metadata": {"path": str(path.parent)}},
+            shutdown_kernel="immediate",  # its outputs and figures are in hand: nothing to wait for
         )  # fmt: skip
         try:
             client.execute(env=saver.environment)
