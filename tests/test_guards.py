@@ -42,7 +42,7 @@ from rsrl.model.families import (
     write_family,
 )
 from rsrl.paper import STUDY
-from rsrl.publish import bundle, figures, latex, pages, tables
+from rsrl.publish import bundle, figures, latex, pages, reading, tables
 
 SEEDS, EPISODES, N_BOOT = 3, 20, 20
 HOSTILE = 'x<script>alert("β")</script>\n\n& 50% $ # ≠ é_{}'
@@ -463,7 +463,7 @@ def test_a_hostile_title_reaches_the_page_as_text(made):
         pages.markdown_text(HOSTILE),
     ))  # fmt: skip
     assert "<script" not in caption
-    view = figures.table_view(pd.DataFrame({"map": ["<b>m</b>"], "runs": [3]}))._repr_html_()
+    view = reading.table_view(pd.DataFrame({"map": ["<b>m</b>"], "runs": [3]}))._repr_html_()
     assert "<b>m</b>" not in view and "&lt;b&gt;m&lt;/b&gt;" in view
 
 

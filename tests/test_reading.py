@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from rsrl.publish import figures
+from rsrl.publish import figures, reading
 
 
 def convergence_rows() -> pd.DataFrame:
@@ -38,7 +38,7 @@ def convergence_rows() -> pd.DataFrame:
 
 
 def test_headers_in_words_numbers_for_reading_and_cis_as_intervals():
-    table = figures.table_view(convergence_rows())
+    table = reading.table_view(convergence_rows())
     assert table.headers == (
         "map", "method", "parameter", "value", "runs",
         "near-optimal: share of runs that reach it", "near-optimal: median learning episode",
@@ -60,14 +60,14 @@ def test_headers_in_words_numbers_for_reading_and_cis_as_intervals():
 def test_verdicts_are_coloured_and_a_long_table_folds_after_its_first_rows():
     rows = pd.DataFrame({"claim": [f"K{i}" for i in range(20)], "verdict": "reproduced"})
     rows.loc[3, "verdict"] = "contradicted"
-    page = figures.table_view(rows, shown=5)._repr_html_()
+    page = reading.table_view(rows, shown=5)._repr_html_()
     head, folded = page.split("<details>")
     assert head.count("<tr>") == 1 + 5 and folded.count("<tr>") == 1 + 20
     assert "<summary>all 20 rows</summary>" in folded
     assert "style='background:#d55e00;color:white'>contradicted</td>" in head
-    folded = figures.table_view(rows, shown=0, summary="every row")._repr_html_()
+    folded = reading.table_view(rows, shown=0, summary="every row")._repr_html_()
     assert folded.count("<table>") == 1 and "<details><summary>every row</summary><table>" in folded
-    short = figures.table_view(rows.head(7), shown=5)._repr_html_()  # 7 ≤ 1.5 × 5: whole
+    short = reading.table_view(rows.head(7), shown=5)._repr_html_()  # 7 ≤ 1.5 × 5: whole
     assert "<details>" not in short and short.count("<tr>") == 8
 
 
@@ -78,9 +78,9 @@ def test_pivoted_verdicts_join_their_column_levels_and_text_is_escaped():
             [("claim", ""), ("map", ""), ("near-optimal", "learning episodes")]
         ),
     )
-    table = figures.table_view(pivot, drop=())
+    table = reading.table_view(pivot, drop=())
     assert table.headers == ("claim", "map", "near-optimal · learning episodes")
-    odd = figures.table_view(pd.DataFrame({"note": ["<b>&</b>"]}))._repr_html_()
+    odd = reading.table_view(pd.DataFrame({"note": ["<b>&</b>"]}))._repr_html_()
     assert "&lt;b&gt;&amp;&lt;/b&gt;" in odd and "<b>&</b>" not in odd
 
 

@@ -28,6 +28,7 @@ import re
 import sys
 import tempfile
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from rsrl.execution.store import read_metadata
 from rsrl.execution.verify import verify_table
 from rsrl.files import atomic_write, file_digest
 from rsrl.provenance import dependency_versions, git_commit, package_version
-from rsrl.publish import figure_files
+from rsrl.publish import figure_files, reading
 from rsrl.publish.study import Report, Study, sweep_report
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
@@ -774,6 +775,12 @@ def _family_matrix(
     the counts of each verdict under it."""
     frame = rows.assign(family=rows["map"].map(families))
     used = [c for c in columns if c in set(zip(frame["endpoint"], frame["count"], strict=True))]
+    # Each strip's marks in verdict order (stable: the claim table's order within a verdict).
+    ranked = frame.assign(rank=frame["verdict"].map(_ORDER)).sort_values("rank", kind="stable")
+    strips: dict[tuple, list[dict[str, Any]]] = {}
+    for record in ranked.to_dict("records"):
+        place = (record["claim"], record["family"], record["endpoint"], record["count"])
+        strips.setdefault(place, []).append(record)
     body, experiment = [], None
     for (claim, family), group in frame.groupby(["claim", "family"], sort=False):
         if group["experiment"].iloc[0] != experiment:
@@ -781,15 +788,14 @@ def _family_matrix(
             body.append(_group_row(experiment, words, len(used) + 1))
         tds = []
         for endpoint, count in used:
-            chosen = group[(group["endpoint"] == endpoint) & (group["count"] == count)]
-            chosen = chosen.sort_values("verdict", key=lambda v: v.map(_ORDER), kind="stable")
+            chosen = strips.get((claim, family, endpoint, count), [])
             marks = "".join(
                 f"<span class='{html.escape(str(r['verdict']))}' "
                 f"title='{html.escape(r['map'])}: {_cell_title(r)}'>"
                 "</span>"
-                for r in chosen.to_dict("records")
+                for r in chosen
             )
-            tally = chosen["verdict"].value_counts()
+            tally = Counter(r["verdict"] for r in chosen)
             counts = " · ".join(
                 f"<span class='n {v}'>{tally[v]}</span>" for v in _ORDER if v in tally
             )
@@ -824,11 +830,9 @@ def _sensitivity_matrix(sensitivity: pd.DataFrame, columns: Sequence[Column], wo
 
 
 def _reading_html(frame: pd.DataFrame) -> str:
-    """`frame` as a whole table for reading (`rsrl.publish.figures.table_view`): headers in
+    """`frame` as a whole table for reading (`rsrl.publish.reading.table_view`): headers in
     words, numbers rounded to what they mean, verdicts in their colours."""
-    from rsrl.publish import figures  # matplotlib loads only when an index is written
-
-    return figures.table_view(frame, drop=(), shown=len(frame))._repr_html_()
+    return reading.table_view(frame, drop=(), shown=len(frame))._repr_html_()
 
 
 FAMILY_TEMPLATE = """<h3>On map families, map by map</h3>
