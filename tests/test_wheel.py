@@ -129,5 +129,5 @@ def test_the_project_kernel_or_else_the_running_interpreters(monkeypatch, instal
         def find_kernel_specs(self) -> dict[str, str]:
             return dict.fromkeys(installed, "/kernels")
 
-    monkeypatch.setattr(pages, "KernelSpecManager", Specs)
+    monkeypatch.setattr("jupyter_client.kernelspec.KernelSpecManager", Specs)  # read at the call
     assert pages.kernel_for(asked) == used
