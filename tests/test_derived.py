@@ -8,6 +8,7 @@ import dataclasses
 import json
 import shutil
 import sys
+from functools import partial
 from pathlib import Path
 
 import nbformat
@@ -93,6 +94,38 @@ def test_decided_claims_are_stored_once_and_decided_again_when_what_they_depend_
     edited = [dataclasses.replace(declared[0], all_converge=0.5)]  # another definition
     derived.decided_claims(copied, edited, n_boot=41, seed=1)
     assert [k["n_boot"] for k in decisions] == [41, 41, 41]
+
+
+@pytest.mark.parametrize("kind", [derived.CLAIMS_SENSITIVITY, derived.SUMMARY])
+def test_the_sensitivity_and_the_summary_are_kept_once_per_episodes_and_bootstrap(
+    copied: Path, monkeypatch, kind: str
+):
+    """What the report's tables read, kept like the decided claims: equal to the statistic on
+    the run tables, read back with its dtypes, computed again for another bootstrap or when
+    its bytes are damaged."""
+    from rsrl.paper import STUDY
+
+    declared = STUDY.registry()["fig2"].claims
+    if kind == derived.SUMMARY:
+        module, name = summaries, "config_summary"
+        expected = summaries.config_summary(derived.runs(copied), n_boot=40, seed=1)
+        keep = partial(derived.config_summary, copied)
+    else:
+        module, name = claims, "claims_sensitivity"
+        by_tolerance = derived.runs_by_tolerance(copied)
+        expected = claims.claims_sensitivity(by_tolerance, declared, n_boot=40, seed=1)
+        keep = partial(derived.decided_sensitivity, copied, declared)
+    pd.testing.assert_frame_equal(keep(n_boot=40, seed=1), expected, check_exact=True)
+    stored = derived.derived_path(copied, kind)
+    assert stored.is_file()
+    computed = []
+    monkeypatch.setattr(module, name, lambda *a, **k: computed.append(k["n_boot"]) or expected)
+    pd.testing.assert_frame_equal(keep(n_boot=40, seed=1), expected, check_exact=True)
+    assert computed == []
+    keep(n_boot=41, seed=1)
+    stored.write_bytes(stored.read_bytes()[:-9] + b"damaged!!")
+    keep(n_boot=41, seed=1)
+    assert computed == [41, 41]
 
 
 def test_missing_derived_tables_are_computed_from_the_file_in_configuration_pieces(

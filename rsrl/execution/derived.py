@@ -11,7 +11,11 @@ Each results table ``DATA/NAME.parquet`` has, beside it under ``DATA/derived/``:
   (`claims.claims_table`), written by the first reader that decides them (`decided_claims`)
   and keyed, beyond the two keys below, by the claims' definitions, the map families and the
   bootstrap's replicates and seed, so that the pages, the index and the exports decide each
-  experiment's claims once.
+  experiment's claims once;
+- ``NAME.claims_sensitivity.parquet``: the same claims' verdicts at each tolerance
+  (`claims.claims_sensitivity`), and ``NAME.summary.parquet``: the per-configuration summary
+  (`summaries.config_summary`), kept the same way by their first reader (`decided_sensitivity`,
+  `config_summary`).
 
 They are written whole with a SHA-256 record beside them, like the results tables
 (`rsrl.execution.store`), and carry the SHA-256 of the episode table they come from and the
@@ -61,6 +65,7 @@ those run): the roots of `analysis_version`."""
 CURVES_SEED = 0
 """Seed of the stored curves' bootstrap (the pages' default)."""
 RUNS, SENSITIVITY, CURVES, CLAIMS = "runs", "sensitivity", "curves", "claims"
+CLAIMS_SENSITIVITY, SUMMARY = "claims_sensitivity", "summary"
 KINDS = (RUNS, SENSITIVITY, CURVES)
 """The kinds derived from the episodes (the claims are derived from the run table)."""
 
@@ -342,21 +347,58 @@ def decided_claims(
     if not declared:
         return claims.claims_table(runs_table, declared, n_boot=n_boot, seed=seed)
     key = claims_key(recorded_digest(table), declared, families, n_boot=n_boot, seed=seed)
-    path = derived_path(table, CLAIMS)
+    return _kept(
+        table, CLAIMS, key,
+        partial(claims.claims_table, runs_table, declared, n_boot=n_boot, seed=seed,
+                families=families),
+    )  # fmt: skip
+
+
+def decided_sensitivity(
+    table: Path, declared: Sequence[claims.ClaimSpec], *, n_boot: int, seed: int
+) -> pd.DataFrame:
+    """`claims.claims_sensitivity` of `table` (its claims' verdicts at each tolerance): read
+    from ``NAME.claims_sensitivity.parquet`` when stored under the same key, else decided now
+    and stored."""
+    key = claims_key(recorded_digest(table), declared, {}, n_boot=n_boot, seed=seed)
+    return _kept(
+        table, CLAIMS_SENSITIVITY, key,
+        lambda: claims.claims_sensitivity(
+            runs_by_tolerance(table), declared, n_boot=n_boot, seed=seed
+        ),
+    )  # fmt: skip
+
+
+def config_summary(table: Path, *, n_boot: int, seed: int) -> pd.DataFrame:
+    """`summaries.config_summary` of `table`'s run table: read from ``NAME.summary.parquet``
+    when stored for the same episodes, analysis and bootstrap, else computed now and stored."""
+    parts = {"table_sha256": recorded_digest(table), "analysis_version": analysis_version(),
+             "n_boot": n_boot, "seed": seed}  # fmt: skip
+    key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
+    return _kept(
+        table, SUMMARY, key,
+        lambda: summaries.config_summary(runs(table), n_boot=n_boot, seed=seed),
+    )  # fmt: skip
+
+
+def _kept(table: Path, kind: str, key: str, compute: Callable[[], pd.DataFrame]) -> pd.DataFrame:
+    """The derived table `kind` of `table` as stored under `key` (its bytes verified against
+    their record), else `compute()`, stored under `key` for the next reader."""
+    path = derived_path(table, kind)
     if path.is_file() and unverified(path) is None:
         try:
             metadata = read_metadata(path)
-            if metadata.get("claims_key") == key:
+            if metadata.get("key") == key:
                 return read_table(path).astype(metadata["dtypes"])
         except (OSError, KeyError, TypeError, ValueError, pa.ArrowException):
-            pass  # damaged or of another layout: decided again below
-    decided = claims.claims_table(runs_table, declared, n_boot=n_boot, seed=seed, families=families)
+            pass  # damaged or of another layout: computed again below
+    computed = compute()
     metadata = {
-        "derived": CLAIMS,
+        "derived": kind,
         "table": Path(table).name,
-        "claims_key": key,
-        "dtypes": {name: str(dtype) for name, dtype in decided.dtypes.items()},  # as decided
+        "key": key,
+        "dtypes": {str(name): str(dtype) for name, dtype in computed.dtypes.items()},
         **provenance(),
     }
-    write_table(decided, path, metadata)
-    return decided
+    write_table(computed, path, metadata)
+    return computed

@@ -20,7 +20,6 @@ import pandas as pd
 from rsrl.execution import derived
 from rsrl.execution.registry import Experiment
 from rsrl.execution.verify import verify_table
-from rsrl.statistics import claims
 from rsrl.statistics.claims import ClaimSpec
 
 
@@ -118,9 +117,7 @@ def decide(experiment: Experiment | None, table: Path, *, n_boot: int, seed: int
         table, declared, families_of(experiment), n_boot=n_boot, seed=seed
     )
     sensitivity = (
-        claims.claims_sensitivity(
-            derived.runs_by_tolerance(table), declared, n_boot=n_boot, seed=seed
-        )
+        derived.decided_sensitivity(table, declared, n_boot=n_boot, seed=seed)
         if has_sensitivity(experiment)
         else None
     )

@@ -503,7 +503,7 @@ def write_report_tables(
     for experiment in experiments:
         table = data / f"{experiment.name}.parquet"
         outcome = results.decide(experiment, table, n_boot=n_boot, seed=seed)
-        configs.append(summaries.config_summary(outcome.runs, n_boot=n_boot, seed=seed))
+        configs.append(derived.config_summary(table, n_boot=n_boot, seed=seed))
         decided.append(outcome.claims)
         sensitivities.append(outcome.sensitivity)
     frames = {
