@@ -4,7 +4,9 @@ the runner, reliability and fault tests run on a room of their own."""
 from __future__ import annotations
 
 import fcntl
+import os
 import signal
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +23,10 @@ from rsrl.paper import STUDY
 # tests, and its children start with the default disposition (a handler is reset at exec).
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+# The memo of parsed modules (`rsrl.execution.sources.memo_folder`) goes to a folder of the
+# suite's own, not to the user's cache; it is keyed by content, so runs may share it.
+os.environ.setdefault("RSRL_CACHE", str(Path(tempfile.gettempdir()) / f"rsrl-tests-{os.getuid()}"))
 
 TINY_MAPS = {
     # A 1x2 strip: the start is a dead end whose only move enters the goal.

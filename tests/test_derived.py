@@ -276,6 +276,38 @@ def test_a_page_is_stale_when_code_it_imports_changes_not_its_comments_nor_other
     assert pages.page_code(notebook, study="fakepkg.a") != documented
 
 
+def test_what_a_module_says_is_kept_for_the_next_process_and_a_bad_memo_is_ignored(
+    tmp_path: Path, monkeypatch
+):
+    monkeypatch.setenv("RSRL_CACHE", str(tmp_path / "cache"))
+    files = sources.module_files(["rsrl.statistics.claims"])
+    sources._reading.cache_clear()
+    sources._parsed_imports.cache_clear()
+    digest = sources.code_digest(files)
+    memos = sorted((tmp_path / "cache" / "sources").glob("*.json"))
+    assert len(memos) == len([f for f in files if f.suffix == ".py"])
+
+    def parse(*args):
+        raise AssertionError("parsed again, though its memo is kept")
+
+    sources._reading.cache_clear()  # as in a new process
+    sources._parsed_imports.cache_clear()
+    with monkeypatch.context() as patched:
+        patched.setattr(sources, "_parse", parse)
+        assert sources.code_digest(files) == digest
+        assert sources.module_files(["rsrl.statistics.claims"]) == files
+    memos[0].write_text("{not json")  # a damaged memo: parsed again and rewritten
+    (tmp_path / "cache" / "sources").joinpath(memos[1].name).write_text(
+        '{"meaning": "1", "imports": []}'
+    )
+    sources._reading.cache_clear()
+    assert sources.code_digest(files) == digest
+    assert all(json.loads(m.read_text())["meaning"] != "1" for m in memos)
+    monkeypatch.setenv("RSRL_CACHE", str(memos[0]))  # a file: no memo can be written there
+    sources._reading.cache_clear()
+    assert sources.code_digest(files) == digest
+
+
 def test_a_cell_that_is_not_python_is_searched_for_imports_as_text():
     found = sources.notebook_imports(["%%time\nimport rsrl.paths\nx = ("])
     assert "rsrl.paths" in found

@@ -15,12 +15,19 @@ data files (`DATA_SUFFIXES`: registries, maps, manifests) count as its code: a c
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import importlib.util
+import json
+import os
 import re
+import sys
 from collections.abc import Iterable
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+
+from rsrl.files import atomic_write
 
 DATA_SUFFIXES = (".toml", ".txt", ".json")
 """Files of a package folder (outside its subpackages) that its modules read as data."""
@@ -57,31 +64,99 @@ def _imports(path: Path, name: str) -> frozenset[str]:
 
 
 @cache
-def _tree(source: bytes, path: Path) -> ast.Module:
-    """The syntax tree of `source`, the text of `path`: kept by content, so that a file edited
-    since is parsed again however close in time the edits, and parsed once for its imports
-    and its digest."""
-    return ast.parse(source, filename=str(path))
+def _parsed_imports(source: bytes, path: Path, name: str) -> frozenset[str]:
+    """`_imports` of `path` whose text is `source`."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for level, module, names in _reading(source, path).imports:
+        if level < 0:  # ``import a.b, c``
+            found.update(names)
+            continue
+        base = module
+        if level:
+            parts = package.split(".")
+            anchor = ".".join(parts[: len(parts) - level + 1])
+            base = f"{anchor}.{module}" if module else anchor
+        found.add(base)
+        found.update(f"{base}.{alias}" for alias in names if alias != "*")
+    return frozenset(found)
+
+
+@dataclass(frozen=True)
+class _Reading:
+    """What a module's text says, as far as digests and imports go."""
+
+    meaning: str
+    """SHA-256 of its syntax tree (of its bytes when it does not parse)."""
+    imports: tuple[tuple[int, str, tuple[str, ...]], ...]
+    """Each import statement: (level, module, names); level -1 for ``import a, b.c``."""
+
+
+MEMO_FORMAT = 1
+"""Version of the memo files' layout."""
 
 
 @cache
-def _parsed_imports(source: bytes, path: Path, name: str) -> frozenset[str]:
-    """`_imports` of `path` whose text is `source`."""
-    tree = _tree(source, path)
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found: set[str] = set()
+def _reading(source: bytes, path: Path) -> _Reading:
+    """`_Reading` of module `path`, whose text is `source`: from the memo of that text when one
+    is kept (`memo_folder`), else parsed, and kept there for the next process.
+
+    Parsing and dumping the syntax trees of the package took about half a second of every
+    command that decides whether something is fresh; a memo is read in microseconds. It is
+    keyed by the SHA-256 of the text and the Python version (whose trees it holds), so an
+    edited module is parsed again however soon; a memo that cannot be read or written is
+    ignored."""
+    key = hashlib.sha256(source).hexdigest()
+    version = f"{sys.implementation.cache_tag}-{MEMO_FORMAT}"
+    memo = memo_folder() / f"{key}.{version}.json"
+    with contextlib.suppress(OSError, ValueError, TypeError, KeyError):
+        kept = json.loads(memo.read_text(encoding="utf-8"))
+        if not re.fullmatch(r"[0-9a-f]{64}", kept["meaning"]):
+            raise ValueError(f"{memo}: not a digest")
+        return _Reading(
+            str(kept["meaning"]),
+            tuple((int(lv), str(m), tuple(map(str, ns))) for lv, m, ns in kept["imports"]),
+        )
+    reading = _parse(source, path)
+    text = json.dumps({"meaning": reading.meaning, "imports": reading.imports})
+    with contextlib.suppress(OSError):
+        atomic_write(memo, lambda temporary: temporary.write_text(text, encoding="utf-8"))
+    return reading
+
+
+def _parse(source: bytes, path: Path) -> _Reading:
+    try:
+        tree = ast.parse(source, filename=str(path))
+    except (SyntaxError, ValueError):
+        return _Reading(hashlib.sha256(source).hexdigest(), _imports_as_text(source))
+    imports = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names)
+            imports.append((-1, "", tuple(alias.name for alias in node.names)))
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                parts = package.split(".")
-                anchor = ".".join(parts[: len(parts) - node.level + 1])
-                base = f"{anchor}.{base}" if base else anchor
-            found.add(base)
-            found.update(f"{base}.{alias.name}" for alias in node.names if alias.name != "*")
-    return frozenset(found)
+            names = tuple(alias.name for alias in node.names)
+            imports.append((node.level, node.module or "", names))
+    return _Reading(hashlib.sha256(ast.dump(tree).encode()).hexdigest(), tuple(imports))
+
+
+def _imports_as_text(source: bytes) -> tuple[tuple[int, str, tuple[str, ...]], ...]:
+    """The absolute imports of a module that does not parse, found as text."""
+    names = _names_as_text(source.decode("utf-8", errors="replace"))
+    return tuple((-1, "", (name,)) for name in names)
+
+
+def _names_as_text(text: str) -> list[str]:
+    """The names after ``import`` and ``from`` in `text`, for code that does not parse."""
+    return re.findall(r"(?:from|import)\s+([A-Za-z_][\w.]*)", text)
+
+
+def memo_folder() -> Path:
+    """Where `_reading` keeps its memos: ``rsrl/sources`` under ``$XDG_CACHE_HOME`` (default
+    ``~/.cache``), or under ``$RSRL_CACHE`` when that is set."""
+    if os.environ.get("RSRL_CACHE"):
+        return Path(os.environ["RSRL_CACHE"]) / "sources"
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "rsrl" / "sources"
 
 
 def notebook_imports(sources: Iterable[str]) -> set[str]:
@@ -98,7 +173,7 @@ def notebook_imports(sources: Iterable[str]) -> set[str]:
         try:
             tree = ast.parse(text)
         except SyntaxError:
-            found.update(re.findall(r"(?:from|import)\s+([A-Za-z_][\w.]*)", source))
+            found.update(_names_as_text(source))
             continue
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
@@ -160,19 +235,15 @@ def code_digest(files: Iterable[Path]) -> str:
     digest = hashlib.sha256()
     for path in sorted(files):
         digest.update(_relative(path).encode() + b"\0")
-        digest.update(_meaning(path.read_bytes(), path))
+        digest.update(_meaning(path))
     return digest.hexdigest()
 
 
-@cache
-def _meaning(source: bytes, path: Path) -> bytes:
-    """What `path`, whose text is `source`, says, for `code_digest`."""
-    if path.suffix != ".py":
-        return source
-    try:
-        return ast.dump(_tree(source, path)).encode()
-    except (SyntaxError, ValueError):
-        return source
+def _meaning(path: Path) -> bytes:
+    """What `path` says, for `code_digest`: a Python module's syntax tree (its SHA-256), any
+    other file's bytes."""
+    source = path.read_bytes()
+    return _reading(source, path).meaning.encode() if path.suffix == ".py" else source
 
 
 def _relative(path: Path) -> str:
