@@ -1,15 +1,21 @@
-"""Where a result came from: package version, git commit and dependency versions."""
+"""Where a result came from: package version, git commit and dependency versions.
+
+Each is read once per process (a run writes dozens of files, each recording them): the code a
+process runs is the code it loaded, whatever is committed or installed after it started.
+"""
 
 from __future__ import annotations
 
 import subprocess
 from collections.abc import Iterable
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
 DEPENDENCIES = ("numpy", "numba", "pandas", "pyarrow", "joblib")
 
 
+@cache
 def package_version() -> str:
     """The installed version of rsrl."""
     try:
@@ -18,6 +24,7 @@ def package_version() -> str:
         return "unknown"
 
 
+@cache
 def git_commit() -> str:
     """The commit of the working tree rsrl runs from, or ``unknown``.
 
@@ -40,13 +47,15 @@ def git_commit() -> str:
 
 def dependency_versions(names: Iterable[str] = DEPENDENCIES) -> dict[str, str]:
     """Versions of `names` (by default the packages that determine results)."""
-    versions = {}
-    for name in names:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "missing"
-    return versions
+    return {name: _version(name) for name in names}
+
+
+@cache
+def _version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "missing"
 
 
 def provenance() -> dict[str, object]:
