@@ -10,6 +10,9 @@ not seen: the caller names it as a root. Only the packages named as `packages` a
 other libraries count by their versions (`rsrl.provenance.dependency_versions`). A package's
 data files (`DATA_SUFFIXES`: registries, maps, manifests) count as its code: a change of
 ``paper.toml`` changes what ``rsrl.paper`` computes.
+
+What a module's text says (its tree's SHA-256, its imports) is kept between processes in a memo
+per text (`memo_folder`), so that a command parses only the modules edited since the last.
 """
 
 from __future__ import annotations
@@ -108,7 +111,10 @@ def _reading(source: bytes, path: Path) -> _Reading:
     ignored."""
     key = hashlib.sha256(source).hexdigest()
     version = f"{sys.implementation.cache_tag}-{MEMO_FORMAT}"
-    memo = memo_folder() / f"{key}.{version}.json"
+    try:
+        memo = memo_folder() / f"{key}.{version}.json"
+    except RuntimeError:  # no home folder to keep memos in
+        return _parse(source, path)
     with contextlib.suppress(OSError, ValueError, TypeError, KeyError):
         kept = json.loads(memo.read_text(encoding="utf-8"))
         if not re.fullmatch(r"[0-9a-f]{64}", kept["meaning"]):
@@ -125,6 +131,7 @@ def _reading(source: bytes, path: Path) -> _Reading:
 
 
 def _parse(source: bytes, path: Path) -> _Reading:
+    """`_Reading` of module `path` from its text `source`, parsed."""
     try:
         tree = ast.parse(source, filename=str(path))
     except (SyntaxError, ValueError):
