@@ -79,16 +79,19 @@ def hierarchical_mean(
     if n_boot < 1:
         raise ValueError(f"n_boot = {n_boot} must be at least 1")
     sizes = np.array([len(v) for v in values])
-    padded = np.zeros((len(values), sizes.max()))
+    width = sizes.max()
+    padded = np.zeros((len(values), width))
     for row, v in zip(padded, values, strict=True):
         row[: len(v)] = v
     rng = generator(seed)
     picks = rng.integers(0, len(values), size=(n_boot, len(values)))
     drawn = sizes[picks]
-    within = np.floor(rng.random((n_boot, len(values), sizes.max())) * drawn[..., None])
-    taken = np.arange(sizes.max()) < drawn[..., None]
-    sampled = padded[picks[..., None], within.astype(np.int64)]
-    replicates = (sampled * taken).sum(axis=(1, 2)) / taken.sum(axis=(1, 2))
+    # Value j of drawn group g: floor(u * size), as an index into the groups' padded rows.
+    within = (rng.random((n_boot, len(values), width)) * drawn[..., None]).astype(np.int64)
+    within += picks[..., None] * width
+    sampled = padded.ravel().take(within)
+    sampled *= np.arange(width) < drawn[..., None]  # a drawn group's first `size` draws count
+    replicates = sampled.sum(axis=(1, 2)) / drawn.sum(axis=1)
     low, high = percentile_interval(replicates, confidence)
     estimate = float(sum(v.sum() for v in values) / sizes.sum())
     return estimate, float(low), float(high)
