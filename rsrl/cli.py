@@ -211,7 +211,9 @@ def build_parser() -> Parser:
                         help="a TOML file of your own experiments (repeatable)")  # fmt: skip
     report.add_argument("--tables", action="store_true", help="write REPORTS/tables/*.csv")
     report.add_argument("--index", action="store_true", help="write REPORTS/index.html")
-    report.add_argument("--jobs", type=int, default=None, help="pages rendered at once (cores)")
+    report.add_argument(
+        "--jobs", type=int, default=None, help="pages rendered, experiments decided at once (cores)"
+    )
     report.add_argument("--force", action="store_true", help="render even pages that are fresh")
     _add_folders(report, reports=True)
 
@@ -538,7 +540,7 @@ def _report(args: argparse.Namespace) -> int:
     jobs = default_jobs() if args.jobs is None else args.jobs
     check_whole("jobs", jobs, 1)
     if everything or args.tables:
-        written = pages.write_report_tables(args.data, tables, tabled)
+        written = pages.write_report_tables(args.data, tables, tabled, jobs=jobs)
         for path in written:
             print(f"wrote {path}")
         if not written:

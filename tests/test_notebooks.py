@@ -7,6 +7,7 @@ from __future__ import annotations
 import html
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -227,10 +228,16 @@ def test_the_convergence_table_is_that_of_the_implementation_before_the_generic_
     settings = Settings(seeds=6, episodes=40, root_seed=0, jobs=1, out=data)
     experiments = select(STUDY.registry(), ["fig2", "fig3", "fig4", "fig5"])
     run_experiments(experiments, settings)
+    shutil.copytree(data, tmp_path / "again")  # nothing decided yet: the workers decide there
     pages.write_report_tables(data, tmp_path / "tables", experiments, n_boot=200)
     new = pd.read_csv(tmp_path / "tables" / "convergence.csv")
     old = pd.read_csv(GOLDEN / "convergence.csv")
     pd.testing.assert_frame_equal(new[old.columns], old, check_exact=False, rtol=1e-12)
+    in_two = tmp_path / "in two"
+    pages.write_report_tables(tmp_path / "again", in_two, experiments, n_boot=200, jobs=2)
+    assert sorted((tmp_path / "again" / "derived").glob("*.claims.parquet"))  # kept there
+    for name in pages.TABLE_FILES:  # the same tables, whoever decided them
+        assert (in_two / name).read_bytes() == (tmp_path / "tables" / name).read_bytes()
 
 
 @pytest.mark.slow

@@ -481,6 +481,7 @@ def write_report_tables(
     experiments: Sequence[Experiment],
     n_boot: int = inference.N_BOOTSTRAP,
     seed: int = 0,
+    jobs: int = 1,
 ) -> tuple[Path, ...]:
     """`convergence.csv`, `claims.csv` and `claims_sensitivity.csv` over `experiments`.
 
@@ -489,6 +490,10 @@ def write_report_tables(
     sensitivity for the experiments on named maps (a map-family study would need its claims
     recomputed four times). Nothing is written (and nothing returned) when the
     tables exist and their inputs' fingerprint, kept in `tables/.inputs`, is unchanged.
+
+    Each experiment's part is a derived table kept beside its results; with `jobs` > 1 those
+    not kept yet are computed that many experiments at a time, in processes of their own (the
+    tables are the same: each part is computed by the same function, whoever computes it).
     """
     files = [data / f"{e.name}.parquet" for e in experiments]
     declared = [claim for experiment in experiments for claim in experiment.claims]
@@ -499,6 +504,8 @@ def write_report_tables(
     outputs = tuple(tables / name for name in TABLE_FILES)
     if all(p.is_file() for p in outputs) and _read_stamp(stamp_path) == stamp:
         return ()
+    if jobs > 1 and len(experiments) > 1:
+        _keep_decided(experiments, data, n_boot, seed, jobs)
     configs, decided, sensitivities = [], [], []
     for experiment in experiments:
         table = data / f"{experiment.name}.parquet"
@@ -517,6 +524,23 @@ def write_report_tables(
         paths.append(atomic_write(tables / f"{stem}.csv", lambda t, text=text: t.write_text(text)))
     atomic_write(stamp_path, lambda t: t.write_text(stamp))
     return tuple(paths)
+
+
+def _keep_decided(
+    experiments: Sequence[Experiment], data: Path, n_boot: int, seed: int, jobs: int
+) -> None:
+    """Decide each experiment's claims, their sensitivity and its summary, `jobs` experiments
+    at a time (the largest tables first), each kept beside its table for the reading after."""
+    order = sorted(experiments, key=lambda e: -(data / f"{e.name}.parquet").stat().st_size)
+    with ProcessPoolExecutor(min(jobs, len(order)), mp_context=get_context("spawn")) as pool:
+        for done in [pool.submit(_decide, e, data, n_boot, seed) for e in order]:
+            done.result()
+
+
+def _decide(experiment: Experiment, data: Path, n_boot: int, seed: int) -> None:
+    table = data / f"{experiment.name}.parquet"
+    results.decide(experiment, table, n_boot=n_boot, seed=seed)
+    derived.config_summary(table, n_boot=n_boot, seed=seed)
 
 
 def _read_stamp(path: Path) -> str | None:
