@@ -303,6 +303,10 @@ def test_what_a_module_says_is_kept_for_the_next_process_and_a_bad_memo_is_ignor
     sources._reading.cache_clear()
     assert sources.code_digest(files) == digest
     assert all(json.loads(m.read_text())["meaning"] != "1" for m in memos)
+    left = memos[0].parent / ".rsrl-999999999-a.json.abc.tmp"  # by a writer killed since
+    left.write_text("{")
+    sources._reading(b"edited = 1\n", Path("edited.py"))  # a new text: a memo is written
+    assert not left.exists()
     monkeypatch.setenv("RSRL_CACHE", str(memos[0]))  # a file: no memo can be written there
     sources._reading.cache_clear()
     assert sources.code_digest(files) == digest

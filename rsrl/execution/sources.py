@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from rsrl.files import atomic_write
+from rsrl.files import atomic_write, remove_stale_temporaries
 
 DATA_SUFFIXES = (".toml", ".txt", ".json")
 """Files of a package folder (outside its subpackages) that its modules read as data."""
@@ -125,6 +125,8 @@ def _reading(source: bytes, path: Path) -> _Reading:
         )
     reading = _parse(source, path)
     text = json.dumps({"meaning": reading.meaning, "imports": reading.imports})
+    with contextlib.suppress(OSError):
+        remove_stale_temporaries(memo.parent)  # a killed writer's
     with contextlib.suppress(OSError):
         atomic_write(memo, lambda temporary: temporary.write_text(text, encoding="utf-8"))
     return reading
