@@ -128,7 +128,9 @@ def test_a_unit_file_larger_than_its_unit_is_refused_before_it_is_opened(tmp_pat
 
 
 @pytest.mark.parametrize("where", [0.05, 0.5, 0.97])
-def test_one_flipped_bit_in_a_table_is_caught_and_the_table_rewritten(sweep, tmp_path, where):
+def test_one_flipped_bit_in_a_table_is_caught_and_the_table_rewritten(
+    sweep, tmp_path, where, capsys
+):
     out = tmp_path / "out"
     path = run_experiments(small(sweep), settings(out))[0]
     clean = path.read_bytes()
@@ -136,6 +138,19 @@ def test_one_flipped_bit_in_a_table_is_caught_and_the_table_rewritten(sweep, tmp
     assert unverified(path) == "its bytes differ from those recorded when it was written"
     run_experiments(small(sweep), settings(out))
     assert path.read_bytes() == clean and unverified(path) is None
+    assert "; rewriting it" in capsys.readouterr().err  # as damaged, or as unreadable
+
+
+def test_a_table_whose_damage_renames_its_experiment_is_rewritten(sweep, tmp_path, capsys):
+    out = tmp_path / "out"
+    path = run_experiments(small(sweep), settings(out))[0]
+    clean = path.read_bytes()
+    at = clean.rindex(b'"experiment"') + 1  # in the footer's metadata: "experiment" -> "dxperiment"
+    flip_bit(path, at * 8)
+    assert read_metadata(path).get("experiment") is None
+    run_experiments(small(sweep), settings(out))
+    assert path.read_bytes() == clean and unverified(path) is None
+    assert "its bytes differ from those recorded" in capsys.readouterr().err
 
 
 def test_a_table_without_its_record_is_rewritten_and_recorded(sweep, tmp_path):

@@ -39,7 +39,7 @@ from rsrl.execution.registry import Configuration, Experiment
 from rsrl.execution.runs import Chunk, Labels, episode_arrow, run_chunk
 from rsrl.execution.store import read_metadata, write_tables
 from rsrl.execution.units import Unit, compute
-from rsrl.execution.verify import check_replaceable, recorded_digest, unverified
+from rsrl.execution.verify import ALTERED, check_replaceable, recorded_digest, unverified
 from rsrl.files import remove_stale_temporaries
 from rsrl.model.rulespec import rules_identity
 from rsrl.processes import bind_to_parent
@@ -316,8 +316,8 @@ def _is_fresh(path: Path, table_key: str) -> bool:
     except Exception as error:  # an unreadable table is not fresh: it is rewritten
         print(f"rsrl: {path} is unreadable ({error}); rewriting it", file=sys.stderr)
         return False
-    reason = unverified(path) if same else None
-    if reason is not None:
+    reason = unverified(path)
+    if reason is not None and (same or reason == ALTERED):
         print(f"rsrl: {path} is not the table rsrl wrote ({reason}); rewriting it", file=sys.stderr)
     return same and reason is None
 

@@ -51,6 +51,10 @@ class Verified:
         return f"{self.path.name} (sha256 {self.sha256})"
 
 
+ALTERED = "its bytes differ from those recorded when it was written"
+"""Why a table that rsrl wrote, and recorded, no longer verifies: damaged or altered since."""
+
+
 def unverified(table: Path) -> str | None:
     """Why `table` does not match its content record, or None when it does."""
     return _mismatch(Path(table))[0]
@@ -70,7 +74,7 @@ def _mismatch(table: Path) -> tuple[str | None, str]:
     except OSError as error:
         return f"it cannot be read ({error.strerror})", ""
     if actual != recorded:
-        return "its bytes differ from those recorded when it was written", actual
+        return ALTERED, actual
     return None, actual
 
 
@@ -177,7 +181,9 @@ def check_replaceable(path: Path, experiment: str, source: str) -> None:
     """Refuse to replace `path` when it holds a table of another experiment definition.
 
     A table may be replaced by a run of the same experiment from the same source (another
-    number of seeds, say). A table that cannot be read is damaged and may be replaced.
+    number of seeds, say). A table that cannot be read is damaged and may be replaced, and so
+    may a table rsrl wrote whose bytes differ from its record: what its damaged metadata says
+    it holds is not evidence of another definition.
     """
     if not path.exists():
         return
@@ -186,7 +192,7 @@ def check_replaceable(path: Path, experiment: str, source: str) -> None:
     except Exception:  # damaged: the runner reports it and writes it anew
         return
     held = (meta.get("experiment"), meta.get("source"))
-    if held != (experiment, source):
+    if held != (experiment, source) and unverified(path) != ALTERED:
         what = f"experiment {held[0]!r} of {held[1]!r}" if meta else "a table not made by rsrl"
         raise VerifyError(
             f"{path} holds {what}; this run of {experiment!r} from {source!r} would replace it: "
