@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from conftest import ROOM, write_sweep
 
@@ -80,6 +81,20 @@ def test_tables_have_every_configuration_seed_and_episode(sweep, tmp_path):
         "alpha": 0.6, "method": "rsrl"
     }  # fmt: skip
     assert meta["seeds"] == 30 and meta["root_seed"] == 0 and "git_commit" in meta
+
+
+def test_tables_and_their_derived_tables_are_compressed_with_zstd(sweep, tmp_path):
+    small, _ = run_experiments(experiments(sweep), settings(tmp_path / "out"))
+    derived = sorted((tmp_path / "out" / "derived").glob("small.*.parquet"))
+    assert [path.name for path in derived] == ["small.curves.parquet", "small.runs.parquet"]
+    for path in (small, *derived):
+        layout = pq.ParquetFile(path).metadata
+        codecs = {
+            layout.row_group(group).column(column).compression
+            for group in range(layout.num_row_groups)
+            for column in range(layout.num_columns)
+        }
+        assert codecs == {"ZSTD"}, path
 
 
 def test_identical_configurations_are_computed_once_and_cached(sweep, tmp_path, count_units):
