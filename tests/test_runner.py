@@ -111,6 +111,38 @@ def test_identical_configurations_are_computed_once_and_cached(sweep, tmp_path, 
     assert same["steps"].tolist() == first["steps"].tolist()
 
 
+def test_tables_are_built_as_units_arrive_and_complete_ones_first(sweep, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    run_experiments(experiments(sweep, ["other"]), settings(out))
+    (out / "other.parquet").unlink()  # its units stay cached
+    events = []
+    computing, building = units.run_chunk, runner.episode_arrow
+
+    def compute(grid, learner, seeds, *args):
+        events.append(("unit", learner.alpha, learner.method, seeds.start))
+        return computing(grid, learner, seeds, *args)
+
+    def build(grid, learner, chunk, labels):
+        events.append(("table", labels.config_id))
+        return building(grid, learner, chunk, labels)
+
+    monkeypatch.setattr(units, "run_chunk", compute)
+    monkeypatch.setattr(runner, "episode_arrow", build)
+    written = []
+    run_experiments(experiments(sweep), settings(out), on_written=written.append)
+    assert [path.name for path in written] == ["other.parquet", "small.parquet"]
+    # "small": each configuration's rows are built once its two units are in, before the
+    # units of the next are computed; alpha=0.6 rsrl is "other"'s, cached.
+    small = [event[1:] for event in events[1:]]
+    assert small == [
+        (0.3, "rsrl", 0), (0.3, "rsrl", 25), ("small/room/alpha=0.3,method=rsrl",),
+        (0.3, "qlearning", 0), (0.3, "qlearning", 25), ("small/room/alpha=0.3,method=qlearning",),
+        ("small/room/alpha=0.6,method=rsrl",),
+        (0.6, "qlearning", 0), (0.6, "qlearning", 25), ("small/room/alpha=0.6,method=qlearning",),
+    ]  # fmt: skip
+    assert events[0] == ("table", "other/room/base")
+
+
 def test_force_recomputes_and_more_seeds_reuse_the_first_units(sweep, tmp_path, count_units):
     run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out"))
     count_units.clear()

@@ -3,8 +3,9 @@
 A unit is a chunk of `SEEDS_PER_UNIT` consecutive runs of one distinct configuration, so that
 two cores stay busy on a figure (tens of units) while each unit is long enough to pay for its
 dispatch. Identical configurations (Table I appears in several figures) share their units. Units
-are cached as they finish (`rsrl.execution.cache`), so an interrupted run resumes where it stopped;
-each experiment's table is written whole once all its units exist, and left alone if it is fresh.
+are cached as they finish (`rsrl.execution.cache`), so an interrupted run resumes where it stopped.
+Each experiment's table is built a configuration at a time as its units arrive, into a temporary
+file renamed into place once whole; a fresh table is left alone.
 
 Backends: ``loky`` (local processes through joblib, the default) or ``dask`` (a task per unit
 on the `distributed` cluster at ``scheduler``, or on a LocalCluster on 127.0.0.1 when none is
@@ -25,7 +26,7 @@ import sys
 import warnings
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -136,10 +137,12 @@ def run_experiments(
 ) -> list[Path]:
     """Compute every missing unit of `experiments` and write `out/<experiment>.parquet` each.
 
-    A table is written as soon as all its units exist, so the main process writes earlier
-    experiments' tables while the workers compute later ones; a fresh table is left alone.
-    `on_written(path)` is called for each table actually (re)written. Before any work, a table
-    of another experiment definition in a target's place is refused unless `settings.force`.
+    Tables are written one configuration at a time, each as soon as its units are in, while
+    the workers compute the rest: the main process's share (building the table, its derived
+    tables, compressing) runs alongside the runs instead of after them. Tables whose units are
+    all cached come first; a fresh table is left alone. `on_written(path)` is called for each
+    table actually (re)written. Before any work, a table of another experiment definition in a
+    target's place is refused unless `settings.force`.
     """
     if not settings.force:
         for experiment in experiments:
@@ -155,41 +158,60 @@ def run_experiments(
         pending = [u for u in units if not cache.path(u.key, u.seeds).exists()]
     show = sys.stderr.isatty() if settings.progress is None else settings.progress
     total_runs = sum(len(u.seeds) for u in units)
-    waiting = {(u.key, u.seeds.start) for u in pending}
     units_of = {e.name: {(u.key, u.seeds.start) for u in plan(e.configurations, settings)}
                 for e in experiments}  # fmt: skip
-    missing = {name: needs & waiting for name, needs in units_of.items()}
     readers = Counter(unit for needs in units_of.values() for unit in needs)
-    computed: dict[tuple[str, int], Chunk] = {}
+    waiting = {(u.key, u.seeds.start) for u in pending}
+    complete_first = sorted(experiments, key=lambda e: bool(units_of[e.name] & waiting))
     paths: dict[str, Path] = {}
-
-    def write_complete_tables() -> None:
-        # Written as soon as their units are in, while the workers go on with the rest; then
-        # the chunks that no table still to be written needs are let go.
-        for experiment in experiments:
-            if experiment.name not in paths and not missing[experiment.name]:
-                path, written = _write_experiment(experiment, settings, cache, computed)
-                paths[experiment.name] = path
-                if written and on_written is not None:
-                    on_written(path)
-                for unit in units_of[experiment.name]:
-                    readers[unit] -= 1
-                    if readers[unit] == 0:
-                        computed.pop(unit, None)
-
-    with tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar:
+    shared = _workers_share_disk(settings)
+    with (
+        tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar,
+        contextlib.closing(_execute(pending, settings, cache.root if shared else None)) as stream,
+    ):
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
-        write_complete_tables()
-        shared = _workers_share_disk(settings)
-        for unit, chunk in _execute(pending, settings, cache.root if shared else None):
-            if not shared:
-                cache.save(unit.key, chunk, unit.learner)
-            computed[unit.key, unit.seeds.start] = chunk
-            bar.update(len(unit.seeds))
-            for names in missing.values():
-                names.discard((unit.key, unit.seeds.start))
-            write_complete_tables()
+        arrivals = _Arrivals(stream, waiting, None if shared else cache, bar)
+        for experiment in complete_first:
+            path, written = _write_experiment(experiment, settings, cache, arrivals)
+            paths[experiment.name] = path
+            if written and on_written is not None:
+                on_written(path)
+            for unit in units_of[experiment.name]:  # let go of what no later table needs
+                readers[unit] -= 1
+                if readers[unit] == 0:
+                    arrivals.computed.pop(unit, None)
+        arrivals.wait_for(set(waiting))  # units of fresh tables whose cache was missing
     return [paths[e.name] for e in experiments]
+
+
+@dataclass
+class _Arrivals:
+    """The units the workers finish, in the order they finish, taken when a table needs them.
+
+    A table being written asks for the units of its next configuration (`wait_for`); meanwhile
+    the backend keeps the workers busy with the units after it.
+    """
+
+    stream: Iterator[tuple[Unit, Chunk]]
+    waiting: set[tuple[str, int]]
+    """Units pending and not yet arrived, by (unit key, first seed)."""
+    saving: Cache | None
+    """Where this process stores the units of workers that cannot write its disk (or None)."""
+    bar: tqdm
+    computed: dict[tuple[str, int], Chunk] = field(default_factory=dict)
+
+    def wait_for(self, needed: set[tuple[str, int]]) -> None:
+        """Take arriving units until none of `needed` is still waiting."""
+        while needed & self.waiting:
+            arrived = next(self.stream, None)
+            if arrived is None:
+                raise RuntimeError("the backend returned fewer units than it was given")
+            unit, chunk = arrived
+            if self.saving is not None:
+                self.saving.save(unit.key, chunk, unit.learner)
+            self.computed[unit.key, unit.seeds.start] = chunk
+            self.waiting.discard((unit.key, unit.seeds.start))
+            self.bar.update(len(unit.seeds))
 
 
 def _execute(
@@ -248,17 +270,16 @@ def _on_dask(
 
 
 def _load_chunks(
-    configuration: Configuration,
-    settings: Settings,
-    cache: Cache,
-    computed: dict[tuple[str, int], Chunk],
+    configuration: Configuration, settings: Settings, cache: Cache, arrivals: _Arrivals
 ) -> Chunk:
-    """All runs of `configuration`: from this run's results, else from the cache."""
+    """All runs of `configuration`: from this run's results once they arrive, else the cache."""
     key = _key(configuration, settings)
     n_episodes = configuration.learner.ep_rule + settings.episodes
+    seed_ranges = seed_chunks(settings.seeds_of(configuration))
+    arrivals.wait_for({(key, seeds.start) for seeds in seed_ranges})
     chunks = []
-    for seeds in seed_chunks(settings.seeds_of(configuration)):
-        chunk = computed.get((key, seeds.start)) or cache.load(
+    for seeds in seed_ranges:
+        chunk = arrivals.computed.get((key, seeds.start)) or cache.load(
             key, seeds, n_episodes, configuration.learner
         )
         if chunk is None:  # damaged since it was written: recompute it now
@@ -279,10 +300,10 @@ def _write_experiment(
     experiment: Experiment,
     settings: Settings,
     cache: Cache,
-    computed: dict[tuple[str, int], Chunk],
+    arrivals: _Arrivals,
 ) -> tuple[Path, bool]:
     """The experiment's table, and whether it was written (False: it was fresh); written one
-    configuration in memory at a time."""
+    configuration in memory at a time, each as soon as its units arrive."""
     path = _table_path(experiment, settings)
     metadata = _metadata(experiment, settings)
     # Runs without learning episodes have nothing to analyse (the reports refuse them).
@@ -294,7 +315,7 @@ def _write_experiment(
 
     def tables() -> Iterator[pa.Table]:
         for c in experiment.configurations:
-            chunk = _load_chunks(c, settings, cache, computed)
+            chunk = _load_chunks(c, settings, cache, arrivals)
             table = episode_arrow(c.grid, c.learner, chunk, Labels(c.experiment, c.config_id))
             if kinds:
                 held = Outcomes(chunk.steps, chunk.returns, chunk.reached_goal, c.learner.ep_rule)
