@@ -81,14 +81,14 @@ def test_ctrl_c_while_numba_compiles_leaves_an_engine_equal_to_the_reference(tmp
         compiled_when_signalled = []
 
         def interrupt():
-            compiled_when_signalled.append(len(engine._run_episodes.signatures))
+            compiled_when_signalled.append(len(engine._EPISODE_LOOPS[False].signatures))
             os.kill(os.getpid(), signal.SIGINT)
 
         threading.Timer(0.3, interrupt).start()
         try:
             engine.run_fast(grid, config, 20, np.random.default_rng(5))
         except KeyboardInterrupt:
-            print("compiled when raised:", len(engine._run_episodes.signatures))
+            print("compiled when raised:", len(engine._EPISODE_LOOPS[False].signatures))
         fast = engine.run_fast(grid, config, 20, np.random.default_rng(5))
         reference = run_reference(grid, config, 20, np.random.default_rng(5))
         assert (fast.steps == reference.steps).all() and (fast.q == reference.q).all()

@@ -13,6 +13,7 @@ generator.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 
 import numba
@@ -182,10 +183,14 @@ def _tabu(next_state, goal_dx, goal_dy, state, rng, memory, row, options):
 
 @numba.njit(cache=CACHE, inline="always")
 def _rule_action(
-    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory, options
+    codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory, options,
+    stateful,
 ):  # fmt: skip
     """The chain's action in `state`, or -1; `options` is a scratch array of 4, `goal_dx` and
-    `goal_dy` the goal's offsets from each state (`_goal_offsets`)."""
+    `goal_dy` the goal's offsets from each state (`_goal_offsets`).
+
+    `stateful` is a constant of the compiled caller (`_episodes_loop`, `_walks_loop`): False
+    leaves out wall-follow and tabu, the rules with episode memory, for chains without them."""
     for i in range(len(codes)):
         code = codes[i]
         if code == TOWARDS_GOAL:
@@ -217,14 +222,15 @@ def _rule_action(
                     n_options += 1
             if n_options > 0:
                 return options[_choose(n_options, rng)]
-        if code == WALL_FOLLOW:
-            action = _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, i)
-            if action >= 0:
-                return action
-        if code == TABU:
-            action = _tabu(next_state, goal_dx, goal_dy, state, rng, memory, i, options)
-            if action >= 0:
-                return action
+        if stateful:
+            if code == WALL_FOLLOW:
+                action = _wall_follow(next_state, goal_dx, goal_dy, state, rng, memory, i)
+                if action >= 0:
+                    return action
+            if code == TABU:
+                action = _tabu(next_state, goal_dx, goal_dy, state, rng, memory, i, options)
+                if action >= 0:
+                    return action
         if code == RANDOM_MOVE:
             return _choose(4, rng)
     return -1
@@ -326,132 +332,165 @@ def _greedy_on_sum(a, b, state, rng):
     )  # fmt: skip
 
 
-@numba.njit(cache=CACHE)
-def _run_episodes(
-    next_state, blocked_count, width, start, goal, codes, learner,
-    first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
-    rng, memory, tables, steps_out, returns_out, reached_out, truncated_out,
-):  # fmt: skip
-    """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less state.
+def _episodes_loop(stateful: bool) -> Callable[..., int]:
+    """The compiled episode loop for chains with (`stateful`) or without wall-follow and tabu.
 
-    `learner` is a code of `LEARNER_CODES`; `tables` holds its Q-table, or Double Q-learning's
-    A and B (the coin picks the index of the table to update: no branch on which).
-    The action is chosen in one place, at the top of the step (the rules inlined more than once
-    make the loop several times slower): SARSA's update therefore waits (`pending`) until the
-    next action has been drawn, before anything else changes Q, so its draws and arithmetic are
-    the reference's; after the last step of a truncated episode the loop turns once more only
-    to draw that action and update.
+    Compiled apart because the code of those two rules, even where it never runs, slows every
+    rule step of the others: the paper's chain stepped at about 18 M steps/s in a loop that
+    holds them and about twice that in one without (numba prunes the branch on the constant).
+    Learning steps are the same in both.
     """
-    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
-    observing = _observes(codes)
-    double = learner == DOUBLE_Q
-    q = tables[0]
-    q2 = tables[tables.shape[0] - 1]
-    options = np.empty(4, dtype=np.int64)
-    for index in range(first, last):
-        shallow = index < ep_rule
-        step_reward = r_rule_step if shallow else r_learn_step
-        state = start
-        prev = -1
-        steps = 0
-        total = 0.0
-        pending = False
-        last_state = 0
-        last_action = 0
-        last_reward = 0.0
-        if shallow:
-            _start_episode(codes, memory, start)
-        while True:
+
+    @numba.njit(cache=CACHE)
+    def run_episodes(
+        next_state, blocked_count, width, start, goal, codes, learner,
+        first, last, ep_rule, alpha, epsilon, gamma, r_goal, r_rule_step, r_learn_step, max_steps,
+        rng, memory, tables, steps_out, returns_out, reached_out, truncated_out,
+    ):  # fmt: skip
+        """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less
+        state.
+
+        `learner` is a code of `LEARNER_CODES`; `tables` holds its Q-table, or Double
+        Q-learning's A and B (the coin picks the index of the table to update: no branch on
+        which). The action is chosen in one place, at the top of the step (the rules inlined
+        more than once make the loop several times slower): SARSA's update therefore waits
+        (`pending`) until the next action has been drawn, before anything else changes Q, so its
+        draws and arithmetic are the reference's; after the last step of a truncated episode the
+        loop turns once more only to draw that action and update.
+        """
+        goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
+        observing = _observes(codes)
+        double = learner == DOUBLE_Q
+        q = tables[0]
+        q2 = tables[tables.shape[0] - 1]
+        options = np.empty(4, dtype=np.int64)
+        for index in range(first, last):
+            shallow = index < ep_rule
+            step_reward = r_rule_step if shallow else r_learn_step
+            state = start
+            prev = -1
+            steps = 0
+            total = 0.0
+            pending = False
+            last_state = 0
+            last_action = 0
+            last_reward = 0.0
             if shallow:
+                _start_episode(codes, memory, start)
+            while True:
+                if shallow:
+                    action = _rule_action(
+                        codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng,
+                        memory, options, stateful,
+                    )  # fmt: skip
+                    if action < 0:
+                        return state
+                elif rng.random() < epsilon:
+                    action = _choose(4, rng)
+                elif double:
+                    action = _greedy_on_sum(q, q2, state, rng)
+                else:
+                    action = _greedy(tables, 0, state, rng)
+                if pending:  # SARSA: the update of the step before, on the action just drawn
+                    _update(q, last_state, last_action, alpha, last_reward, gamma, q[state, action])
+                    pending = False
+                    if steps >= max_steps:
+                        break
+                following = next_state[state, action]
+                if shallow and observing:
+                    _observe(codes, memory, following)
+                steps += 1
+                terminal = following == goal
+                reward = r_goal if terminal else step_reward
+                if double:
+                    k = 0 if rng.random() < 0.5 else 1
+                    future = 0.0
+                    if not terminal:
+                        future = tables[1 - k, following, _greedy(tables, k, following, rng)]
+                    tables[k, state, action] = (1.0 - alpha) * tables[k, state, action] + alpha * (
+                        reward + gamma * future
+                    )
+                elif terminal:
+                    _update(q, state, action, alpha, reward, gamma, 0.0)
+                elif learner == SARSA:
+                    pending = True
+                    last_state = state
+                    last_action = action
+                    last_reward = reward
+                elif learner == EXPECTED_SARSA:
+                    future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
+                        (((q[following, 0] + q[following, 1]) + q[following, 2]) + q[following, 3])
+                        * 0.25
+                    )
+                    _update(q, state, action, alpha, reward, gamma, future)
+                else:
+                    _update(q, state, action, alpha, reward, gamma, _largest(q, following))
+                total += reward
+                prev = state
+                state = following
+                if terminal or (steps >= max_steps and not pending):
+                    break
+            steps_out[index] = steps
+            returns_out[index] = total
+            reached_out[index] = terminal
+            truncated_out[index] = not terminal
+        return -1
+
+    return run_episodes
+
+
+_EPISODE_LOOPS = {stateful: _episodes_loop(stateful) for stateful in (False, True)}
+"""The episode loop by whether the chain has wall-follow or tabu (`chain_keeps_memory`)."""
+
+
+def _walks_loop(stateful: bool) -> Callable[..., tuple[np.ndarray, int]]:
+    """The compiled rule-walk loop for chains with (`stateful`) or without wall-follow and tabu
+    (see `_episodes_loop`)."""
+
+    @numba.njit(cache=CACHE)
+    def rule_walks(
+        next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng, memory
+    ):  # fmt: skip
+        """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing
+        state."""
+        goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
+        lengths = np.empty(n_walks, dtype=np.int64)
+        options = np.empty(4, dtype=np.int64)
+        for walk in range(n_walks):
+            state = start
+            prev = -1
+            steps = 0
+            _start_episode(codes, memory, start)
+            while state != goal and steps <= max_steps:
                 action = _rule_action(
                     codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-                    options,
+                    options, stateful,
                 )  # fmt: skip
                 if action < 0:
-                    return state
-            elif rng.random() < epsilon:
-                action = _choose(4, rng)
-            elif double:
-                action = _greedy_on_sum(q, q2, state, rng)
-            else:
-                action = _greedy(tables, 0, state, rng)
-            if pending:  # SARSA: the update of the step before, on the action just drawn
-                _update(q, last_state, last_action, alpha, last_reward, gamma, q[state, action])
-                pending = False
-                if steps >= max_steps:
-                    break
-            following = next_state[state, action]
-            if shallow and observing:
-                _observe(codes, memory, following)
-            steps += 1
-            terminal = following == goal
-            reward = r_goal if terminal else step_reward
-            if double:
-                k = 0 if rng.random() < 0.5 else 1
-                future = 0.0
-                if not terminal:
-                    future = tables[1 - k, following, _greedy(tables, k, following, rng)]
-                tables[k, state, action] = (1.0 - alpha) * tables[k, state, action] + alpha * (
-                    reward + gamma * future
-                )
-            elif terminal:
-                _update(q, state, action, alpha, reward, gamma, 0.0)
-            elif learner == SARSA:
-                pending = True
-                last_state = state
-                last_action = action
-                last_reward = reward
-            elif learner == EXPECTED_SARSA:
-                future = (1.0 - epsilon) * _largest(q, following) + epsilon * (
-                    (((q[following, 0] + q[following, 1]) + q[following, 2]) + q[following, 3])
-                    * 0.25
-                )
-                _update(q, state, action, alpha, reward, gamma, future)
-            else:
-                _update(q, state, action, alpha, reward, gamma, _largest(q, following))
-            total += reward
-            prev = state
-            state = following
-            if terminal or (steps >= max_steps and not pending):
-                break
-        steps_out[index] = steps
-        returns_out[index] = total
-        reached_out[index] = terminal
-        truncated_out[index] = not terminal
-    return -1
+                    return lengths, state
+                prev = state
+                state = next_state[state, action]
+                _observe(codes, memory, state)
+                steps += 1
+            lengths[walk] = steps
+        return lengths, -1
+
+    return rule_walks
 
 
-@numba.njit(cache=CACHE)
-def _rule_walks(
-    next_state, blocked_count, width, start, goal, codes, n_walks, max_steps, rng, memory
-):  # fmt: skip
-    """Steps of `n_walks` rule-only walks, `max_steps + 1` if unfinished; and a failing state."""
-    goal_dx, goal_dy = _goal_offsets(next_state.shape[0], width, goal)
-    lengths = np.empty(n_walks, dtype=np.int64)
-    options = np.empty(4, dtype=np.int64)
-    for walk in range(n_walks):
-        state = start
-        prev = -1
-        steps = 0
-        _start_episode(codes, memory, start)
-        while state != goal and steps <= max_steps:
-            action = _rule_action(
-                codes, next_state, blocked_count, goal_dx, goal_dy, state, prev, rng, memory,
-                options,
-            )  # fmt: skip
-            if action < 0:
-                return lengths, state
-            prev = state
-            state = next_state[state, action]
-            _observe(codes, memory, state)
-            steps += 1
-        lengths[walk] = steps
-    return lengths, -1
+_WALK_LOOPS = {stateful: _walks_loop(stateful) for stateful in (False, True)}
+"""The rule-walk loop by whether the chain has wall-follow or tabu (`chain_keeps_memory`)."""
+
+
+def chain_keeps_memory(codes: tuple[int, ...]) -> bool:
+    """Whether a chain of built-in rule `codes` has wall-follow or tabu, which keep memory over an
+    episode: which of the compiled loops runs it."""
+    return WALL_FOLLOW in codes or TABU in codes
 
 
 _COMPILED_FOR: set[tuple[object, ...]] = set()
-"""The argument types `_run_episodes` has been called with in this process. numba compiles
-(or loads from its cache) on the first call with each; a later call runs the machine code
+"""The loops and argument types `_EPISODE_LOOPS` have been called with in this process. numba
+compiles (or loads from its cache) on the first call with each; a later call runs the machine code
 and needs no `signals_deferred`, whose six signal calls cost about a quarter of a
 millisecond, a sixth of a short run."""
 
@@ -492,12 +531,14 @@ def run_fast(
         new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
         result.reached_goal, result.truncated,
     )  # fmt: skip
-    types = _argument_types(arguments)
+    stateful = chain_keeps_memory(codes)
+    run_episodes = _EPISODE_LOOPS[stateful]
+    types = (stateful, *_argument_types(arguments))
     if types in _COMPILED_FOR:
-        failed_state = _run_episodes(*arguments)
+        failed_state = run_episodes(*arguments)
     else:
         with signals_deferred():  # this call compiles or loads the code: see `signals_deferred`
-            failed_state = _run_episodes(*arguments)
+            failed_state = run_episodes(*arguments)
         _COMPILED_FOR.add(types)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
@@ -524,7 +565,7 @@ def rule_walk_lengths(
     if codes is None:
         return _python_walks(grid, rng, n_walks, cap, rules)
     with signals_deferred():  # the first call compiles: see `signals_deferred`
-        lengths, failed_state = _rule_walks(
+        lengths, failed_state = _WALK_LOOPS[chain_keeps_memory(codes)](
             grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
             np.asarray(codes, dtype=np.int64), n_walks, cap, rng,
             new_memory(len(codes), grid.n_states),
