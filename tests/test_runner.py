@@ -83,18 +83,22 @@ def test_tables_have_every_configuration_seed_and_episode(sweep, tmp_path):
     assert meta["seeds"] == 30 and meta["root_seed"] == 0 and "git_commit" in meta
 
 
-def test_tables_and_their_derived_tables_are_compressed_with_zstd(sweep, tmp_path):
+def test_tables_are_compressed_with_zstd_and_carry_statistics_but_for_text(sweep, tmp_path):
     small, _ = run_experiments(experiments(sweep), settings(tmp_path / "out"))
     derived = sorted((tmp_path / "out" / "derived").glob("small.*.parquet"))
     assert [path.name for path in derived] == ["small.curves.parquet", "small.runs.parquet"]
     for path in (small, *derived):
         layout = pq.ParquetFile(path).metadata
-        codecs = {
-            layout.row_group(group).column(column).compression
+        chunks = [
+            layout.row_group(group).column(column)
             for group in range(layout.num_row_groups)
             for column in range(layout.num_columns)
-        }
-        assert codecs == {"ZSTD"}, path
+        ]
+        assert {chunk.compression for chunk in chunks} == {"ZSTD"}, path
+        with_statistics = {chunk.path_in_schema for chunk in chunks if chunk.is_stats_set}
+        text = {chunk.path_in_schema for chunk in chunks if chunk.physical_type == "BYTE_ARRAY"}
+        assert with_statistics == {chunk.path_in_schema for chunk in chunks} - text, path
+        assert {"config_id", "learner"} <= text and {"alpha", "shortest_path"} <= with_statistics
 
 
 def test_identical_configurations_are_computed_once_and_cached(sweep, tmp_path, count_units):

@@ -112,21 +112,24 @@ def episode_arrow(grid: Grid, config: LearnerConfig, chunk: Chunk, labels: Label
     """
     import pyarrow as pa
 
-    arrow_types = {float: pa.float64(), int: pa.int64()}
+    numpy_types = {float: np.float64, int: np.int64}
     n_runs, n_episodes = chunk.steps.shape
     n_rows = n_runs * n_episodes
     episode = np.tile(np.arange(1, n_episodes + 1, dtype=np.int64), n_runs)
     seeds = np.arange(chunk.seeds.start, chunk.seeds.stop, dtype=np.int64)
+    first = pa.array(np.zeros(n_rows, dtype=np.int8))
 
     def text(*values: str, codes: np.ndarray | None = None) -> pa.Array:
-        indices = np.zeros(n_rows, dtype=np.int8) if codes is None else codes.astype(np.int8)
-        return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string()))
+        # The codes index `values` by construction (0, or a flag), so Arrow's check of every
+        # index, forty times the cost of the column itself, is skipped.
+        indices = first if codes is None else pa.array(codes.astype(np.int8))
+        return pa.DictionaryArray.from_arrays(indices, pa.array(values, pa.string()), safe=False)
 
     def constant(name: str) -> pa.Array:
         value = getattr(config, name)
         if PARAMETERS[name].kind is str:
             return text(value)
-        return pa.repeat(pa.scalar(value, arrow_types[PARAMETERS[name].kind]), n_rows)
+        return pa.array(np.full(n_rows, value, dtype=numpy_types[PARAMETERS[name].kind]))
 
     columns = {
         "experiment": text(labels.experiment),

@@ -54,8 +54,9 @@ def write_tables(tables: Iterable[pa.Table], path: Path, metadata: dict[str, Any
                 table = table.replace_schema_metadata(None)
                 if writer is None:
                     writer = pq.ParquetWriter(
-                        temporary, table.schema, store_schema=False, compression=COMPRESSION
-                    )
+                        temporary, table.schema, store_schema=False, compression=COMPRESSION,
+                        write_statistics=_with_statistics(table.schema),
+                    )  # fmt: skip
                 writer.write_table(table)
             if writer is None:
                 raise ValueError(f"{path}: no table to write")
@@ -69,6 +70,14 @@ def write_tables(tables: Iterable[pa.Table], path: Path, metadata: dict[str, Any
     line = f"{digest[0]}  {Path(path).name}\n"
     atomic_write(record_path(path), lambda temporary: temporary.write_text(line))
     return path
+
+
+def _with_statistics(schema: pa.Schema) -> list[str]:
+    """The columns whose row groups carry min/max statistics: all but text. Those of text
+    columns cost a sixth of an episode table's write; rsrl finds a configuration's row group by
+    reading the config_id column alone, which is dictionary-encoded and small."""
+    text = (pa.types.is_dictionary, pa.types.is_string, pa.types.is_large_string)
+    return [field.name for field in schema if not any(is_text(field.type) for is_text in text)]
 
 
 def record_path(table: Path) -> Path:
