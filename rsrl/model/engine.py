@@ -31,6 +31,7 @@ from rsrl.model.learner import (
     trial_rules,
     value_estimate,
 )
+from rsrl.model.pcg64 import compiled_source, give_back, uniform
 from rsrl.model.reference import rule_action, run_episode
 from rsrl.model.rules import (
     PAPER_RULES,
@@ -97,7 +98,7 @@ def new_memory(n_codes: int, n_states: int) -> np.ndarray:
 def _choose(k: int, rng: np.random.Generator) -> int:
     if k == 1:
         return 0
-    return min(int(rng.random() * k), k - 1)
+    return min(int(uniform(rng) * k), k - 1)
 
 
 @numba.njit(cache=CACHE)
@@ -385,7 +386,7 @@ def _episodes_loop(stateful: bool) -> Callable[..., int]:
                     )  # fmt: skip
                     if action < 0:
                         return state
-                elif rng.random() < epsilon:
+                elif uniform(rng) < epsilon:
                     action = _choose(4, rng)
                 elif double:
                     action = _greedy_on_sum(q, q2, state, rng)
@@ -403,7 +404,7 @@ def _episodes_loop(stateful: bool) -> Callable[..., int]:
                 terminal = following == goal
                 reward = r_goal if terminal else step_reward
                 if double:
-                    k = 0 if rng.random() < 0.5 else 1
+                    k = 0 if uniform(rng) < 0.5 else 1
                     future = 0.0
                     if not terminal:
                         future = tables[1 - k, following, _greedy(tables, k, following, rng)]
@@ -523,11 +524,12 @@ def run_fast(
         for index in range(config.ep_rule):
             result.record(index, run_episode(grid, config, q, rng, rules, *second))
         first, codes = config.ep_rule, ()
+    source = compiled_source(rng)
     arguments = (
         grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
         np.asarray(codes, dtype=np.int64), LEARNER_CODES[config.learner], first, n_episodes,
         config.ep_rule, config.alpha, config.epsilon, config.gamma, config.r_goal,
-        config.r_rule_step, config.r_learn_step, config.max_steps, rng,
+        config.r_rule_step, config.r_learn_step, config.max_steps, source,
         new_memory(len(codes), grid.n_states), result.tables, result.steps, result.returns,
         result.reached_goal, result.truncated,
     )  # fmt: skip
@@ -540,6 +542,7 @@ def run_fast(
         with signals_deferred():  # this call compiles or loads the code: see `signals_deferred`
             failed_state = run_episodes(*arguments)
         _COMPILED_FOR.add(types)
+    give_back(rng, source)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     check_finite(result)
@@ -564,12 +567,14 @@ def rule_walk_lengths(
     codes = as_chain(rules).codes()
     if codes is None:
         return _python_walks(grid, rng, n_walks, cap, rules)
+    source = compiled_source(rng)
     with signals_deferred():  # the first call compiles: see `signals_deferred`
         lengths, failed_state = _WALK_LOOPS[chain_keeps_memory(codes)](
             grid.next_state, grid.blocked_count, grid.width, grid.start_state, grid.goal_state,
-            np.asarray(codes, dtype=np.int64), n_walks, cap, rng,
+            np.asarray(codes, dtype=np.int64), n_walks, cap, source,
             new_memory(len(codes), grid.n_states),
         )  # fmt: skip
+    give_back(rng, source)
     if failed_state >= 0:
         _no_rule_applies(grid, failed_state)
     return lengths
