@@ -1,8 +1,9 @@
 """The fast engine: the loop of `rsrl.model.reference` compiled with numba, equal to it exactly.
 
-The compiled loop draws from the same `numpy.random.Generator` (numba shares its bit
-generator), in the same order, with the same arithmetic, so for one seed it returns the same
-per-episode steps, returns and flags and the same final Q-table, bit for bit; the tests prove it.
+The compiled loop draws the same numbers from the same `numpy.random.Generator` (stepping a
+copy of its PCG64 state itself, `rsrl.model.pcg64`, and giving it back), in the same order,
+with the same arithmetic, so for one seed it returns the same per-episode steps, returns and
+flags and the same final Q-table, bit for bit; the tests prove it.
 
 Built-in rules run compiled, their episode memory in a scratch array (`new_memory`, a row per
 rule of the chain) reset at each episode's start. A user's own rule runs in Python for the
