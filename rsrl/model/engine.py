@@ -96,7 +96,9 @@ def new_memory(n_codes: int, n_states: int) -> np.ndarray:
 
 
 @numba.njit(cache=CACHE)
-def _choose(k: int, rng: np.random.Generator) -> int:
+def _choose(k: int, rng: np.ndarray | np.random.Generator) -> int:
+    """One of `k` options, uniformly, drawn from `rng` (`pcg64.compiled_source`: in the compiled
+    loops, `rng` is what they draw from)."""
     if k == 1:
         return 0
     return min(int(uniform(rng) * k), k - 1)
@@ -352,10 +354,11 @@ def _episodes_loop(stateful: bool) -> Callable[..., int]:
         """Episodes `first` to `last - 1` (index < ep_rule: shallow trial); -1, or a rule-less
         state.
 
-        `learner` is a code of `LEARNER_CODES`; `tables` holds its Q-table, or Double
-        Q-learning's A and B (the coin picks the index of the table to update: no branch on
-        which). The action is chosen in one place, at the top of the step (the rules inlined
-        more than once make the loop several times slower): SARSA's update therefore waits
+        `rng` is what the draws come from (`pcg64.compiled_source`). `learner` is a code of
+        `LEARNER_CODES`; `tables` holds its Q-table, or Double Q-learning's A and B (the coin
+        picks the index of the table to update: no branch on which). The action is chosen in
+        one place, at the top of the step (the rules inlined more than once make the loop
+        several times slower): SARSA's update therefore waits
         (`pending`) until the next action has been drawn, before anything else changes Q, so its
         draws and arithmetic are the reference's; after the last step of a truncated episode the
         loop turns once more only to draw that action and update.
