@@ -251,6 +251,38 @@ def test_paired_rmst_difference_equals_a_loop_over_resampled_pairs():
     assert again == result
 
 
+def test_an_arms_resampled_means_are_kept_for_a_number_seed_and_drawn_anew_from_a_stream():
+    rng = np.random.default_rng(8)
+    arms = [rng.integers(1, 30, 40).astype(float) for _ in range(3)]
+    flags = [times > 25 for times in arms]
+    inference._kept_rmst.cache_clear()
+    first = inference.paired_rmst_difference(arms[0], flags[0], arms[1], flags[1], 25, seed=3)
+    second = inference.paired_rmst_difference(arms[0], flags[0], arms[2], flags[2], 25, seed=3)
+    assert inference._kept_rmst.cache_info().hits == 1  # arm 0's means, resampled alike
+    for result, other in ((first, 1), (second, 2)):
+        stream = np.random.default_rng(np.random.SeedSequence(3))  # the same draws, not kept
+        assert result == inference.paired_rmst_difference(
+            arms[0], flags[0], arms[other], flags[other], 25, seed=stream
+        )
+    kept = inference._kept_rmst(arms[0].tobytes(), flags[0].tobytes(), 25.0, (3, 40, 2000))
+    with pytest.raises(ValueError, match="read-only"):
+        kept[0] = 0.0
+    stream = np.random.default_rng(5)
+    once, twice = (
+        inference.paired_rmst_difference(arms[0], flags[0], arms[1], flags[1], 25, seed=stream)
+        for _ in range(2)
+    )
+    assert (once.ci_low, once.ci_high) != (twice.ci_low, twice.ci_high)  # the stream advanced
+    best = inference.cheapest_column(np.column_stack(arms), np.column_stack(flags), 25, seed=3)
+    assert inference._kept_rmst.cache_info().hits >= 2  # arms 0 and 1 again
+    drawn = inference.cheapest_column(
+        np.column_stack(arms), np.column_stack(flags), 25,
+        seed=np.random.default_rng(np.random.SeedSequence(3)),
+    )  # fmt: skip
+    assert (best.best, best.undetermined) == (drawn.best, drawn.undetermined)
+    np.testing.assert_array_equal(best.shares, drawn.shares)
+
+
 def test_paired_rmst_difference_refuses_bad_input():
     with pytest.raises(ValueError, match="same, nonzero number of pairs"):
         inference.paired_rmst_difference(TIMES, CENSORED, TIMES[:3], CENSORED[:3], 5, seed=0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -302,10 +303,8 @@ def paired_rmst_difference(
         restricted_mean(t, c, horizon) for t, c in ((t_a, censored_a), (t_b, censored_b))
     )
     n = len(t_a)
-    indices = generator(seed).integers(0, n, size=(n_boot, n))
-    replicates = _resampled_rmst(t_a, censored_a, indices, horizon) - _resampled_rmst(
-        t_b, censored_b, indices, horizon
-    )
+    draws = _resampling(seed, n, n_boot)
+    replicates = draws.rmst(t_a, censored_a, horizon) - draws.rmst(t_b, censored_b, horizon)
     low, high = percentile_interval(replicates, confidence)
     return RMSTDifference(
         horizon=float(horizon),
@@ -373,8 +372,8 @@ def cheapest_column(
         raise ValueError(f"n_boot = {n_boot} must be at least 1")
     columns = [_survival(times[:, j], censored[:, j], f"column {j}") for j in range(times.shape[1])]
     rmst = np.array([restricted_mean(t, c, horizon) for t, c in columns])
-    indices = generator(seed).integers(0, len(times), size=(n_boot, len(times)))
-    replicates = np.column_stack([_resampled_rmst(t, c, indices, horizon) for t, c in columns])
+    draws = _resampling(seed, len(times), n_boot)
+    replicates = np.column_stack([draws.rmst(t, c, horizon) for t, c in columns])
     choice = _unique_smallest(replicates)
     chosen = choice[choice >= 0]
     shares = np.bincount(chosen, minlength=times.shape[1]) / n_boot
@@ -474,6 +473,51 @@ def _resampled_rmst(
     """The restricted mean of each sample of run indices (row of `samples`)."""
     unique, at_risk, events = _risk_table(times, censored, samples)
     return _area(unique, _survival_curve(at_risk, events), horizon)
+
+
+@dataclass(frozen=True)
+class _Resampling:
+    """Bootstrap resamples of runs (rows of run indices), applied to arms of runs."""
+
+    indices: np.ndarray
+    kept_as: tuple[int, int, int] | None
+    """(seed, runs, replicates) when the resamples come from a number seed: then an arm's
+    restricted means are a function of the arm and the horizon, and are kept (`_kept_rmst`)."""
+
+    def rmst(self, times: np.ndarray, censored: np.ndarray, horizon: float) -> np.ndarray:
+        """The restricted mean up to `horizon` of each resample of the arm (times, censored)."""
+        if self.kept_as is None:
+            return _resampled_rmst(times, censored, self.indices, horizon)
+        return _kept_rmst(times.tobytes(), censored.tobytes(), float(horizon), self.kept_as)
+
+
+def _resampling(seed: Seed, n: int, n_boot: int) -> _Resampling:
+    """`n_boot` resamples of `n` runs from `seed`. From a number seed they are the same in every
+    call, so they and the restricted means of arms resampled by them are kept for the calls
+    after (a family's claims compare one arm with several, under several endpoints); from a
+    Generator (a stream, which each call advances) they are drawn anew and kept by no one."""
+    if isinstance(seed, np.random.Generator):
+        return _Resampling(seed.integers(0, n, size=(n_boot, n)), None)
+    return _Resampling(_kept_indices(int(seed), n, n_boot), (int(seed), n, n_boot))
+
+
+@lru_cache(maxsize=4)
+def _kept_indices(seed: int, n: int, n_boot: int) -> np.ndarray:
+    indices = generator(seed).integers(0, n, size=(n_boot, n))
+    indices.flags.writeable = False
+    return indices
+
+
+@lru_cache(maxsize=1024)
+def _kept_rmst(
+    times: bytes, censored: bytes, horizon: float, kept_as: tuple[int, int, int]
+) -> np.ndarray:
+    """`_resampled_rmst` of the arm whose times and censoring flags are these bytes (float64,
+    bool), resampled by `_kept_indices(*kept_as)`; read-only, as it is shared."""
+    arm = np.frombuffer(times, dtype=np.float64), np.frombuffer(censored, dtype=bool)
+    means = _resampled_rmst(*arm, _kept_indices(*kept_as), horizon)
+    means.flags.writeable = False
+    return means
 
 
 def _survival(times: ArrayLike, censored: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray]:
