@@ -341,7 +341,7 @@ def _episodes_loop(stateful: bool) -> Callable[..., int]:
 
     Compiled apart because the code of those two rules, even where it never runs, slows every
     rule step of the others: the paper's chain stepped at about 18 M steps/s in a loop that
-    holds them and about twice that in one without (numba prunes the branch on the constant).
+    holds them and about twice that in one without (the branch on the constant compiles away).
     Learning steps are the same in both.
     """
 
