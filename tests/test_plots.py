@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from matplotlib.collections import PolyCollection
 
-from rsrl.publish import plots
+from rsrl.publish import plots, style
 from rsrl.statistics import summaries
 
 
@@ -45,6 +45,14 @@ def curves_frame() -> pd.DataFrame:
                 }
             )
     return pd.DataFrame(rows)
+
+
+def test_the_palette_is_seaborns_colour_blind_palette():
+    sns = pytest.importorskip("seaborn")
+    for n in (1, 4, 10, 13, 25):
+        assert style.colours(n) == list(sns.color_palette(style.PALETTE, n))
+    cycle = style.journal_rc()["axes.prop_cycle"].by_key()["color"]
+    assert cycle == list(sns.color_palette(style.PALETTE).as_hex())
 
 
 def test_curves_are_the_group_means_with_their_bands():

@@ -159,6 +159,15 @@ def test_the_pipeline_imports_scipy_and_numba_only_where_it_uses_them():
     assert sorted(loaded & set(HEAVY)) == []
 
 
+def test_a_pages_figures_load_matplotlib_but_not_scipy():
+    code = "import json, sys\nimport rsrl.publish.figures, rsrl.publish.reading\n"
+    code += "print(json.dumps(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = {m.split(".")[0] for m in json.loads(done.stdout)}
+    assert "matplotlib" in loaded
+    assert sorted(loaded & {"scipy", "seaborn"}) == []
+
+
 def test_a_worker_loads_the_engine_and_no_table_or_statistics_library():
     code = "import json, sys\nimport rsrl.execution.units, rsrl.model.engine\n"
     code += "print(json.dumps(sorted(sys.modules)))"

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import pandas as pd
-import seaborn as sns
 from matplotlib.figure import Figure
 
 from rsrl.files import atomic_write
@@ -198,7 +197,7 @@ def effect_figure(effects: pd.DataFrame, by: str, what: str) -> Figure:
         len(endpoints), len(counts), figsize=(5.2 * len(counts), 3.6 * len(endpoints)),
         layout="constrained", squeeze=False,
     )  # fmt: skip
-    colours = sns.color_palette(plots.PALETTE, len(values))
+    colours = style.colours(len(values))
     width = 0.8 / len(values)
     letters = plots.panel_letters()
     for row, endpoint in enumerate(endpoints):

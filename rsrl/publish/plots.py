@@ -2,8 +2,8 @@
 
 Plot functions draw on the axis they are given (``ax=None`` makes one), return it, and never read
 files or run experiments; they take the frames of `rsrl.statistics.summaries`. Colours come from
-seaborn's colour-blind palette. `save_figure` writes PNG, SVG and PDF that are byte-identical run to
-run.
+seaborn's colour-blind palette (`style.PALETTE_COLOURS`). `save_figure` writes PNG, SVG and PDF
+that are byte-identical run to run.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-import seaborn as sns
 from matplotlib.axes import Axes
 from matplotlib.axis import Axis
 from matplotlib.colors import ListedColormap
@@ -35,8 +34,6 @@ from rsrl.publish import style
 from rsrl.publish.figure_files import FIGURE_FORMATS, PNG_DPI, write_files
 from rsrl.statistics.summaries import optimal_return
 
-PALETTE = style.PALETTE
-"""Seaborn palette of every plot: distinguishable with the common colour-vision deficiencies."""
 BAND_ALPHA = 0.25
 """Opacity of confidence bands."""
 _SOURCE_KEY = {"png": "Source", "svg": "Source", "pdf": "Subject"}
@@ -88,7 +85,7 @@ def plot_learning_curves(
     """
     ax = _axes(ax)
     labels = _labels(curves, label)
-    colours = sns.color_palette(PALETTE, len(labels))
+    colours = style.colours(len(labels))
     for (config_id, text), colour in zip(labels.items(), colours, strict=True):
         curve = curves[curves["config_id"] == config_id]
         ax.plot(curve[x], curve["mean_return"], color=colour, label=text)
@@ -124,7 +121,7 @@ def plot_convergence(
     """
     ax = _axes(ax)
     labels = _labels(summary, label)
-    colours = sns.color_palette(PALETTE, len(labels))
+    colours = style.colours(len(labels))
     limit = float(summary["learn_episodes"].max())
     columns = ["median_convergence_episode", "ci_low", "ci_high"]
     for k, (row, colour) in enumerate(zip(summary.itertuples(), colours, strict=True)):
@@ -212,7 +209,7 @@ def plot_convergence_grid(
     """
     ax = _axes(ax)
     groups = list(dict.fromkeys(summary[hue]))
-    colours = sns.color_palette(PALETTE, len(groups))
+    colours = style.colours(len(groups))
     limit = float(summary["learn_episodes"].max())
     values = np.sort(summary[x].unique())
     position = {value: k for k, value in enumerate(values)}
@@ -245,7 +242,7 @@ def plot_survival(
     """
     ax = _axes(ax)
     labels = _labels(survival, label)
-    colours = sns.color_palette(PALETTE, len(labels))
+    colours = style.colours(len(labels))
     for (config_id, text), colour in zip(labels.items(), colours, strict=True):
         curve = survival[survival["config_id"] == config_id]
         ax.step(curve["time"], curve["survival"], where="post", color=colour, label=text)
@@ -298,9 +295,7 @@ def plot_map(
     ax = _axes(ax)
     paths = dict(paths or {})
     _obstacles(ax, blocked)
-    for (name, path), colour in zip(
-        paths.items(), sns.color_palette(PALETTE, len(paths)), strict=True
-    ):
+    for (name, path), colour in zip(paths.items(), style.colours(len(paths)), strict=True):
         cells = np.asarray(path, dtype=float).reshape(-1, 2)
         ax.plot(cells[:, 0], cells[:, 1], color=colour, linewidth=2, label=name)
     _map_frame(ax, blocked.shape, start, goal, legend={"ncol": 2 + len(paths)})

@@ -13,11 +13,18 @@ import contextlib
 from collections.abc import Iterator, Mapping
 
 import matplotlib as mpl
-import seaborn as sns
 from cycler import cycler
+from matplotlib.colors import to_rgb
 
 PALETTE = "colorblind"
-"""Seaborn palette: distinguishable with the common colour-vision deficiencies."""
+"""Seaborn's palette of that name: distinguishable with the common colour-vision deficiencies."""
+PALETTE_COLOURS = (
+    "#0173b2", "#de8f05", "#029e73", "#d55e00", "#cc78bc",
+    "#ca9161", "#fbafe4", "#949494", "#ece133", "#56b4e9",
+)  # fmt: skip
+"""`PALETTE`'s ten colours, as seaborn defines them (``seaborn.color_palette("colorblind")``,
+which the tests hold them to). Written out here because importing seaborn imports scipy.stats:
+about 0.9 s of every page's kernel, for a list of colours."""
 WIDTHS: Mapping[str, float] = {"column": 3.5, "page": 7.2}
 """Figure widths in inches: one journal column, the full text width."""
 MAX_PANELS: Mapping[str, int] = {"screen": 8, "column": 4, "page": 4}
@@ -44,9 +51,14 @@ SAVE_RC: Mapping[str, object] = {
 """What matters when a figure is written: embedded TrueType, text as text, fixed SVG ids."""
 
 
+def colours(n: int) -> list[tuple[float, float, float]]:
+    """`n` colours of `PALETTE` as RGB, repeating it past its ten (as seaborn's
+    ``color_palette(PALETTE, n)`` gives them)."""
+    return [to_rgb(PALETTE_COLOURS[k % len(PALETTE_COLOURS)]) for k in range(n)]
+
+
 def journal_rc() -> dict[str, object]:
     """The whole style as matplotlib rc parameters (`SAVE_RC` plus fonts, lines, colours)."""
-    colours = sns.color_palette(PALETTE).as_hex()
     return {
         **SAVE_RC,
         "font.family": "sans-serif",
@@ -63,7 +75,7 @@ def journal_rc() -> dict[str, object]:
         "lines.markersize": 4,
         "xtick.major.width": 0.6,
         "ytick.major.width": 0.6,
-        "axes.prop_cycle": cycler(color=colours),
+        "axes.prop_cycle": cycler(color=list(PALETTE_COLOURS)),
         "figure.figsize": figure_size("column"),
         "figure.dpi": 100,
         "savefig.dpi": 300,
