@@ -1,17 +1,21 @@
 """Figures handed over by a page's kernel are written by the rendering process, byte for byte
-as the kernel would have written them, in the order they were handed over; a failure to write
-one is raised when the page is done, and an interrupted page leaves no job behind."""
+as the kernel would have written them, in the order they were handed over, by one writer or
+several; a failure to write one is raised when the page is done, an interrupted page leaves no
+job behind and a killed one no helper."""
 
 from __future__ import annotations
 
 import inspect
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pytest
+from faults import running
 
 from rsrl.publish import figure_files, figures, plots, style
 
@@ -62,8 +66,9 @@ def test_a_kernels_figures_are_written_beside_it_as_it_would_write_them(tmp_path
     assert written == files(tmp_path / "in place")
 
 
-def test_jobs_are_written_in_the_order_they_were_handed_over(tmp_path):
-    with figure_files.Saver() as saver:
+@pytest.mark.parametrize("writers", [1, 2, 3])
+def test_jobs_are_written_in_the_order_they_were_handed_over(tmp_path, writers):
+    with figure_files.Saver(writers) as saver:
         for level in (1.0, 2.0, 3.0):
             fig = draw(level)
             area = plots.settle(fig, dpi=figure_files.PNG_DPI)
@@ -102,3 +107,30 @@ def test_an_interrupted_page_leaves_no_job_and_raises_its_own_exception(tmp_path
         raise KeyboardInterrupt
     assert not saver.folder.exists()
     assert os.environ.get(figure_files.JOBS_VARIABLE) is None
+
+
+def test_a_helpers_failure_is_raised_when_the_page_is_done(tmp_path):
+    (tmp_path / "out" / "fig.pdf").mkdir(parents=True)  # only the PDF, the helper's, fails
+    with pytest.raises(IsADirectoryError) as raised, figure_files.Saver(2) as saver:
+        hand_over_to(tmp_path / "out", saver)
+    assert "fig.pdf" in str(raised.value)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["fig.pdf", "fig.png", "fig.svg"]
+    assert not saver.folder.exists()
+
+
+def test_a_killed_rendering_process_leaves_no_helper(tmp_path):
+    script = "\n".join([
+        "import os, signal",
+        "from rsrl.publish import figure_files",
+        "with figure_files.Saver(3) as saver:",
+        "    print(*saver.helpers, flush=True)",
+        "    os.kill(os.getpid(), signal.SIGKILL)",
+    ])  # fmt: skip
+    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    helpers = [int(pid) for pid in process.stdout.readline().split()]
+    assert process.wait(timeout=60) == -signal.SIGKILL
+    assert len(helpers) == 2
+    deadline = time.monotonic() + 60  # a helper may still be importing matplotlib
+    while running(helpers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert running(helpers) == []

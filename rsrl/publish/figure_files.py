@@ -9,6 +9,12 @@ process writes each job's files as it comes, in the order they were handed over,
 is written only once every file is. The files are byte-identical to a save in the kernel. A
 notebook run anywhere else (in Jupyter) has no such folder, and writes its figures itself.
 
+Where a core is free besides the kernel's (one page rendered on two jobs), a `Saver` of two
+writers hands the PDFs to a process of its own (``python -m rsrl.publish.figure_files``); on
+fig2's page the PNG and SVG files take about as long to write as the PDF (1.5 + 0.6 s
+against 1.6 s for its six figures). Each file is still written by one writer, in the order
+the jobs were handed over.
+
 This module loads matplotlib alone (no pyplot, no seaborn), and only once it writes or hands
 over a figure; the saver loads it as the kernel starts, to be ready for the first figure.
 """
@@ -19,9 +25,12 @@ import itertools
 import os
 import pickle
 import shutil
+import subprocess
+import sys
 import tempfile
 import threading
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from types import TracebackType
@@ -35,6 +44,13 @@ if TYPE_CHECKING:
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
 """Formats a figure is saved in, in the order of the paths `write_files` returns."""
+WRITER_SHARES: Sequence[Sequence[tuple[str, ...]]] = (
+    (FIGURE_FORMATS,),
+    (("png", "svg"), ("pdf",)),
+    (("png",), ("svg",), ("pdf",)),
+)
+"""The formats each writer writes, by the number of writers (1 to 3); the first share is the
+rendering process's own."""
 PNG_DPI = 200
 """Resolution of saved PNG files."""
 JOBS_VARIABLE = "RSRL_FIGURE_JOBS"
@@ -42,6 +58,10 @@ JOBS_VARIABLE = "RSRL_FIGURE_JOBS"
 JOB_SUFFIX = ".figure"
 POLL_SECONDS = 0.05
 """How often the saver looks for a job handed over."""
+CLOSING = "closing"
+"""The file a `Saver` leaves in its folder once the kernel is done: its helpers' last look."""
+FAILURE_SUFFIX = ".failure"
+"""A helper's first failure to write, pickled, in a file named after its formats."""
 _numbers = itertools.count()
 """Orders the jobs one kernel hands over."""
 
@@ -52,15 +72,22 @@ Metadata = Mapping[str, Mapping[str, Any]]
 
 
 def write_files(
-    fig: Figure, directory: Path, stem: str, area: Bbox | None, rc: Settings, metadata: Metadata
+    fig: Figure,
+    directory: Path,
+    stem: str,
+    area: Bbox | None,
+    rc: Settings,
+    metadata: Metadata,
+    formats: Sequence[str] = FIGURE_FORMATS,
 ) -> tuple[Path, ...]:
-    """Write `fig` as `directory/stem`.png, .svg and .pdf (in that order, each atomically) with
-    the `rc` settings in force, showing `area` (inches; None: the whole figure)."""
+    """Write `fig` as `directory/stem`.png, .svg and .pdf (those of `formats`, in that order,
+    each atomically) with the `rc` settings in force, showing `area` (inches; None: the whole
+    figure)."""
     import matplotlib as mpl
 
     paths = []
     with mpl.rc_context(dict(rc)):
-        for fmt in FIGURE_FORMATS:
+        for fmt in formats:
             write = partial(
                 fig.savefig, format=fmt, dpi=PNG_DPI, metadata=dict(metadata[fmt]), bbox_inches=area
             )
@@ -107,10 +134,15 @@ class Saver:
 
     Used as a context: on leaving it normally every job handed over is written, and the first
     failure to write one is raised; leaving it on an exception abandons the jobs not started.
+    With `writers` 2 or 3, helper processes write a share of the formats (`WRITER_SHARES`).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, writers: int = 1) -> None:
+        if not 1 <= writers <= len(WRITER_SHARES):
+            raise ValueError(f"writers must be 1 to {len(WRITER_SHARES)}, not {writers}")
         self.folder = Path(tempfile.mkdtemp(prefix="rsrl-figures-"))
+        self._formats, *self._helper_formats = WRITER_SHARES[writers - 1]
+        self._helpers: list[subprocess.Popen[bytes]] = []
         self._closing = threading.Event()
         self._abandon = threading.Event()
         self._failure: BaseException | None = None
@@ -121,7 +153,19 @@ class Saver:
         """This process's environment, naming the folder: for the kernel that hands over."""
         return {**os.environ, JOBS_VARIABLE: str(self.folder)}
 
+    @property
+    def helpers(self) -> list[int]:
+        """The process ids of the helpers writing a share of the formats."""
+        return [helper.pid for helper in self._helpers]
+
     def __enter__(self) -> Saver:
+        self._helpers = [
+            subprocess.Popen(
+                [sys.executable, "-m", __name__, str(os.getpid()), str(self.folder), *formats],
+                stdin=subprocess.DEVNULL,
+            )
+            for formats in self._helper_formats
+        ]
         self._thread.start()
         return self
 
@@ -133,28 +177,91 @@ class Saver:
     ) -> None:
         if kind is not None:
             self._abandon.set()
+            for helper in self._helpers:
+                helper.kill()
+        else:
+            atomic_write(self.folder / CLOSING, lambda temporary: temporary.write_bytes(b""))
         self._closing.set()
         self._thread.join()
+        failures = [self._failure]
+        for helper, formats in zip(self._helpers, self._helper_formats, strict=True):
+            failures.append(_helper_failure(self.folder, formats, helper.wait()))
         shutil.rmtree(self.folder, ignore_errors=True)
-        if kind is None and self._failure is not None:
-            raise self._failure
+        failure = next((f for f in failures if f is not None), None)
+        if kind is None and failure is not None:
+            raise failure
 
     def _work(self) -> None:
         import matplotlib  # noqa: F401  (while the kernel starts)
 
-        while True:
-            closing = self._closing.wait(POLL_SECONDS)  # then a last look finds every job
-            for job in sorted(self.folder.glob(f"*{JOB_SUFFIX}"), key=_order):
-                if self._abandon.is_set():
-                    return
-                if self._failure is None:
-                    try:
-                        write_files(*_read(job))
-                    except BaseException as failure:  # raised in the rendering thread
-                        self._failure = failure
-                job.unlink(missing_ok=True)
-            if closing:
+        try:
+            write_jobs(self.folder, self._formats, self._closing.wait, self._abandon.is_set)
+        except BaseException as failure:  # raised in the rendering thread
+            self._failure = failure
+
+
+def write_jobs(
+    folder: Path,
+    formats: Sequence[str],
+    closing: Callable[[float], bool],
+    abandoned: Callable[[], bool],
+) -> None:
+    """Write `formats` of each job in `folder`, in the order they were handed over, until
+    `closing(seconds)` (which waits up to that long) says the last job is in; then one last
+    look. Stops at the first failure (raised) or once `abandoned()`."""
+    written: set[str] = set()
+    while True:
+        last = closing(POLL_SECONDS)
+        for job in sorted(folder.glob(f"*{JOB_SUFFIX}"), key=_order):
+            if abandoned():
                 return
+            if job.name not in written:
+                write_files(*_read(job), formats=formats)
+                written.add(job.name)
+        if last:
+            return
+
+
+def help_write(parent: int, folder: Path, formats: Sequence[str]) -> int:
+    """A helper's work: `formats` of every job in `folder` until its saver closes, or the
+    saver's process `parent` is gone (killed: nobody waits for the files then). The first
+    failure is left pickled in the folder for the saver to raise. Returns the exit status."""
+    import matplotlib  # noqa: F401  (while the kernel starts)
+
+    def gone() -> bool:
+        return os.getppid() != parent or not folder.is_dir()
+
+    def closing(seconds: float) -> bool:
+        if not (folder / CLOSING).exists() and not gone():
+            time.sleep(seconds)
+        return (folder / CLOSING).exists() or gone()
+
+    try:
+        write_jobs(folder, formats, closing, gone)
+    except BaseException as failure:
+        try:
+            recorded = pickle.dumps(failure)
+        except Exception:  # an exception that does not pickle: its words survive
+            recorded = pickle.dumps(RuntimeError(f"{type(failure).__name__}: {failure}"))
+        atomic_write(_failure_file(folder, formats), lambda t: t.write_bytes(recorded))
+        return 1
+    return 0
+
+
+def _failure_file(folder: Path, formats: Sequence[str]) -> Path:
+    return folder / f"{'-'.join(formats)}{FAILURE_SUFFIX}"
+
+
+def _helper_failure(folder: Path, formats: Sequence[str], status: int) -> BaseException | None:
+    """What stopped the helper writing `formats`, as an exception; None when it did them all."""
+    if status == 0:
+        return None
+    recorded = _failure_file(folder, formats)
+    if recorded.exists():
+        return pickle.loads(recorded.read_bytes())
+    return RuntimeError(
+        f"the process writing the figures' {', '.join(formats)} files stopped (status {status})"
+    )
 
 
 def _order(job: Path) -> tuple[str, int]:
@@ -166,3 +273,7 @@ def _order(job: Path) -> tuple[str, int]:
 def _read(job: Path) -> tuple[Figure, Path, str, Bbox | None, Settings, Metadata]:
     fig, directory, stem, area, settings, metadata = pickle.loads(job.read_bytes())
     return fig, Path(directory), stem, area, settings, metadata
+
+
+if __name__ == "__main__":
+    sys.exit(help_write(int(sys.argv[1]), Path(sys.argv[2]), sys.argv[3:]))

@@ -212,12 +212,14 @@ def execute(
     parameters: Mapping[str, Any] | None = None,
     kernel: str = KERNEL,
     timeout: int = CELL_TIMEOUT,
+    writers: int = 1,
 ) -> nbformat.NotebookNode:
     """The notebook at `path`, executed in its own folder with `parameters` injected.
 
     A failing cell raises `NotebookError` after the partially executed notebook is saved to
     `FAILED_DIR` for inspection. The figures the notebook saves are written by a thread of
-    this process while the kernel goes on (`figure_files.Saver`), and all of them are written
+    this process while the kernel goes on, with `writers` - 1 helper processes
+    (`figure_files.Saver`), and all of them are written
     when this returns.
     """
     from nbclient import NotebookClient  # the notebook machinery loads when a page runs
@@ -227,7 +229,7 @@ def execute(
     inject_parameters(notebook, parameters or {})
     with (
         tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets,
-        figure_files.Saver() as saver,
+        figure_files.Saver(writers) as saver,
     ):
         client = NotebookClient(
             notebook, kernel_name=kernel_for(kernel), timeout=timeout,
@@ -373,13 +375,14 @@ def render(
     study: str = "",
     kernel: str = KERNEL,
     force: bool = False,
+    writers: int = 1,
 ) -> Rendered:
     """Execute `report`'s notebook into `reports/<name>.html`, unless its inputs are unchanged.
 
     The notebook gets `report.parameters`, `parameters`, the data and figure folders, the
     registry files and the study's import path (`study`), those of them it declares; the page
     records their fingerprint and ends with their provenance. `force` renders even when the
-    fingerprint is unchanged.
+    fingerprint is unchanged. Its figure files are written by `writers` (`execute`).
     """
     started = time.perf_counter()
     files, values, stamp = _inputs(report, reports, data, parameters, registries, study)
@@ -387,7 +390,7 @@ def render(
     if not force and _recorded(page, FINGERPRINT) == stamp:
         return Rendered(page, True, time.perf_counter() - started)
     notebook = report.notebook
-    executed = execute(notebook, values, kernel)
+    executed = execute(notebook, values, kernel, writers=writers)
     meta = (
         f'<meta name="rsrl-inputs" content="{stamp}">'
         f'<meta name="rsrl-title" content="{html.escape(report.title)}">'
@@ -446,8 +449,10 @@ def render_all(
 ) -> list[Rendered]:
     """`render` every report, `jobs` at a time in separate processes; `on_done` as each ends.
 
-    With `progress` (default: when stderr is a terminal) a bar on stderr shows the pages done
-    of all, the time taken and the time left; `on_done`'s lines are written around it."""
+    Jobs left over when fewer pages than jobs are stale write figure files (one page on two
+    jobs: its PDFs in a process of their own, `figure_files.Saver`). With `progress` (default:
+    when stderr is a terminal) a bar on stderr shows the pages done of all, the time taken and
+    the time left; `on_done`'s lines are written around it."""
     show = sys.stderr.isatty() if progress is None else progress
     with tqdm(total=len(chosen), unit="page", disable=not show, desc="rsrl report") as bar:
 
@@ -459,15 +464,20 @@ def render_all(
         # Fresh pages are known here, without starting a process for them.
         checked = {report.name: _fresh(report, **arguments) for report in chosen}
         stale = [report for report in chosen if checked[report.name] is None]
+        spare = jobs // max(len(stale), 1)
+        writers = min(max(spare, 1), len(figure_files.WRITER_SHARES))
         if jobs <= 1 or len(stale) <= 1:
             results = []
             for report in chosen:
-                results.append(checked[report.name] or render(report, **arguments))
+                results.append(checked[report.name] or render(report, writers=writers, **arguments))
                 finished(report, results[-1])
             return results
         workers = min(jobs, len(stale))
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {report.name: pool.submit(render, report, **arguments) for report in stale}
+            futures = {
+                report.name: pool.submit(render, report, writers=writers, **arguments)
+                for report in stale
+            }
             done = {}
             for report in chosen:  # in order, so that messages read as a list
                 done[report.name] = checked[report.name] or futures[report.name].result()
