@@ -27,11 +27,13 @@ import os
 import re
 import sys
 import tempfile
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import cache
 from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -51,6 +53,7 @@ from rsrl.publish.study import Report, Study, sweep_report
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
 if TYPE_CHECKING:
+    from nbconvert import HTMLExporter
     from traitlets.config import Config
 
 KERNEL = "rsrl"
@@ -227,6 +230,8 @@ def execute(
 
     notebook = nbformat.read(path, as_version=4)
     inject_parameters(notebook, parameters or {})
+    # nbconvert's imports and template, for the page, while the kernel starts (about 0.5 s).
+    threading.Thread(target=_html_exporter, name="rsrl-html-exporter", daemon=True).start()
     with (
         tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets,
         figure_files.Saver(writers) as saver,
@@ -259,6 +264,24 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
     are the template's scripts from the web (require.js, MathJax), which no page uses: a page
     is whole offline, and a browser shows no failed load.
     """
+    notebook.metadata["title"] = title
+    body, _ = _html_exporter().from_notebook_node(notebook)
+    body = EXTERNAL_SCRIPT.sub("", body)
+    return body.replace("</body>", f"{footer}\n</body>", 1)
+
+
+_exporter_lock = threading.Lock()
+
+
+def _html_exporter() -> HTMLExporter:
+    """`to_html`'s exporter, its template compiled: made once a process (`execute` starts it
+    in a thread while the kernel starts)."""
+    with _exporter_lock:
+        return _made_html_exporter()
+
+
+@cache
+def _made_html_exporter() -> HTMLExporter:
     from nbconvert import HTMLExporter
     from nbconvert.preprocessors import TagRemovePreprocessor
 
@@ -268,10 +291,8 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
     exporter.register_preprocessor(
         TagRemovePreprocessor(remove_cell_tags={REMOVE_TAG}, enabled=True), enabled=True
     )
-    notebook.metadata["title"] = title
-    body, _ = exporter.from_notebook_node(notebook)
-    body = EXTERNAL_SCRIPT.sub("", body)
-    return body.replace("</body>", f"{footer}\n</body>", 1)
+    exporter.template  # noqa: B018  (loads and compiles it)
+    return exporter
 
 
 def page_code(notebook: Path, study: str = "") -> str:
