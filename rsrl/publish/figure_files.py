@@ -58,6 +58,10 @@ JOBS_VARIABLE = "RSRL_FIGURE_JOBS"
 JOB_SUFFIX = ".figure"
 POLL_SECONDS = 0.05
 """How often the saver looks for a job handed over."""
+HELPER_NICENESS = 10
+"""How much lower a helper's priority is than the kernel's: it writes with what the kernel
+leaves over, and on a page whose kernel is the longest part (the beyond page) it does not
+slow the kernel down."""
 CLOSING = "closing"
 """The file a `Saver` leaves in its folder once the kernel is done: its helpers' last look."""
 FAILURE_SUFFIX = ".failure"
@@ -227,6 +231,9 @@ def help_write(parent: int, folder: Path, formats: Sequence[str]) -> int:
     saver's process `parent` is gone (killed: nobody waits for the files then). The first
     failure is left pickled in the folder for the saver to raise. Returns the exit status."""
     import matplotlib  # noqa: F401  (while the kernel starts)
+
+    if hasattr(os, "nice"):
+        os.nice(HELPER_NICENESS)
 
     def gone() -> bool:
         return os.getppid() != parent or not folder.is_dir()
