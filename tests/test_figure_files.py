@@ -134,3 +134,21 @@ def test_a_killed_rendering_process_leaves_no_helper(tmp_path):
     while running(helpers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert running(helpers) == []
+
+
+def test_a_helper_that_cannot_start_leaves_no_process_and_no_folder(monkeypatch):
+    started = []
+    real = subprocess.Popen
+
+    def popen(*args, **kwargs):
+        if started:
+            raise OSError(11, "Resource temporarily unavailable")  # as fork refuses at a limit
+        started.append(real(*args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(figure_files.subprocess, "Popen", popen)
+    saver = figure_files.Saver(3)
+    with pytest.raises(OSError, match="temporarily unavailable"), saver:
+        pytest.fail("the saver was entered")
+    assert started[0].returncode is not None  # killed and waited for
+    assert not saver.folder.exists()

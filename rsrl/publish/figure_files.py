@@ -163,13 +163,18 @@ class Saver:
         return [helper.pid for helper in self._helpers]
 
     def __enter__(self) -> Saver:
-        self._helpers = [
-            subprocess.Popen(
-                [sys.executable, "-m", __name__, str(os.getpid()), str(self.folder), *formats],
-                stdin=subprocess.DEVNULL,
-            )
-            for formats in self._helper_formats
-        ]
+        try:
+            for formats in self._helper_formats:
+                command = [sys.executable, "-m", __name__, str(os.getpid()), str(self.folder)]
+                self._helpers.append(
+                    subprocess.Popen([*command, *formats], stdin=subprocess.DEVNULL)
+                )
+        except BaseException:  # no process to start (a limit reached): leave nothing behind
+            for helper in self._helpers:
+                helper.kill()
+                helper.wait()
+            shutil.rmtree(self.folder, ignore_errors=True)
+            raise
         self._thread.start()
         return self
 
