@@ -334,6 +334,22 @@ def test_derived_files_say_what_they_are_of(paper_data: Path):
     assert metadata["n_boot"] == 2000 and metadata["seed"] == derived.CURVES_SEED
 
 
+def test_pages_start_longest_first_unrendered_by_their_data_then_by_their_last_time(tmp_path):
+    data, reports = tmp_path / "data", tmp_path / "reports"
+    data.mkdir()
+    reports.mkdir()
+    sizes = {"small": 10, "large": 1000, "quick": 500, "slow": 500, "middle": 500}
+    for name, size in sizes.items():
+        (data / f"{name}.parquet").write_bytes(b"x" * size)
+    for name, seconds in (("quick", 1.5), ("slow", 12.0), ("middle", 7.25)):
+        (reports / f"{name}.html").write_text(
+            f'<html><head>\n<meta name="rsrl-seconds" content="{seconds}"></head></html>'
+        )
+    chosen = [pages.sweep_report(name, name) for name in sizes]
+    order = pages.longest_first(chosen, reports, data)
+    assert [r.name for r in order] == ["large", "small", "slow", "middle", "quick"]
+
+
 def test_report_progress_is_shown_when_asked_and_quiet_without_a_terminal(monkeypatch, capsys):
     chosen = [pages.sweep_report(name, name) for name in ("one", "two")]
     monkeypatch.setattr(

@@ -84,6 +84,7 @@ def test_each_report_renders_with_figures_and_without_code(rendered: Path, name:
     assert "from rsrl import" not in page  # code cells are hidden
     assert (rendered / f"{name}.html").stat().st_size < 2_000_000
     assert "Rendered by rsrl" in page
+    assert float(pages.SECONDS.search(page).group(1)) > 0  # the next report starts it by it
     assert re.search(r"fig\d\.parquet</code> sha256 [0-9a-f]{16}…, 4 seeds", page)
 
 

@@ -71,6 +71,9 @@ REMOVE_TAG = "remove"
 INDEX = "index"
 """The index page's name (`reports/index.html`), which no other page may take."""
 TITLE = re.compile(r'<meta name="rsrl-title" content="([^"]*)">')
+SECONDS = re.compile(r'<meta name="rsrl-seconds" content="([0-9.]+)">')
+"""How long a page's last rendering took: when pages are rendered in parallel, the longest
+start first (`render_all`)."""
 EXTERNAL_SCRIPT = re.compile(r'<script src="https?://[^"]*">\s*</script>\n?')
 """A script the HTML template loads from the web."""
 
@@ -417,9 +420,11 @@ def render(
         f'<meta name="rsrl-title" content="{html.escape(report.title)}">'
     )
     text = to_html(executed, report.title, provenance_footer(files))
+    seconds = time.perf_counter() - started
+    meta += f'<meta name="rsrl-seconds" content="{seconds:.1f}">'
     text = text.replace("<head>", f"<head>\n{meta}", 1)
     atomic_write(page, lambda t: t.write_text(text, encoding="utf-8"))
-    return Rendered(page, False, time.perf_counter() - started)
+    return Rendered(page, False, seconds)
 
 
 def _inputs(
@@ -497,13 +502,30 @@ def render_all(
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
             futures = {
                 report.name: pool.submit(render, report, writers=writers, **arguments)
-                for report in stale
+                for report in longest_first(stale, arguments["reports"], arguments["data"])
             }
             done = {}
             for report in chosen:  # in order, so that messages read as a list
                 done[report.name] = checked[report.name] or futures[report.name].result()
                 finished(report, done[report.name])
         return [done[report.name] for report in chosen]
+
+
+def longest_first(chosen: Sequence[Report], reports: Path, data: Path) -> list[Report]:
+    """`chosen` in the order to start them on parallel jobs: the longest first, so that the
+    last to start is short and no job waits long for another (on two jobs, rendering every
+    page of the paper's study took 38 s in the order of the study, where the pages' own times
+    add up to 59 s). A page never rendered comes first, by the bytes of its data (the beyond
+    page reads every table); then the others, by the seconds their pages record of their last
+    rendering."""
+
+    def expected(report: Report) -> tuple[bool, float]:
+        recorded = _recorded(Path(reports) / f"{report.name}.html", SECONDS)
+        if recorded is not None:
+            return False, float(recorded)
+        return True, float(sum(path.stat().st_size for path in page_inputs(report, data)))
+
+    return sorted(chosen, key=expected, reverse=True)
 
 
 def write_report_tables(
