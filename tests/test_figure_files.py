@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -88,10 +89,11 @@ def hand_over_to(folder: Path, saver: figure_files.Saver) -> None:
     )
 
 
-def test_a_failure_to_write_is_raised_when_the_page_is_done_and_names_the_file(tmp_path):
+@pytest.mark.parametrize("writers", [1, 2])
+def test_a_failure_to_write_is_raised_when_the_page_is_done_and_names_the_file(tmp_path, writers):
     taken = tmp_path / "a file"
     taken.write_text("not a folder")
-    with pytest.raises(OSError) as raised, figure_files.Saver() as saver:
+    with pytest.raises(OSError) as raised, figure_files.Saver(writers) as saver:
         hand_over_to(taken, saver)
         hand_over_to(tmp_path / "fine", saver)
     assert str(taken) in str(raised.value)
@@ -99,13 +101,15 @@ def test_a_failure_to_write_is_raised_when_the_page_is_done_and_names_the_file(t
     assert not (tmp_path / "fine").exists()  # nothing is written after a failure
 
 
-def test_an_interrupted_page_leaves_no_job_and_raises_its_own_exception(tmp_path):
+@pytest.mark.parametrize("writers", [1, 2])
+def test_an_interrupted_page_leaves_no_job_and_raises_its_own_exception(tmp_path, writers):
     taken = tmp_path / "a file"
     taken.write_text("not a folder")
-    with pytest.raises(KeyboardInterrupt), figure_files.Saver() as saver:
+    with pytest.raises(KeyboardInterrupt), figure_files.Saver(writers) as saver:
         hand_over_to(taken, saver)
         raise KeyboardInterrupt
     assert not saver.folder.exists()
+    assert running(saver.helpers) == []  # stopped, and waited for
     assert os.environ.get(figure_files.JOBS_VARIABLE) is None
 
 
@@ -114,7 +118,8 @@ def test_a_helpers_failure_is_raised_when_the_page_is_done(tmp_path):
     with pytest.raises(IsADirectoryError) as raised, figure_files.Saver(2) as saver:
         hand_over_to(tmp_path / "out", saver)
     assert "fig.pdf" in str(raised.value)
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["fig.pdf", "fig.png", "fig.svg"]
+    assert (tmp_path / "out" / "fig.pdf").is_dir()
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".tmp")]
     assert not saver.folder.exists()
 
 
@@ -152,3 +157,22 @@ def test_a_helper_that_cannot_start_leaves_no_process_and_no_folder(monkeypatch)
         pytest.fail("the saver was entered")
     assert started[0].returncode is not None  # killed and waited for
     assert not saver.folder.exists()
+
+
+def test_after_a_writers_failure_no_writer_starts_a_job(tmp_path):
+    saver = figure_files.Saver(2)  # not started: its job waits, and so does the failure's mark
+    hand_over_to(tmp_path / "out", saver)
+    (saver.folder / f"thread{figure_files.FAILURE_SUFFIX}").write_bytes(b"")
+    with saver:
+        pass
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_failure_that_does_not_unpickle_reaches_the_saver_in_words():
+    class Odd(Exception):
+        def __init__(self, first, second):
+            super().__init__(f"{first} and {second}")
+
+    recorded = pickle.loads(figure_files._pickled(Odd(1, 2)))
+    assert type(recorded) is RuntimeError and str(recorded) == "Odd: 1 and 2"
+    assert isinstance(pickle.loads(figure_files._pickled(OSError(2, "gone", "f"))), OSError)

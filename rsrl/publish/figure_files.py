@@ -25,6 +25,7 @@ import itertools
 import os
 import pickle
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -33,10 +34,11 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from types import TracebackType
+from types import FrameType, TracebackType
 from typing import TYPE_CHECKING, Any
 
 from rsrl.files import atomic_write
+from rsrl.processes import bind_to_parent
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -59,9 +61,10 @@ JOB_SUFFIX = ".figure"
 POLL_SECONDS = 0.05
 """How often the saver looks for a job handed over."""
 HELPER_NICENESS = 10
-"""How much lower a helper's priority is than the kernel's: it writes with what the kernel
-leaves over, and on a page whose kernel is the longest part (the beyond page) it does not
-slow the kernel down."""
+"""How much lower a helper's priority is than the kernel's: the kernel, a page's critical path
+while it runs, comes first for the cores; the helper's files are only needed at the end."""
+HELPER_GRACE = 5.0
+"""Seconds a helper asked to stop has to end before it is killed."""
 CLOSING = "closing"
 """The file a `Saver` leaves in its folder once the kernel is done: its helpers' last look."""
 FAILURE_SUFFIX = ".failure"
@@ -136,9 +139,11 @@ def hand_over(
 class Saver:
     """Writes the figure jobs handed to a folder of its own, in a thread, as they come.
 
-    Used as a context: on leaving it normally every job handed over is written, and the first
-    failure to write one is raised; leaving it on an exception abandons the jobs not started.
-    With `writers` 2 or 3, helper processes write a share of the formats (`WRITER_SHARES`).
+    Used as a context: on leaving it normally every job handed over is written, and a failure
+    to write one is raised (the thread's own, else a helper's); after a failure no writer starts
+    another job. Leaving it on an exception abandons the jobs not started. With `writers` 2 or
+    3, helper processes write a share of the formats (`WRITER_SHARES`). The jobs stay in the
+    folder until the context is left, when it is removed.
     """
 
     def __init__(self, writers: int = 1) -> None:
@@ -170,9 +175,7 @@ class Saver:
                     subprocess.Popen([*command, *formats], stdin=subprocess.DEVNULL)
                 )
         except BaseException:  # no process to start (a limit reached): leave nothing behind
-            for helper in self._helpers:
-                helper.kill()
-                helper.wait()
+            self._stop_helpers()
             shutil.rmtree(self.folder, ignore_errors=True)
             raise
         self._thread.start()
@@ -184,29 +187,50 @@ class Saver:
         error: BaseException | None,
         trace: TracebackType | None,
     ) -> None:
-        if kind is not None:
+        failures: list[BaseException | None] = []
+        try:
+            if kind is not None:
+                self._abandon.set()
+                self._stop_helpers()
+            else:
+                atomic_write(self.folder / CLOSING, lambda temporary: temporary.write_bytes(b""))
+            self._closing.set()
+            self._thread.join()
+            failures.append(self._failure)
+            for helper, formats in zip(self._helpers, self._helper_formats, strict=True):
+                failures.append(_helper_failure(self.folder, formats, helper.wait()))
+        finally:  # also when interrupted while waiting for the last files
             self._abandon.set()
-            for helper in self._helpers:
-                helper.kill()
-        else:
-            atomic_write(self.folder / CLOSING, lambda temporary: temporary.write_bytes(b""))
-        self._closing.set()
-        self._thread.join()
-        failures = [self._failure]
-        for helper, formats in zip(self._helpers, self._helper_formats, strict=True):
-            failures.append(_helper_failure(self.folder, formats, helper.wait()))
-        shutil.rmtree(self.folder, ignore_errors=True)
+            self._stop_helpers()
+            shutil.rmtree(self.folder, ignore_errors=True)
         failure = next((f for f in failures if f is not None), None)
         if kind is None and failure is not None:
             raise failure
 
+    def _stop_helpers(self) -> None:
+        """Stop the helpers still running: asked first (SIGTERM: the file being written is
+        removed), killed if they do not end within `HELPER_GRACE` seconds."""
+        for helper in self._helpers:
+            if helper.poll() is None:
+                helper.terminate()
+        for helper in self._helpers:
+            try:
+                helper.wait(HELPER_GRACE)
+            except subprocess.TimeoutExpired:
+                helper.kill()
+                helper.wait()
+
     def _work(self) -> None:
         import matplotlib  # noqa: F401  (while the kernel starts)
 
+        def abandoned() -> bool:
+            return self._abandon.is_set() or _failed(self.folder)
+
         try:
-            write_jobs(self.folder, self._formats, self._closing.wait, self._abandon.is_set)
+            write_jobs(self.folder, self._formats, self._closing.wait, abandoned)
         except BaseException as failure:  # raised in the rendering thread
             self._failure = failure
+            atomic_write(self.folder / f"thread{FAILURE_SUFFIX}", lambda t: t.write_bytes(b""))
 
 
 def write_jobs(
@@ -232,32 +256,50 @@ def write_jobs(
 
 
 def help_write(parent: int, folder: Path, formats: Sequence[str]) -> int:
-    """A helper's work: `formats` of every job in `folder` until its saver closes, or the
-    saver's process `parent` is gone (killed: nobody waits for the files then). The first
+    """A helper's work: `formats` of every job in `folder` until its saver closes. It ends with
+    the saver's process `parent` (`processes.bind_to_parent`, which also leaves Ctrl-C to it),
+    stops at another writer's failure, and on SIGTERM removes the file it is writing. Its own
     failure is left pickled in the folder for the saver to raise. Returns the exit status."""
-    import matplotlib  # noqa: F401  (while the kernel starts)
-
+    bind_to_parent(parent)
+    signal.signal(signal.SIGTERM, _exit_on_request)
     if hasattr(os, "nice"):
         os.nice(HELPER_NICENESS)
+    import matplotlib  # noqa: F401  (while the kernel starts)
 
-    def gone() -> bool:
-        return os.getppid() != parent or not folder.is_dir()
+    def stopped() -> bool:
+        return not folder.is_dir() or _failed(folder)
 
     def closing(seconds: float) -> bool:
-        if not (folder / CLOSING).exists() and not gone():
+        if not (folder / CLOSING).exists() and not stopped():
             time.sleep(seconds)
-        return (folder / CLOSING).exists() or gone()
+        return (folder / CLOSING).exists() or stopped()
 
     try:
-        write_jobs(folder, formats, closing, gone)
-    except BaseException as failure:
-        try:
-            recorded = pickle.dumps(failure)
-        except Exception:  # an exception that does not pickle: its words survive
-            recorded = pickle.dumps(RuntimeError(f"{type(failure).__name__}: {failure}"))
+        write_jobs(folder, formats, closing, stopped)
+    except Exception as failure:
+        recorded = _pickled(failure)
         atomic_write(_failure_file(folder, formats), lambda t: t.write_bytes(recorded))
         return 1
     return 0
+
+
+def _exit_on_request(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _pickled(failure: Exception) -> bytes:
+    """`failure` pickled so that it unpickles; else its words, as a RuntimeError."""
+    try:
+        recorded = pickle.dumps(failure)
+        pickle.loads(recorded)
+    except Exception:  # e.g. an exception whose arguments do not rebuild it
+        recorded = pickle.dumps(RuntimeError(f"{type(failure).__name__}: {failure}"))
+    return recorded
+
+
+def _failed(folder: Path) -> bool:
+    """Whether a writer of `folder` has failed: then the others start no other job."""
+    return any(folder.glob(f"*{FAILURE_SUFFIX}"))
 
 
 def _failure_file(folder: Path, formats: Sequence[str]) -> Path:
@@ -268,12 +310,13 @@ def _helper_failure(folder: Path, formats: Sequence[str], status: int) -> BaseEx
     """What stopped the helper writing `formats`, as an exception; None when it did them all."""
     if status == 0:
         return None
-    recorded = _failure_file(folder, formats)
-    if recorded.exists():
-        return pickle.loads(recorded.read_bytes())
-    return RuntimeError(
+    stopped = RuntimeError(
         f"the process writing the figures' {', '.join(formats)} files stopped (status {status})"
     )
+    try:
+        return pickle.loads(_failure_file(folder, formats).read_bytes())
+    except (OSError, pickle.UnpicklingError, EOFError):
+        return stopped
 
 
 def _order(job: Path) -> tuple[str, int]:

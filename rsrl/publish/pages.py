@@ -20,6 +20,7 @@ render in parallel processes.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import html
 import json
@@ -234,7 +235,7 @@ def execute(
     notebook = nbformat.read(path, as_version=4)
     inject_parameters(notebook, parameters or {})
     # nbconvert's imports and template, for the page, while the kernel starts (about 0.5 s).
-    threading.Thread(target=_html_exporter, name="rsrl-html-exporter", daemon=True).start()
+    threading.Thread(target=_prepare_html_exporter, name="rsrl-html-exporter", daemon=True).start()
     with (
         tempfile.TemporaryDirectory(prefix="rsrl-kernel-") as sockets,
         figure_files.Saver(writers) as saver,
@@ -274,6 +275,12 @@ def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> st
 
 
 _exporter_lock = threading.Lock()
+
+
+def _prepare_html_exporter() -> None:
+    """`_html_exporter` ahead of need; a failure is left for `to_html` to raise, once."""
+    with contextlib.suppress(Exception):
+        _html_exporter()
 
 
 def _html_exporter() -> HTMLExporter:
@@ -359,7 +366,7 @@ def fingerprint(
     """A hash of everything a page is computed from: the package `code` it runs (`page_code`),
     the data `files` and the version of the analysis their derived tables hold, the `extra`
     files it reads (registries), its parameters and the dependencies' versions; equal
-    fingerprints give equal pages."""
+    fingerprints give equal pages (but for the time a rendering took, `SECONDS`)."""
     identity = {
         "code": code,
         "data": [file_digest(path) for path in files],
