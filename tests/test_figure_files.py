@@ -131,7 +131,10 @@ def test_a_killed_rendering_process_leaves_no_helper(tmp_path):
         "    print(*saver.helpers, flush=True)",
         "    os.kill(os.getpid(), signal.SIGKILL)",
     ])  # fmt: skip
-    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    environment = {**os.environ, "TMPDIR": str(tmp_path)}  # where its folder is left
+    process = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, env=environment
+    )
     helpers = [int(pid) for pid in process.stdout.readline().split()]
     assert process.wait(timeout=60) == -signal.SIGKILL
     assert len(helpers) == 2
