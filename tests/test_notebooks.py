@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import html
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -381,3 +384,35 @@ def test_run_and_export_use_the_working_directorys_folders(user_sweeps, tmp_path
     assert _run_in(elsewhere, "export", "mine").returncode == 0
     assert (elsewhere / "reports" / "export" / "experiments" / "mine" / "episodes.csv").is_file()
     assert not (ROOT / "data" / "mine.parquet").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("signum", "status", "group"),
+    [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, True)],  # SIGINT as Ctrl-C: to all
+)
+def test_a_page_stopped_while_its_kernel_runs_ends_with_rsrls_message(
+    tiny_data: Path, tmp_path: Path, signum: int, status: int, group: bool
+):
+    reports = tmp_path / "reports"
+    command = [sys.executable, "-m", "rsrl", "report", "fig2_learning_rate", "--force",
+               "--data", str(tiny_data), "--reports", str(reports)]  # fmt: skip
+    err = tmp_path / "stderr"
+    with err.open("w") as handle:
+        process = subprocess.Popen(
+            command, stdout=subprocess.DEVNULL, stderr=handle, start_new_session=True
+        )
+    deadline = time.monotonic() + 120
+    while not (reports / "figures").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)  # the kernel hands over its first figure
+    assert process.poll() is None, "the page ended before it could be stopped"
+    if group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    assert process.wait(timeout=120) == status
+    said = err.read_text()
+    assert "Traceback" not in said
+    assert said.strip().splitlines()[-1].startswith("rsrl: ")
+    assert not (reports / "fig2_learning_rate.html").exists()
+    assert not [p for p in reports.rglob("*") if p.name.endswith(".tmp")]

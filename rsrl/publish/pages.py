@@ -20,6 +20,7 @@ render in parallel processes.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hashlib
 import html
@@ -54,6 +55,7 @@ from rsrl.publish.study import Report, Study, sweep_report
 from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
 if TYPE_CHECKING:
+    from nbclient import NotebookClient
     from nbconvert import HTMLExporter
     from traitlets.config import Config
 
@@ -226,8 +228,8 @@ def execute(
     A failing cell raises `NotebookError` after the partially executed notebook is saved to
     `FAILED_DIR` for inspection. The figures the notebook saves are written by a thread of
     this process while the kernel goes on, with `writers` - 1 helper processes
-    (`figure_files.Saver`), and all of them are written
-    when this returns.
+    (`figure_files.Saver`), and all of them are written when this returns. Ctrl-C or SIGTERM
+    meanwhile kills the kernel and is raised as it came (`_drive`).
     """
     from nbclient import NotebookClient  # the notebook machinery loads when a page runs
     from nbclient.exceptions import CellExecutionError, CellTimeoutError
@@ -247,7 +249,7 @@ def execute(
             shutdown_kernel="immediate",  # its outputs and figures are in hand: nothing to wait for
         )  # fmt: skip
         try:
-            client.execute(env=saver.environment)
+            _drive(client, saver.environment)
         except (CellExecutionError, CellTimeoutError) as error:
             saved = FAILED_DIR / path.name
             atomic_write(saved, lambda t: nbformat.write(notebook, t))
@@ -259,6 +261,50 @@ def execute(
                 f"the partially executed notebook is {saved}"
             ) from None
     return notebook
+
+
+KERNEL_STOP_SECONDS = 30.0
+"""How long an interrupted page waits for its kernel client to see the kernel killed."""
+
+
+def _drive(client: NotebookClient, environment: Mapping[str, str]) -> None:
+    """`client.execute` in a thread of its own, this thread waiting for it.
+
+    In the main thread nbclient takes SIGINT and SIGTERM for itself, and an interrupt there
+    ended in an AssertionError of its clean-up, with a traceback. Off the main thread it takes
+    neither, so they reach rsrl's own handling (`rsrl.processes.stopping_signals`): the kernel
+    is killed, and the interrupt (KeyboardInterrupt, or Terminated) goes on up.
+    """
+    failures: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            client.execute(env=dict(environment))
+        except BaseException as failure:  # raised in the waiting thread
+            failures.append(failure)
+        finally:
+            asyncio.get_event_loop().close()  # this thread's own, made for nbclient
+
+    thread = threading.Thread(target=work, name="rsrl-kernel-client", daemon=True)
+    thread.start()
+    try:
+        while thread.is_alive():
+            thread.join(0.1)
+    except BaseException:
+        _kill_kernel(client, thread)
+        raise
+    if failures:
+        raise failures[0]
+
+
+def _kill_kernel(client: NotebookClient, thread: threading.Thread) -> None:
+    """Kill `client`'s kernel (once it has one) until `thread`, driving it, ends."""
+    deadline = time.monotonic() + KERNEL_STOP_SECONDS
+    while thread.is_alive() and time.monotonic() < deadline:
+        process = getattr(getattr(client.km, "provisioner", None), "process", None)
+        if process is not None and process.poll() is None:
+            process.kill()
+        thread.join(0.1)
 
 
 def to_html(notebook: nbformat.NotebookNode, title: str, footer: str = "") -> str:
