@@ -412,7 +412,7 @@ def test_a_page_stopped_while_its_kernel_runs_ends_with_rsrls_message(
         process.send_signal(signum)
     assert process.wait(timeout=120) == status
     said = err.read_text()
-    assert "Traceback" not in said
+    assert "Traceback" not in said, said
     assert said.strip().splitlines()[-1].startswith("rsrl: ")
     assert not (reports / "fig2_learning_rate.html").exists()
     assert not [p for p in reports.rglob("*") if p.name.endswith(".tmp")]

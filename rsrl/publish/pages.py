@@ -21,6 +21,7 @@ render in parallel processes.
 from __future__ import annotations
 
 import asyncio
+import atexit
 import contextlib
 import hashlib
 import html
@@ -292,6 +293,9 @@ def _drive(client: NotebookClient, environment: Mapping[str, str]) -> None:
             thread.join(0.1)
     except BaseException:
         _kill_kernel(client, thread)
+        # nbclient's clean-up of a kernel that died under it can fail before it takes back the
+        # clean-up it left for the interpreter's exit, which would then fail again, loudly.
+        atexit.unregister(client._cleanup_kernel)
         raise
     if failures:
         raise failures[0]
