@@ -74,9 +74,10 @@ def test_jobs_are_written_in_the_order_they_were_handed_over(tmp_path, writers):
             fig = draw(level)
             area = plots.settle(fig, dpi=figure_files.PNG_DPI)
             metadata = plots.save_metadata()
-            figure_files.hand_over(
-                fig, tmp_path / "out", "same", area, style.SAVE_RC, metadata, saver.folder
+            job = figure_files.FigureJob(
+                fig, tmp_path / "out", "same", area, style.SAVE_RC, metadata
             )
+            figure_files.hand_over(job, saver.folder)
     last = plots.save_figure(draw(3.0), tmp_path / "last", "same")
     assert files(tmp_path / "out") == {path.name: path.read_bytes() for path in last}
 
@@ -84,9 +85,8 @@ def test_jobs_are_written_in_the_order_they_were_handed_over(tmp_path, writers):
 def hand_over_to(folder: Path, saver: figure_files.Saver) -> None:
     fig = draw(1.0)
     area = plots.settle(fig, dpi=figure_files.PNG_DPI)
-    figure_files.hand_over(
-        fig, folder, "fig", area, style.SAVE_RC, plots.save_metadata(), saver.folder
-    )
+    job = figure_files.FigureJob(fig, folder, "fig", area, style.SAVE_RC, plots.save_metadata())
+    figure_files.hand_over(job, saver.folder)
 
 
 @pytest.mark.parametrize("writers", [1, 2])

@@ -32,6 +32,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 from types import FrameType, TracebackType
@@ -78,27 +79,32 @@ Metadata = Mapping[str, Mapping[str, Any]]
 """Per format, the metadata written into the file."""
 
 
-def write_files(
-    fig: Figure,
-    directory: Path,
-    stem: str,
-    area: Bbox | None,
-    rc: Settings,
-    metadata: Metadata,
-    formats: Sequence[str] = FIGURE_FORMATS,
-) -> tuple[Path, ...]:
-    """Write `fig` as `directory/stem`.png, .svg and .pdf (those of `formats`, in that order,
-    each atomically) with the `rc` settings in force, showing `area` (inches; None: the whole
+@dataclass(frozen=True)
+class FigureJob:
+    """A figure's files to write: `fig` as `directory/stem`.png, .svg and .pdf, with the `rc`
+    settings in force and each format's `metadata`, showing `area` (inches; None: the whole
     figure)."""
+
+    fig: Figure
+    directory: Path
+    stem: str
+    area: Bbox | None
+    rc: Settings
+    metadata: Metadata
+
+
+def write_files(job: FigureJob, formats: Sequence[str] = FIGURE_FORMATS) -> tuple[Path, ...]:
+    """Write `job`'s files of `formats`, in that order, each atomically."""
     import matplotlib as mpl
 
     paths = []
-    with mpl.rc_context(dict(rc)):
+    with mpl.rc_context(dict(job.rc)):
         for fmt in formats:
             write = partial(
-                fig.savefig, format=fmt, dpi=PNG_DPI, metadata=dict(metadata[fmt]), bbox_inches=area
-            )
-            paths.append(atomic_write(Path(directory) / f"{stem}.{fmt}", write))
+                job.fig.savefig, format=fmt, dpi=PNG_DPI, metadata=dict(job.metadata[fmt]),
+                bbox_inches=job.area,
+            )  # fmt: skip
+            paths.append(atomic_write(Path(job.directory) / f"{job.stem}.{fmt}", write))
     return tuple(paths)
 
 
@@ -108,32 +114,23 @@ def jobs_folder() -> Path | None:
     return Path(named) if named else None
 
 
-def hand_over(
-    fig: Figure,
-    directory: Path,
-    stem: str,
-    area: Bbox | None,
-    rc: Settings,
-    metadata: Metadata,
-    jobs: Path,
-) -> None:
-    """Leave `write_files`' job for `fig` in the folder `jobs`, as one whole file.
+def hand_over(job: FigureJob, jobs: Path) -> None:
+    """Leave `job` in the folder `jobs`, as one whole file, for a `Saver` to write.
 
-    `rc` is applied over the settings in force here, all of which go with the job; the
-    figure goes without its pyplot window, so that the saver never starts pyplot."""
+    Its `rc` is applied over the settings in force here, all of which go with it; the figure
+    goes without its pyplot window, so that the saver never starts pyplot."""
     import matplotlib as mpl
 
-    settings = {k: v for k, v in mpl.rcParams.items() if k != "backend"} | dict(rc)
+    settings = {k: v for k, v in mpl.rcParams.items() if k != "backend"} | dict(job.rc)
+    whole = replace(job, directory=Path(job.directory).resolve(), rc=settings)
+    fig = job.fig
     manager, fig.canvas.manager = fig.canvas.manager, None
     try:
-        job = pickle.dumps(
-            (fig, str(Path(directory).resolve()), stem, area, settings, metadata),
-            protocol=pickle.HIGHEST_PROTOCOL,
-        )
+        pickled = pickle.dumps(whole, protocol=pickle.HIGHEST_PROTOCOL)
     finally:
         fig.canvas.manager = manager
     name = f"{os.getpid()}-{next(_numbers):06d}{JOB_SUFFIX}"
-    atomic_write(Path(jobs) / name, lambda temporary: temporary.write_bytes(job))
+    atomic_write(Path(jobs) / name, lambda temporary: temporary.write_bytes(pickled))
 
 
 class Saver:
@@ -249,7 +246,7 @@ def write_jobs(
             if abandoned():
                 return
             if job.name not in written:
-                write_files(*_read(job), formats=formats)
+                write_files(pickle.loads(job.read_bytes()), formats)
                 written.add(job.name)
         if last:
             return
@@ -323,11 +320,6 @@ def _order(job: Path) -> tuple[str, int]:
     """A job's place: by the kernel that handed it over, then in the order it did."""
     kernel, _, number = job.stem.rpartition("-")
     return kernel, int(number)
-
-
-def _read(job: Path) -> tuple[Figure, Path, str, Bbox | None, Settings, Metadata]:
-    fig, directory, stem, area, settings, metadata = pickle.loads(job.read_bytes())
-    return fig, Path(directory), stem, area, settings, metadata
 
 
 if __name__ == "__main__":

@@ -475,9 +475,10 @@ def save(fig: Figure, folder: str | Path | None, stem: str) -> None:
         plots.save_figure(fig, folder, stem)
         return
     area = plots.settle(fig, dpi=figure_files.PNG_DPI)
-    figure_files.hand_over(
-        fig, Path(folder), stem, area, style.SAVE_RC, plots.save_metadata(), jobs
+    job = figure_files.FigureJob(
+        fig, Path(folder), stem, area, style.SAVE_RC, plots.save_metadata()
     )
+    figure_files.hand_over(job, jobs)
 
 
 def draw_map(grid: Grid, out: Path) -> Path:

@@ -31,7 +31,7 @@ from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
 from rsrl.publish import style
-from rsrl.publish.figure_files import FIGURE_FORMATS, PNG_DPI, write_files
+from rsrl.publish.figure_files import FIGURE_FORMATS, PNG_DPI, FigureJob, write_files
 from rsrl.statistics.summaries import optimal_return
 
 BAND_ALPHA = 0.25
@@ -624,7 +624,8 @@ def save_figure(
         if fig.get_layout_engine() is None:
             fig.set_layout_engine("constrained")
     area = settle(fig, dpi=PNG_DPI, tight=width is None)
-    return write_files(fig, Path(directory), stem, area, style.SAVE_RC, save_metadata(source))
+    job = FigureJob(fig, Path(directory), stem, area, style.SAVE_RC, save_metadata(source))
+    return write_files(job)
 
 
 def save_metadata(source: str | None = None) -> dict[str, dict[str, Any]]:
