@@ -397,11 +397,13 @@ def test_a_page_stopped_while_its_kernel_runs_ends_with_rsrls_message(
     reports = tmp_path / "reports"
     command = [sys.executable, "-m", "rsrl", "report", "fig2_learning_rate", "--force",
                "--data", str(tiny_data), "--reports", str(reports)]  # fmt: skip
-    err = tmp_path / "stderr"
+    err, temporary = tmp_path / "stderr", tmp_path / "tmp"
+    temporary.mkdir()
     with err.open("w") as handle:
         process = subprocess.Popen(
-            command, stdout=subprocess.DEVNULL, stderr=handle, start_new_session=True
-        )
+            command, stdout=subprocess.DEVNULL, stderr=handle, start_new_session=True,
+            env={**os.environ, "TMPDIR": str(temporary)},  # where the figure jobs wait
+        )  # fmt: skip
     deadline = time.monotonic() + 120
     while not (reports / "figures").exists() and time.monotonic() < deadline:
         time.sleep(0.05)  # the kernel hands over its first figure
@@ -416,3 +418,4 @@ def test_a_page_stopped_while_its_kernel_runs_ends_with_rsrls_message(
     assert said.strip().splitlines()[-1].startswith("rsrl: ")
     assert not (reports / "fig2_learning_rate.html").exists()
     assert not [p for p in reports.rglob("*") if p.name.endswith(".tmp")]
+    assert list(temporary.iterdir()) == []  # the kernel, killed, handed over nothing after

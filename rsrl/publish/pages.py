@@ -302,12 +302,23 @@ def _drive(client: NotebookClient, environment: Mapping[str, str]) -> None:
 
 
 def _kill_kernel(client: NotebookClient, thread: threading.Thread) -> None:
-    """Kill `client`'s kernel (once it has one) until `thread`, driving it, ends."""
+    """Kill `client`'s kernel, wait for it to be gone (so that it hands over no figure after
+    this) and remove its connection file; if it is still starting, first wait until it has
+    started or `thread`, driving it, has ended.
+
+    The signal that stops the page can also end the driving thread (a system call it waits in
+    is interrupted) while the kernel goes on, so the kernel is killed whatever the thread does.
+    """
     deadline = time.monotonic() + KERNEL_STOP_SECONDS
-    while thread.is_alive() and time.monotonic() < deadline:
+    while True:
         process = getattr(getattr(client.km, "provisioner", None), "process", None)
-        if process is not None and process.poll() is None:
+        if process is not None:
             process.kill()
+            process.wait()
+            client.km.cleanup_connection_file()  # nbclient's clean-up, abandoned, would have
+            return
+        if not thread.is_alive() or time.monotonic() > deadline:
+            return
         thread.join(0.1)
 
 
