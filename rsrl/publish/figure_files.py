@@ -21,6 +21,7 @@ over a figure; the saver loads it as the kernel starts, to be ready for the firs
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import pickle
@@ -69,7 +70,8 @@ HELPER_GRACE = 5.0
 CLOSING = "closing"
 """The file a `Saver` leaves in its folder once the kernel is done: its helpers' last look."""
 FAILURE_SUFFIX = ".failure"
-"""A helper's first failure to write, pickled, in a file named after its formats."""
+"""Marks a writer's failure in the folder: a helper's, pickled, in a file named after its
+formats; the thread's, empty (the thread keeps the exception itself)."""
 _numbers = itertools.count()
 """Orders the jobs one kernel hands over."""
 
@@ -227,7 +229,8 @@ class Saver:
             write_jobs(self.folder, self._formats, self._closing.wait, abandoned)
         except BaseException as failure:  # raised in the rendering thread
             self._failure = failure
-            atomic_write(self.folder / f"thread{FAILURE_SUFFIX}", lambda t: t.write_bytes(b""))
+            with contextlib.suppress(OSError):  # the mark only stops the helpers sooner
+                atomic_write(self.folder / f"thread{FAILURE_SUFFIX}", lambda t: t.write_bytes(b""))
 
 
 def write_jobs(

@@ -295,7 +295,9 @@ def _drive(client: NotebookClient, environment: Mapping[str, str]) -> None:
         _kill_kernel(client, thread)
         # nbclient's clean-up of a kernel that died under it can fail before it takes back the
         # clean-up it left for the interpreter's exit, which would then fail again, loudly.
-        atexit.unregister(client._cleanup_kernel)
+        left_for_exit = getattr(client, "_cleanup_kernel", None)
+        if left_for_exit is not None:
+            atexit.unregister(left_for_exit)
         raise
     if failures:
         raise failures[0]
@@ -311,11 +313,12 @@ def _kill_kernel(client: NotebookClient, thread: threading.Thread) -> None:
     """
     deadline = time.monotonic() + KERNEL_STOP_SECONDS
     while True:
-        process = getattr(getattr(client.km, "provisioner", None), "process", None)
+        manager = client.km  # the driving thread's clean-up may drop it meanwhile
+        process = getattr(getattr(manager, "provisioner", None), "process", None)
         if process is not None:
             process.kill()
             process.wait()
-            client.km.cleanup_connection_file()  # nbclient's clean-up, abandoned, would have
+            manager.cleanup_connection_file()  # nbclient's clean-up, abandoned, would have
             return
         if not thread.is_alive() or time.monotonic() > deadline:
             return
