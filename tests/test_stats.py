@@ -25,6 +25,7 @@ from rsrl.statistics.inference import (
     UNDECIDABLE,
     WIN,
 )
+from rsrl.statistics.resampled_survival import resampled_survival
 
 
 def flags(*values: int) -> np.ndarray:
@@ -249,6 +250,28 @@ def test_paired_rmst_difference_equals_a_loop_over_resampled_pairs():
         t_a, c_a, t_b, c_b, 15, seed=np.random.default_rng(np.random.SeedSequence(4)), n_boot=200
     )
     assert again == result
+
+
+@pytest.mark.parametrize("runs", [1, 2, 7, 100])
+def test_compiled_resampled_curves_equal_the_plain_risk_table_bit_for_bit(runs):
+    # The restricted means of resamples come from `resampled_survival`, a compiled loop; the
+    # whole-array definition (`_risk_table`, `_survival_curve`) is its reference. Ties, zero
+    # times, all-censored and no-censored arms, and resamples that miss times all occur here.
+    rng = np.random.default_rng(runs)
+    for censoring in (0.0, 0.3, 1.0):
+        times = rng.integers(0, 12, runs).astype(float)
+        censored = rng.random(runs) < censoring
+        samples = rng.integers(0, runs, size=(300, runs))
+        unique, at_risk, events = inference._risk_table(times, censored, samples)
+        plain = inference._survival_curve(at_risk, events)
+        _, slot = np.unique(times, return_inverse=True)
+        compiled = resampled_survival(slot, (~censored).astype(float), samples, len(unique))
+        np.testing.assert_array_equal(compiled, plain)
+        horizon = float(unique[-1]) + 1
+        np.testing.assert_array_equal(
+            inference._resampled_rmst(times, censored, samples, horizon),
+            inference._area(unique, plain, horizon),
+        )
 
 
 def test_an_arms_resampled_means_are_kept_for_a_number_seed_and_drawn_anew_from_a_stream():

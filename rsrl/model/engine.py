@@ -13,13 +13,13 @@ generator.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from dataclasses import replace
 
 import numba
 import numpy as np
 
+from rsrl.model.compiled import CACHE
 from rsrl.model.config import LEARNERS, LearnerConfig
 from rsrl.model.grid import Grid
 from rsrl.model.learner import (
@@ -63,31 +63,6 @@ Q_LEARNING, SARSA, EXPECTED_SARSA, DOUBLE_Q = (LEARNER_CODES[name] for name in L
 # Episode memory: one row of `memory` per rule of the chain. Wall-follow keeps
 # (following 0/1, heading, hit distance) in its first three cells, tabu the visits per state.
 FOLLOWING, HEADING, HIT_DISTANCE = 0, 1, 2
-
-
-def _cache_probe() -> None:
-    """Stands for this module's compiled functions when asking whether numba can cache them."""
-
-
-def _can_cache() -> bool:
-    """Whether numba may cache compiled code beside this module, so a read-only install still runs.
-
-    numba's ``cache=True`` refuses to compile at all when it finds no writable place for its
-    cache: neither beside the source (a read-only installation) nor in the user's cache folder
-    (a read-only home). Then rsrl compiles without caching, a little slower to start, and says so.
-    """
-    try:
-        numba.njit(cache=True)(_cache_probe)
-    except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
-        print(
-            f"rsrl: notice: compiled code will not be cached ({error}); each run compiles anew",
-            file=sys.stderr,
-        )
-        return False
-    return True
-
-
-CACHE = _can_cache()
 
 
 def new_memory(n_codes: int, n_states: int) -> np.ndarray:

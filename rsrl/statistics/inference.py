@@ -470,9 +470,14 @@ def _area(unique: np.ndarray, survival: np.ndarray, horizon: float) -> np.ndarra
 def _resampled_rmst(
     times: np.ndarray, censored: np.ndarray, samples: np.ndarray, horizon: float
 ) -> np.ndarray:
-    """The restricted mean of each sample of run indices (row of `samples`)."""
-    unique, at_risk, events = _risk_table(times, censored, samples)
-    return _area(unique, _survival_curve(at_risk, events), horizon)
+    """The restricted mean of each sample of run indices (row of `samples`): `_risk_table` and
+    `_survival_curve` of them all, compiled (`rsrl.statistics.resampled_survival`)."""
+    from rsrl.statistics.resampled_survival import resampled_survival
+
+    unique, slot = np.unique(times, return_inverse=True)
+    event = (~censored).astype(np.float64)
+    survival = resampled_survival(slot, event, np.ascontiguousarray(samples), len(unique))
+    return _area(unique, survival, horizon)
 
 
 @dataclass(frozen=True)
