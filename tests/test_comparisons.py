@@ -73,6 +73,34 @@ def test_improvement_probability_refuses_mismatched_seeds():
         comparisons.improvement_probability(runs, "method", "rsrl", "qlearning", n_boot=10)
 
 
+def test_family_improvements_are_improvement_probabilities_within_each_family():
+    runs = pd.concat(
+        [
+            two_methods("m1", [1, 2, 3, 4], [2, 2, 1, 9]),
+            two_methods("m2", [1, 1, 1, 1], [5, 5, 5, 5]),
+            two_methods("m3", [7, 7, 7, 7], [3, 3, 3, 3]),
+        ]
+    )
+    families = {"m3": "hard", "m1": "easy", "m2": "easy", "elsewhere": "absent"}
+    table = comparisons.family_improvements(
+        runs, [("method", "rsrl", "qlearning")], families, n_boot=60, seed=2
+    )
+    assert list(dict.fromkeys(table["family"])) == ["hard", "easy", "absent"]  # first seen
+    for row in table.itertuples(index=False):
+        chosen = runs[runs["map"].map(families) == row.family]
+        expected = comparisons.improvement_probability(
+            chosen, "method", "rsrl", "qlearning", endpoint=row.endpoint, count=row.count,
+            n_boot=60, seed=2,
+        )  # fmt: skip
+        found = {k: getattr(row, k) for k in expected}
+        assert found == pytest.approx(expected, nan_ok=True)
+    assert row.comparison == "rsrl vs qlearning"
+    assert set(table["count"]) == set(COUNTS[1:])
+    absent = table[table["family"] == "absent"]
+    assert (absent["maps"] == 0).all() and absent["estimate"].isna().all()
+    assert len(table) == 3 * 2 * len(COUNTS[1:])  # families x endpoints x counts
+
+
 def test_per_map_differences_are_restricted_mean_differences():
     runs = pd.concat(
         [two_methods("m1", [2, 4], [6, 8]), two_methods("m2", [np.nan] * 2, [np.nan] * 2)]

@@ -23,7 +23,7 @@ from rsrl.execution.verify import VerifyError
 from rsrl.paper.reports import BEYOND_EXPERIMENTS, PAPER_EXPERIMENTS
 from rsrl.publish import pages
 from rsrl.publish.study import SWEEP_NOTEBOOK
-from rsrl.statistics import claims, summaries
+from rsrl.statistics import claims, comparisons, summaries
 
 EXPERIMENTS = (*PAPER_EXPERIMENTS, *BEYOND_EXPERIMENTS)
 
@@ -126,6 +126,70 @@ def test_the_sensitivity_and_the_summary_are_kept_once_per_episodes_and_bootstra
     stored.write_bytes(stored.read_bytes()[:-9] + b"damaged!!")
     keep(n_boot=41, seed=1)
     assert computed == [41, 41]
+
+
+@pytest.mark.parametrize("kind", [derived.COST_OPTIMA, derived.IMPROVEMENTS, derived.EFFECTS])
+def test_a_pages_bootstrap_analyses_are_kept_once_per_episodes_and_arguments(
+    paper_data: Path, tmp_path: Path, monkeypatch, kind: str
+):
+    """The beyond page's analyses, kept like the summary: equal to the function on the run
+    table, read back as they were, computed again for other arguments or damaged bytes."""
+    from rsrl.paper import STUDY
+
+    registry = STUDY.registry()
+    family_of = {c.grid.name: c.family for e in registry.values() for c in e.configurations
+                 if c.family}  # fmt: skip
+    name = {derived.COST_OPTIMA: "rules", derived.IMPROVEMENTS: "families",
+            derived.EFFECTS: "family_learners"}[kind]  # fmt: skip
+    for file in (f"{name}.parquet", f".{name}.parquet.sha256"):
+        shutil.copy(paper_data / file, tmp_path / file)
+    table = tmp_path / f"{name}.parquet"
+    runs = derived.runs(table)
+    declared = registry[name].claims
+    if kind == derived.COST_OPTIMA:
+        module, function = claims, "cost_optimum_table"
+        needs = [c for c in declared if isinstance(c, claims.NeedsMoreClaim)]
+        expected = pd.concat(
+            [
+                claims.cost_optimum_table(runs, c, n_boot=40, seed=1).assign(claim=c.id)
+                for c in needs
+            ],
+            ignore_index=True,
+        )
+        expected = expected[["claim", *expected.columns[:-1]]]
+        keep = partial(derived.cost_optima, table, declared)
+    elif kind == derived.IMPROVEMENTS:
+        module, function = comparisons, "family_improvements"
+        compared = [(c.parameter, *c.compare) for c in declared
+                    if isinstance(c, claims.TrendClaim) and c.compare is not None]  # fmt: skip
+        expected = comparisons.family_improvements(runs, compared, family_of, n_boot=40, seed=1)
+        keep = partial(derived.family_improvements, table, compared, family_of)
+    else:
+        module, function = comparisons, "paired_effects"
+        expected = comparisons.paired_effects(
+            runs, "method", "rsrl", "qlearning", by="learner", group_of=family_of.get,
+            n_boot=40, seed=1,
+        )  # fmt: skip
+        keep = partial(derived.paired_effects, table, "method", "rsrl", "qlearning",
+                       by="learner", families=family_of)  # fmt: skip
+    assert len(expected) > 0
+    pd.testing.assert_frame_equal(keep(n_boot=40, seed=1), expected, check_exact=True)
+    stored = derived.derived_path(table, kind)
+    assert stored.is_file()
+    computed = []
+    original = getattr(module, function)
+    monkeypatch.setattr(
+        module, function, lambda *a, **k: computed.append(k["n_boot"]) or original(*a, **k)
+    )
+    pd.testing.assert_frame_equal(keep(n_boot=40, seed=1), expected, check_exact=True)
+    assert computed == []
+    keep(n_boot=41, seed=1)
+    stored.write_bytes(stored.read_bytes()[:-9] + b"damaged!!")
+    keep(n_boot=41, seed=1)
+    assert computed and set(computed) == {41}
+    with pytest.raises(ValueError, match="no needs-more claim"):
+        others = [c for c in declared if not isinstance(c, claims.NeedsMoreClaim)]
+        derived.cost_optima(table, others, n_boot=40, seed=1)
 
 
 def test_missing_derived_tables_are_computed_from_the_file_in_configuration_pieces(

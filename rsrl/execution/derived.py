@@ -15,7 +15,13 @@ Each results table ``DATA/NAME.parquet`` has, beside it under ``DATA/derived/``:
 - ``NAME.claims_sensitivity.parquet``: the same claims' verdicts at each tolerance
   (`claims.claims_sensitivity`), and ``NAME.summary.parquet``: the per-configuration summary
   (`summaries.config_summary`), kept the same way by their first reader (`decided_sensitivity`,
-  `config_summary`).
+  `config_summary`);
+- ``NAME.cost_optima.parquet``, ``NAME.improvements.parquet`` and ``NAME.effects.parquet``: the
+  bootstrap analyses a page shows beside the verdicts (`claims.cost_optimum_table` of the
+  needs-more claims, `comparisons.family_improvements`, `comparisons.paired_effects`), kept the
+  same way under a key of their arguments (`cost_optima`, `family_improvements`,
+  `paired_effects`), so that a page rendered again does not draw their thousands of replicates
+  again.
 
 They are written whole with a SHA-256 record beside them, like the results tables
 (`rsrl.execution.store`), and carry the SHA-256 of the episode table they come from and the
@@ -53,19 +59,24 @@ from rsrl.execution.runs import as_read
 from rsrl.execution.store import read_metadata, read_table, write_table
 from rsrl.execution.verify import recorded_digest, unverified
 from rsrl.provenance import provenance
-from rsrl.statistics import claims, endpoints, inference, summaries
+from rsrl.statistics import claims, comparisons, endpoints, inference, summaries
 
 FOLDER = "derived"
 """The folder, beside the results tables, of their derived tables."""
 FORMAT = 1
 """Version of the derived files' layout: part of `analysis_version`."""
-ANALYSIS_MODULES = ("rsrl.statistics.summaries", "rsrl.statistics.claims")
+ANALYSIS_MODULES = (
+    "rsrl.statistics.summaries",
+    "rsrl.statistics.claims",
+    "rsrl.statistics.comparisons",
+)
 """The statistics the derived tables are computed by (and, through their imports, everything
 those run): the roots of `analysis_version`."""
 CURVES_SEED = 0
 """Seed of the stored curves' bootstrap (the pages' default)."""
 RUNS, SENSITIVITY, CURVES, CLAIMS = "runs", "sensitivity", "curves", "claims"
 CLAIMS_SENSITIVITY, SUMMARY = "claims_sensitivity", "summary"
+COST_OPTIMA, IMPROVEMENTS, EFFECTS = "cost_optima", "improvements", "effects"
 KINDS = (RUNS, SENSITIVITY, CURVES)
 """The kinds derived from the episodes (the claims are derived from the run table)."""
 
@@ -372,13 +383,93 @@ def decided_sensitivity(
 def config_summary(table: Path, *, n_boot: int, seed: int) -> pd.DataFrame:
     """`summaries.config_summary` of `table`'s run table: read from ``NAME.summary.parquet``
     when stored for the same episodes, analysis and bootstrap, else computed now and stored."""
-    parts = {"table_sha256": recorded_digest(table), "analysis_version": analysis_version(),
-             "n_boot": n_boot, "seed": seed}  # fmt: skip
-    key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
     return _kept(
-        table, SUMMARY, key,
+        table, SUMMARY, _key(table, n_boot=n_boot, seed=seed),
         lambda: summaries.config_summary(runs(table), n_boot=n_boot, seed=seed),
     )  # fmt: skip
+
+
+def cost_optima(
+    table: Path, declared: Sequence[claims.ClaimSpec], *, n_boot: int, seed: int
+) -> pd.DataFrame:
+    """`claims.cost_optimum_table` of each needs-more claim of `declared` on `table`'s run
+    table, one after the other, the claim's id in a first column `claim`: read from
+    ``NAME.cost_optima.parquet`` when stored under the same key, else computed now and stored."""
+    chosen = [claim for claim in declared if isinstance(claim, claims.NeedsMoreClaim)]
+    if not chosen:
+        raise ValueError(f"{Path(table).name}: no needs-more claim is declared for it")
+
+    def compute() -> pd.DataFrame:
+        table_runs = runs(table)
+        frames = []
+        for claim in chosen:
+            frame = claims.cost_optimum_table(table_runs, claim, n_boot=n_boot, seed=seed)
+            frame.insert(0, "claim", claim.id)
+            frames.append(frame)
+        return pd.concat(frames, ignore_index=True)
+
+    key = _key(table, claims=[repr(claim) for claim in chosen], n_boot=n_boot, seed=seed)
+    return _kept(table, COST_OPTIMA, key, compute)
+
+
+def family_improvements(
+    table: Path,
+    compared: Sequence[tuple[str, object, object]],
+    families: Mapping[str, str],
+    *,
+    n_boot: int,
+    seed: int,
+) -> pd.DataFrame:
+    """`comparisons.family_improvements` of `table`'s run table: read from
+    ``NAME.improvements.parquet`` when stored under the same key (the comparisons, the maps'
+    families in their order, the bootstrap), else computed now and stored. A table keeps one:
+    ask for all the comparisons of an experiment at once."""
+    compared = [tuple(comparison) for comparison in compared]
+    families = dict(families)
+    key = _key(table, compared=compared, families=list(families.items()), n_boot=n_boot, seed=seed)
+    return _kept(
+        table, IMPROVEMENTS, key,
+        lambda: comparisons.family_improvements(
+            runs(table), compared, families, n_boot=n_boot, seed=seed
+        ),
+    )  # fmt: skip
+
+
+def paired_effects(
+    table: Path,
+    parameter: str,
+    treatment: object,
+    control: object,
+    *,
+    by: str,
+    families: Mapping[str, str] | None = None,
+    n_boot: int,
+    seed: int,
+) -> pd.DataFrame:
+    """`comparisons.paired_effects` of `table`'s run table, maps grouped by their family in
+    `families` (None: each map its own group): read from ``NAME.effects.parquet`` when stored
+    under the same key, else computed now and stored."""
+    families = None if families is None else dict(families)
+    key = _key(
+        table, parameter=parameter, treatment=treatment, control=control, by=by,
+        families=None if families is None else list(families.items()), n_boot=n_boot, seed=seed,
+    )  # fmt: skip
+    return _kept(
+        table, EFFECTS, key,
+        lambda: comparisons.paired_effects(
+            runs(table), parameter, treatment, control, by=by,
+            group_of=None if families is None else families.get, n_boot=n_boot, seed=seed,
+        ),
+    )  # fmt: skip
+
+
+def _key(table: Path, **arguments: object) -> str:
+    """What a kept table is a function of: the episodes (their table's SHA-256), the analysis
+    and `arguments` (JSON; a value it cannot hold by its `repr`)."""
+    parts = {"table_sha256": recorded_digest(table), "analysis_version": analysis_version(),
+             **arguments}  # fmt: skip
+    text = json.dumps(parts, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 def _kept(table: Path, kind: str, key: str, compute: Callable[[], pd.DataFrame]) -> pd.DataFrame:

@@ -2,7 +2,8 @@
 
 For a study beyond one map: how often a claim holds map by map (`verdict_shares`), the
 probability that one configuration reaches an endpoint before another with a CI from a
-bootstrap over maps, then runs (`improvement_probability`), the per-map effect
+bootstrap over maps, then runs (`improvement_probability`, and per family of maps
+`family_improvements`), the per-map effect
 (`per_map_differences`), where each configuration's final route ends (`route_quality`), the
 costs of each configuration counted three ways (`fair_counts`), and plain words for claim rows
 (`plain_summary`, `family_summary`). Pure functions; nothing here reads files or runs anything.
@@ -143,6 +144,38 @@ def improvement_probability(
         "pairs": pairs,
         "undecidable": float(sum(np.sum(o == inference.UNDECIDABLE) for o in outcomes) / pairs),
     }
+
+
+def family_improvements(
+    runs: pd.DataFrame,
+    compared: Sequence[tuple[str, object, object]],
+    families: Mapping[str, str],
+    *,
+    counts: Sequence[str] = COUNTS[1:],
+    n_boot: int = inference.N_BOOTSTRAP,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """`improvement_probability` of each comparison (parameter, treatment, control) within each
+    family of maps, under each endpoint and count: a row each.
+
+    `families` maps a map to its family; families come in the order they first appear there,
+    and one with no map in `runs` has a row of NaN (0 maps). Columns: comparison ("treatment
+    vs control"), family, endpoint, count, then those of `improvement_probability`.
+    """
+    family = runs["map"].map(families)
+    rows = []
+    for parameter, treatment, control in compared:
+        for name in dict.fromkeys(families.values()):
+            chosen = runs[family == name]
+            for endpoint in ENDPOINTS:
+                for count in counts:
+                    found = improvement_probability(
+                        chosen, parameter, treatment, control, endpoint=endpoint, count=count,
+                        n_boot=n_boot, seed=seed,
+                    )  # fmt: skip
+                    rows.append({"comparison": f"{treatment} vs {control}", "family": name,
+                                 "endpoint": endpoint, "count": count, **found})  # fmt: skip
+    return pd.DataFrame(rows)
 
 
 def per_map_differences(
