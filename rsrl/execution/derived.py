@@ -98,12 +98,17 @@ class _Part:
     compute: Callable[[summaries.Learning], pd.DataFrame]
     ordering: Callable[[pd.DataFrame], pd.DataFrame]
     """The same function where only the order of its configurations is wanted, at less cost
-    (one bootstrap replicate instead of thousands)."""
+    (one bootstrap replicate instead of thousands; the run table at the default tolerance,
+    since a tolerance changes a run's endpoints, not which row is whose)."""
+    ordering_key: tuple[object, ...]
+    """Parts of equal ordering key order their configurations alike: asked once."""
 
 
 def _run_table(tolerance: float) -> _Part:
     at = partial(summaries.run_convergence, tolerance=tolerance)
-    return _Part(("run_convergence", tolerance), at, at)
+    return _Part(
+        ("run_convergence", tolerance), at, summaries.run_convergence, ("run_convergence",)
+    )
 
 
 def _parts(kind: str) -> dict[str, _Part]:
@@ -114,7 +119,7 @@ def _parts(kind: str) -> dict[str, _Part]:
         return {f"{t:g}": _run_table(t) for t in claims.SENSITIVITY_TOLERANCES}
     curves = partial(summaries.learning_curves, seed=CURVES_SEED)
     full, one = partial(curves, n_boot=inference.N_BOOTSTRAP), partial(curves, n_boot=1)
-    return {CURVES: _Part(("learning_curves",), full, one)}
+    return {CURVES: _Part(("learning_curves",), full, one, ("learning_curves",))}
 
 
 def derived_path(table: Path, kind: str) -> Path:
@@ -190,9 +195,9 @@ class Deriver:
         for kind in self.kinds:
             frames = []
             for name, part in _parts(kind).items():
-                if part.key not in orders:
-                    orders[part.key] = part.ordering(sample)["config_id"].unique()
-                order = orders[part.key]
+                if part.ordering_key not in orders:
+                    orders[part.ordering_key] = part.ordering(sample)["config_id"].unique()
+                order = orders[part.ordering_key]
                 rank = pd.Series(np.arange(len(order)), index=order)
                 frame = pd.concat(self._results[kind, name], ignore_index=True)
                 rows = np.argsort(rank.loc[frame["config_id"]].to_numpy(), kind="stable")
