@@ -565,6 +565,23 @@ def test_sign_test_agrees_with_statsmodels():
         assert inference.sign_test(wins, losses, "two-sided").p_value == pytest.approx(p)
 
 
+def test_sign_tests_are_scipys_binomial_test_and_kept_per_count():
+    inference._binomial_p.cache_clear()
+    for wins, losses in itertools.product(range(0, 13, 3), range(1, 13, 4)):
+        for alternative in ("greater", "less", "two-sided"):
+            expected = scipy_stats.binomtest(wins, wins + losses, 0.5, alternative=alternative)
+            found = inference.sign_test(np.int64(wins), losses, alternative)
+            assert found.p_value == float(expected.pvalue)
+            assert (found.wins, found.losses, found.statistic) == (
+                wins,
+                losses,
+                wins / (wins + losses),
+            )
+    asked = inference._binomial_p.cache_info()
+    inference.sign_test(3, 5, "less")
+    assert inference._binomial_p.cache_info().hits == asked.hits + 1
+
+
 def test_holm_is_monotone_in_the_raw_order_and_never_below_raw():
     p = np.random.default_rng(9).random(40) ** 3
     adjusted = inference.holm(p)

@@ -182,10 +182,18 @@ def sign_test(wins: int, losses: int, alternative: SignAlternative = "greater") 
     n = wins + losses
     if n == 0:
         return SignTest(wins, losses, alternative, np.nan, 1.0)
+    return SignTest(
+        wins, losses, alternative, wins / n, _binomial_p(int(wins), int(n), alternative)
+    )
+
+
+@lru_cache(maxsize=65536)
+def _binomial_p(wins: int, n: int, alternative: SignAlternative) -> float:
+    """scipy's exact binomial test of `wins` in `n` at 1/2, kept: a study's thousands of sign
+    tests ask again and again for the same few counts (a run table has at most its runs)."""
     from scipy import stats as scipy_stats  # imported when a claim is decided, not at start
 
-    result = scipy_stats.binomtest(wins, n, 0.5, alternative=alternative)
-    return SignTest(wins, losses, alternative, wins / n, float(result.pvalue))
+    return float(scipy_stats.binomtest(wins, n, 0.5, alternative=alternative).pvalue)
 
 
 # --- Kaplan–Meier and the restricted mean ------------------------------------------------------
