@@ -183,10 +183,12 @@ def test_a_pages_bootstrap_analyses_are_kept_once_per_episodes_and_arguments(
     )
     pd.testing.assert_frame_equal(keep(n_boot=40, seed=1), expected, check_exact=True)
     assert computed == []
-    keep(n_boot=41, seed=1)
+    other = keep(n_boot=41, seed=1)
+    calls = len(computed)
+    assert calls > 0 and set(computed) == {41}  # another bootstrap: computed again
     stored.write_bytes(stored.read_bytes()[:-9] + b"damaged!!")
-    keep(n_boot=41, seed=1)
-    assert computed and set(computed) == {41}
+    pd.testing.assert_frame_equal(keep(n_boot=41, seed=1), other, check_exact=True)
+    assert len(computed) == 2 * calls  # damaged bytes: computed again, the same table
     with pytest.raises(ValueError, match="no needs-more claim"):
         others = [c for c in declared if not isinstance(c, claims.NeedsMoreClaim)]
         derived.cost_optima(table, others, n_boot=40, seed=1)

@@ -272,6 +272,10 @@ def test_compiled_resampled_curves_equal_the_plain_risk_table_bit_for_bit(runs):
             inference._resampled_rmst(times, censored, samples, horizon),
             inference._area(unique, plain, horizon),
         )
+    with pytest.raises(IndexError, match=r"run indices must lie in \[0, runs\)"):
+        inference._resampled_rmst(times, censored, np.array([[0, runs]]), 1.0)
+    with pytest.raises(IndexError, match="run indices"):
+        resampled_survival(slot, np.ones(runs), np.zeros((1, 1), dtype=np.int64), 0)
 
 
 def test_an_arms_resampled_means_are_kept_for_a_number_seed_and_drawn_anew_from_a_stream():
@@ -580,6 +584,8 @@ def test_sign_tests_are_scipys_binomial_test_and_kept_per_count():
     asked = inference._binomial_p.cache_info()
     inference.sign_test(3, 5, "less")
     assert inference._binomial_p.cache_info().hits == asked.hits + 1
+    with pytest.raises(TypeError):
+        inference.sign_test(2.5, 1)  # counts are whole, as scipy's test has them
 
 
 def test_holm_is_monotone_in_the_raw_order_and_never_below_raw():

@@ -10,6 +10,7 @@ Every interval takes an explicit `seed` (an int, turned into ``SeedSequence(seed
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -183,7 +184,11 @@ def sign_test(wins: int, losses: int, alternative: SignAlternative = "greater") 
     if n == 0:
         return SignTest(wins, losses, alternative, np.nan, 1.0)
     return SignTest(
-        wins, losses, alternative, wins / n, _binomial_p(int(wins), int(n), alternative)
+        wins,
+        losses,
+        alternative,
+        wins / n,
+        _binomial_p(operator.index(wins), operator.index(n), alternative),
     )
 
 
