@@ -4,6 +4,8 @@ and backends giving identical tables, quiet progress without a terminal."""
 from __future__ import annotations
 
 import os
+import pickle
+import select as select_module
 import signal
 import subprocess
 import sys
@@ -145,6 +147,23 @@ def test_tables_are_built_as_units_arrive_and_complete_ones_first(sweep, tmp_pat
         (0.6, "qlearning", 0), (0.6, "qlearning", 25), ("small/room/alpha=0.6,method=qlearning",),
     ]  # fmt: skip
     assert events[0] == ("table", "other/room/base")
+
+
+def test_a_worker_that_shares_the_disk_replies_in_one_whole_write(sweep, tmp_path):
+    # A chunk sent back through loky's pipe takes many writes; a worker killed between two
+    # left the main process waiting for the rest of it for ever. Stored in the cache, the
+    # chunk stays behind and the reply fits in one write of a pipe, which the system makes
+    # whole or not at all (at most PIPE_BUF bytes; joblib's wrapping adds a few dozen).
+    unit = runner.plan(experiments(sweep, ["other"])[0].configurations, settings(tmp_path))[0]
+    common = {"episodes": 200, "root_seed": 0, "parent": None}
+    key, seeds, kept = units.compute(unit, cache_root=tmp_path / "cache", **common)
+    assert (key, seeds, kept) == (unit.key, unit.seeds, None)
+    assert len(pickle.dumps((key, seeds, kept))) < select_module.PIPE_BUF // 4
+    stored = Cache(tmp_path / "cache").load(unit.key, unit.seeds, 3 + 200, unit.learner)
+    _, _, handed = units.compute(unit, cache_root=None, **common)  # a worker elsewhere
+    assert len(pickle.dumps(handed)) > select_module.PIPE_BUF  # what used to travel
+    for name in ("steps", "returns", "reached_goal", "truncated", "route_length"):
+        np.testing.assert_array_equal(getattr(stored, name), getattr(handed, name))
 
 
 def test_force_recomputes_and_more_seeds_reuse_the_first_units(sweep, tmp_path, count_units):

@@ -164,13 +164,20 @@ def run_experiments(
     waiting = {(u.key, u.seeds.start) for u in pending}
     complete_first = sorted(experiments, key=lambda e: bool(units_of[e.name] & waiting))
     paths: dict[str, Path] = {}
-    shared = _workers_share_disk(settings)
+    workers = min(settings.jobs, len(pending))
+    # Workers that share the disk store their units; this process stores the rest (its own,
+    # when it computes them itself, and those of workers elsewhere).
+    in_process = settings.backend == "loky" and workers <= 1
+    stored = _workers_share_disk(settings) and not in_process
     with (
         tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar,
-        contextlib.closing(_execute(pending, settings, cache.root if shared else None)) as stream,
+        contextlib.closing(
+            _execute(pending, settings, cache.root if stored else None, workers)
+        ) as stream,
     ):
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
-        arrivals = _Arrivals(stream, waiting, None if shared else cache, bar)
+        by_id = {(u.key, u.seeds.start): u for u in pending}
+        arrivals = _Arrivals(stream, waiting, by_id, None if stored else cache, bar)
         for experiment in complete_first:
             path, written = _write_experiment(experiment, settings, cache, arrivals)
             paths[experiment.name] = path
@@ -192,13 +199,16 @@ class _Arrivals:
     the backend keeps the workers busy with the units after it.
     """
 
-    stream: Iterator[tuple[Unit, Chunk]]
+    stream: Iterator[tuple[str, range, Chunk | None]]
     waiting: set[tuple[str, int]]
     """Units pending and not yet arrived, by (unit key, first seed)."""
+    pending: dict[tuple[str, int], Unit]
+    """The units given to the backend, by (unit key, first seed)."""
     saving: Cache | None
-    """Where this process stores the units of workers that cannot write its disk (or None)."""
+    """Where this process stores the units it is handed (None: their workers stored them)."""
     bar: tqdm
     computed: dict[tuple[str, int], Chunk] = field(default_factory=dict)
+    """Chunks handed over, not stored by their workers; the others are read from the cache."""
 
     def wait_for(self, needed: set[tuple[str, int]]) -> None:
         """Take arriving units until none of `needed` is still waiting."""
@@ -206,22 +216,22 @@ class _Arrivals:
             arrived = next(self.stream, None)
             if arrived is None:
                 raise RuntimeError("the backend returned fewer units than it was given")
-            unit, chunk = arrived
-            if self.saving is not None:
-                self.saving.save(unit.key, chunk, unit.learner)
-            self.computed[unit.key, unit.seeds.start] = chunk
-            self.waiting.discard((unit.key, unit.seeds.start))
-            self.bar.update(len(unit.seeds))
+            key, seeds, chunk = arrived
+            if chunk is not None:
+                if self.saving is not None:
+                    self.saving.save(key, chunk, self.pending[key, seeds.start].learner)
+                self.computed[key, seeds.start] = chunk
+            self.waiting.discard((key, seeds.start))
+            self.bar.update(len(seeds))
 
 
 def _execute(
-    units: Sequence[Unit], settings: Settings, cache_root: Path | None
-) -> Iterator[tuple[Unit, Chunk]]:
+    units: Sequence[Unit], settings: Settings, cache_root: Path | None, workers: int
+) -> Iterator[tuple[str, range, Chunk | None]]:
     local = settings.backend == "loky" or settings.scheduler is None
     common = {"episodes": settings.episodes, "root_seed": settings.root_seed,
               "cache_root": cache_root, "parent": os.getpid() if local else None,
               "import_path": tuple(sys.path) if local else ()}  # fmt: skip
-    workers = min(settings.jobs, len(units))
     if settings.backend == "dask":
         yield from _on_dask(units, common, settings.scheduler, workers)
     elif workers <= 1:
@@ -236,7 +246,7 @@ def _execute(
 
 def _on_dask(
     units: Sequence[Unit], common: dict, scheduler: str | None, workers: int
-) -> Iterator[tuple[Unit, Chunk]]:
+) -> Iterator[tuple[str, range, Chunk | None]]:
     """The units computed on the Dask cluster at `scheduler`, or on a LocalCluster of `workers`
     processes (on 127.0.0.1) when none is given; in the order they finish.
 

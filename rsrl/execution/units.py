@@ -36,8 +36,15 @@ def compute(
     cache_root: Path | None,
     parent: int | None,
     import_path: Sequence[str] = (),
-) -> tuple[Unit, Chunk]:
-    """Compute a unit; a worker that shares the disk stores it too (`cache_root`).
+) -> tuple[str, range, Chunk | None]:
+    """Compute a unit: (its key, its seeds, its chunk). A worker that shares the disk stores the
+    chunk in the cache under `cache_root` and hands back None in its place.
+
+    That reply is a few hundred bytes, one write of the pipe back to the main process, which
+    the system makes whole or not at all. A chunk is hundreds of kilobytes, written in many
+    pieces as the main process reads them; a worker killed between two (the OOM killer, say)
+    left loky's reader waiting for the rest for ever, and the run hung instead of saying that
+    a worker died. The main process reads the chunk from the cache.
 
     A local worker first binds itself to the main process `parent`, so that it dies with it,
     and takes the main process's `import_path`: a worker started by an earlier run (loky keeps
@@ -47,6 +54,7 @@ def compute(
         bind_to_parent(parent)
         sys.path[:] = [*import_path, *(entry for entry in sys.path if entry not in import_path)]
     chunk = run_chunk(unit.grid, unit.learner, unit.seeds, episodes, root_seed)
-    if cache_root is not None:
-        Cache(cache_root).save(unit.key, chunk, unit.learner)
-    return unit, chunk
+    if cache_root is None:
+        return unit.key, unit.seeds, chunk
+    Cache(cache_root).save(unit.key, chunk, unit.learner)
+    return unit.key, unit.seeds, None
