@@ -170,8 +170,14 @@ def _read_member(
             raise CacheError(f"{name} has dtype {stored_dtype}; expected {dtype}")
         if text and stored_dtype.itemsize > MAX_LABEL_BYTES:
             raise CacheError(f"{name} is {stored_dtype.itemsize:,} bytes long")
-    with archive.open(info) as handle:
-        return np.lib.format.read_array(handle, allow_pickle=False)
+        # The data follow the header just read: numpy's read_array would open the member and
+        # parse its header a second time, half of reading a unit.
+        array = np.empty(shape, dtype=stored_dtype)
+        data = handle.read(array.nbytes)
+        if len(data) != array.nbytes:
+            raise CacheError(f"{name} holds {len(data):,} bytes of its {array.nbytes:,}")
+        array.reshape(-1).view(np.uint8)[:] = np.frombuffer(data, dtype=np.uint8)
+        return array
 
 
 def _describe(label: str) -> str:
