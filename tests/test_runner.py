@@ -166,6 +166,40 @@ def test_a_worker_that_shares_the_disk_replies_in_one_whole_write(sweep, tmp_pat
         np.testing.assert_array_equal(getattr(stored, name), getattr(handed, name))
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_local_workers_store_their_units_and_this_process_reads_them(
+    sweep, tmp_path, monkeypatch, jobs
+):
+    # Workers store each unit under an absolute cache folder (a worker loky kept from an
+    # earlier run has that run's working folder) and hand back no chunk; one job computes in
+    # this process, which keeps its chunks and stores them itself.
+    seen, executing = [], runner._execute
+
+    def spied(units_, settings_, cache_root, workers):
+        seen.append(cache_root)
+        for reply in executing(units_, settings_, cache_root, workers):
+            seen.append(reply[2] is None)
+            yield reply
+
+    monkeypatch.setattr(runner, "_execute", spied)
+    monkeypatch.chdir(tmp_path)
+    run_experiments(experiments(sweep), settings(Path("out"), jobs=jobs))
+    cache_root, *handed_nothing = seen
+    assert len(handed_nothing) == 8  # 4 distinct configurations x 2 units of 25 runs
+    if jobs == 1:
+        assert cache_root is None and not any(handed_nothing)
+    else:
+        assert cache_root == (tmp_path / "out" / ".cache").resolve() and all(handed_nothing)
+    assert len(list((tmp_path / "out" / ".cache").rglob("*.npz"))) == 8
+    clean = tmp_path / "clean"
+    run_experiments(experiments(sweep), settings(clean))
+    for name in ("small", "other"):
+        pd.testing.assert_frame_equal(
+            pd.read_parquet(tmp_path / "out" / f"{name}.parquet"),
+            pd.read_parquet(clean / f"{name}.parquet"),
+        )
+
+
 def test_force_recomputes_and_more_seeds_reuse_the_first_units(sweep, tmp_path, count_units):
     run_experiments(experiments(sweep, ["other"]), settings(tmp_path / "out"))
     count_units.clear()

@@ -172,7 +172,8 @@ def run_experiments(
     with (
         tqdm(total=total_runs, unit="run", disable=not show, desc="rsrl run") as bar,
         contextlib.closing(
-            _execute(pending, settings, cache.root if stored else None, workers)
+            # Resolved: a worker loky kept from an earlier run has that run's working folder.
+            _execute(pending, settings, cache.root.resolve() if stored else None, workers)
         ) as stream,
     ):
         bar.update(total_runs - sum(len(u.seeds) for u in pending))
@@ -241,7 +242,11 @@ def _execute(
         with parallel_config(backend="loky", n_jobs=workers), warnings.catch_warnings():
             # A stopped run abandons its queue of units; joblib's warning about them is not news.
             warnings.filterwarnings("ignore", message=r"\d+ tasks ", category=UserWarning)
-            yield from Parallel(n_jobs=workers, return_as="generator_unordered")(tasks)
+            # One unit a batch: each reply is then one unit's few dozen bytes, one whole write
+            # of the pipe (`units.compute`); a unit is long enough to pay for its dispatch.
+            yield from Parallel(n_jobs=workers, batch_size=1, return_as="generator_unordered")(
+                tasks
+            )
 
 
 def _on_dask(
