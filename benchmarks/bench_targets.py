@@ -18,6 +18,12 @@ Measured here, in this run, on this machine:
   page and table, wall seconds and the peak memory of the process and its kernels, written to
   a temporary folder (the checkout's ``reports/`` is not touched).
 
+Beside each command's wall time stand its CPU seconds (its own and those of every process it
+waited for: workers, kernels, figure writers) and that CPU divided by the machine's cores: no
+schedule of the same work finishes sooner here, so a target below it needs less work, not
+better overlap. For one job → two jobs, one job's wall time over that bound is the most two
+jobs could gain with the work they did.
+
 Usage: ``.venv/bin/python benchmarks/bench_targets.py [--all] [--pages]`` (``make bench`` runs
 it with both). Prints figures, asserts nothing.
 """
@@ -47,6 +53,7 @@ from rsrl.paper import STUDY
 ROOT = Path(__file__).resolve().parents[1]
 RSRL = [sys.executable, "-m", "rsrl"]
 PAPER = ["fig2", "fig3", "fig4", "fig5"]
+CORES = os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
@@ -102,18 +109,39 @@ def engine_rate() -> float:
     return max(rates)
 
 
-def command(arguments: list[str], cwd: Path) -> tuple[float, float]:
-    """Wall seconds and peak resident memory (GB, the largest process of the command and its
-    children) of ``rsrl ARGUMENTS``; it must succeed."""
+@dataclass(frozen=True)
+class Timed:
+    """What one command took: wall seconds, CPU seconds of it and every process it waited for
+    (workers, kernels, helpers), and the peak resident memory of its largest process (GB)."""
+
+    wall: float
+    cpu: float
+    peak: float
+
+    def floor(self) -> float:
+        """The least wall time this much CPU can take on this machine's cores."""
+        return self.cpu / CORES
+
+    def text(self) -> str:
+        return (
+            f"{self.wall:.2f} s ({self.cpu:.1f} s of CPU: ≥ {self.floor():.2f} s on {CORES} cores)"
+        )
+
+
+def command(arguments: list[str], cwd: Path) -> Timed:
+    """Run ``rsrl ARGUMENTS``, which must succeed, and time it."""
     wrapped = ["/usr/bin/time", "-f", "%M"] if Path("/usr/bin/time").exists() else []
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([*wrapped, *RSRL, *arguments], cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"rsrl {' '.join(arguments)} failed: {done.stderr.strip()[-400:]}")
-    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    children = after.ru_maxrss / 2**20
     peak = float(done.stderr.strip().splitlines()[-1]) / 2**20 if wrapped else children
-    return wall, peak
+    return Timed(wall, cpu, peak)
 
 
 def steps_of(data: Path, names: list[str]) -> int:
@@ -145,34 +173,36 @@ def run_rows(limit: tuple[int, float] | None, everything: bool) -> list[Row]:
         single = ["run", "--map", "map_a", "--method", "qlearning", "--seeds", "100",
                   "--episodes", "600", "--out", str(work / "m")]  # fmt: skip
         command([*single, "--force"], work)  # compile cache warm
-        wall, _ = command([*single, "--force"], work)
+        alone = command([*single, "--force"], work)
         steps = steps_of(work / "m", ["map_a_qlearning"])
         if rate_c:
             c_time = steps / rate_c
             rows.append(Row(f"`rsrl run --map map_a` 100 × 600 ({steps / 1e6:.1f} M steps)",
-                            f"{wall:.2f} s; C computes them in {c_time:.2f} s",
-                            "≤ C + 1.0 s", wall <= c_time + 1.0))  # fmt: skip
+                            f"{alone.wall:.2f} s ({alone.cpu:.2f} s of CPU, in one process); "
+                            f"C computes them in {c_time:.2f} s",
+                            "≤ C + 1.0 s", alone.wall <= c_time + 1.0))  # fmt: skip
         paper = ["run", *PAPER, "--out", str(work / "p")]
-        one, _ = command([*paper, "--jobs", "1"], work)
-        two, peak = command([*paper, "--jobs", "2", "--force"], work)
+        one = command([*paper, "--jobs", "1"], work)
+        two = command([*paper, "--jobs", "2", "--force"], work)
         steps = steps_of(work / "p", PAPER)
         target = f"≤ 2 × C on 2 cores ({steps / rate_c:.2f} s)" if rate_c else "–"
         rows.append(Row(f"`rsrl run fig2 fig3 fig4 fig5` ({steps / 1e6:.0f} M steps), 2 jobs",
-                        f"{two:.2f} s, {peak:.2f} GB", target,
-                        two <= steps / rate_c if rate_c else None))  # fmt: skip
-        speedup = f"{one:.2f} s → {two:.2f} s = {one / two:.2f} ×"
+                        f"{two.text()}, {two.peak:.2f} GB", target,
+                        two.wall <= steps / rate_c if rate_c else None))  # fmt: skip
+        speedup = (f"{one.wall:.2f} s → {two.wall:.2f} s = {one.wall / two.wall:.2f} × (at most "
+                   f"{one.wall / two.floor():.2f} × with two jobs' CPU)")  # fmt: skip
         rows.append(Row("the same, one job → two jobs", speedup, "≥ 1.8 × (quiet machine)",
-                        one / two >= 1.8))  # fmt: skip
-        cached, _ = command(paper, work)
-        rows.append(Row("the same, fully cached", f"{cached:.2f} s", "–"))
+                        one.wall / two.wall >= 1.8))  # fmt: skip
+        cached = command(paper, work)
+        rows.append(Row("the same, fully cached", f"{cached.wall:.2f} s", "–"))
         if everything:
-            wall, peak = command(["run", "all", "--out", str(work / "a")], work)
+            whole = command(["run", "all", "--out", str(work / "a")], work)
             names = [path.stem for path in (work / "a").glob("*.parquet")]
             steps = steps_of(work / "a", names)
             target = f"≤ 2 × C on 2 cores ({steps / rate_c:.1f} s)" if rate_c else "–"
             rows.append(Row(f"`rsrl run all` ({steps / 1e9:.2f} G steps)",
-                            f"{wall:.1f} s, {peak:.2f} GB", target,
-                            wall <= steps / rate_c if rate_c else None))  # fmt: skip
+                            f"{whole.text()}, {whole.peak:.2f} GB", target,
+                            whole.wall <= steps / rate_c if rate_c else None))  # fmt: skip
     return rows
 
 
@@ -184,14 +214,14 @@ def page_rows() -> list[Row]:
     with tempfile.TemporaryDirectory() as folder:
         reports = Path(folder) / "reports"
         common = ["--data", str(data), "--reports", str(reports)]
-        wall, peak = command(["report", *common], ROOT)
-        measured = f"{wall:.1f} s, largest process {peak:.2f} GB"
+        every = command(["report", *common], ROOT)
+        measured = f"{every.text()}, largest process {every.peak:.2f} GB"
         rows.append(Row("`rsrl report`, every page and table, runs cached", measured, "≤ 1 GB",
-                        peak <= 1.0))  # fmt: skip
+                        every.peak <= 1.0))  # fmt: skip
         for page, most in (("fig2_learning_rate", 5.0), ("beyond", 10.0)):
-            wall, peak = command(["report", page, "--force", *common], ROOT)
-            rows.append(Row(f"`rsrl report {page} --force`", f"{wall:.1f} s, {peak:.2f} GB",
-                            f"≤ {most:g} s", wall <= most))  # fmt: skip
+            one = command(["report", page, "--force", *common], ROOT)
+            rows.append(Row(f"`rsrl report {page} --force`", f"{one.text()}, {one.peak:.2f} GB",
+                            f"≤ {most:g} s", one.wall <= most))  # fmt: skip
     return rows
 
 
