@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from rsrl.statistics import summaries
+from rsrl.statistics import inference, summaries
 
 L_STAR = 10
 """Shortest path of the hand-made runs: an episode is near-optimal at ceil(1.1 * 10) = 11 steps."""
@@ -169,6 +171,131 @@ def test_bootstrap_median_keeps_infinity():
     assert estimate == 2.0
     assert low == 1.0
     assert high == np.inf
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    values=st.lists(
+        st.sampled_from([0.0, 1.0, 2.0, 3.5, 7.0, 1e300, np.inf]), min_size=1, max_size=25
+    ),
+    n_boot=st.integers(1, 30),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_resampled_medians_are_numpys_medians_of_the_resamples_bit_for_bit(values, n_boot, seed):
+    values = np.array(values)
+    indices = np.random.default_rng(seed).integers(0, len(values), size=(n_boot, len(values)))
+    counts = np.stack([np.bincount(row, minlength=len(values)) for row in indices])
+    medians = summaries.resampled_medians(values, counts)
+    assert medians.tobytes() == np.median(values[indices], axis=1).tobytes()
+
+
+def test_a_number_seeds_resamples_are_drawn_once_and_kept_read_only():
+    indices = inference.resampled_indices(7, 10, 50)
+    assert inference.resampled_indices(7, 10, 50) is indices
+    assert not indices.flags.writeable
+    assert np.array_equal(indices, inference.generator(7).integers(0, 10, size=(50, 10)))
+    counts = inference.resample_counts(7, 10, 50)
+    assert inference.resample_counts(7, 10, 50) is counts and not counts.flags.writeable
+    assert np.array_equal(counts[3], np.bincount(indices[3], minlength=10))
+    assert not np.array_equal(inference.resampled_indices(8, 10, 50), indices)
+
+
+def test_a_generators_resamples_are_drawn_anew_from_its_stream():
+    stream, twin = np.random.default_rng(3), np.random.default_rng(3)
+    first = inference.resampled_indices(stream, 10, 50)
+    assert np.array_equal(first, twin.integers(0, 10, size=(50, 10)))
+    counts = inference.resample_counts(stream, 10, 50)
+    assert np.array_equal(
+        counts[0], np.bincount(twin.integers(0, 10, size=(50, 10))[0], minlength=10)
+    )
+    assert first.flags.writeable
+
+
+def groupby_config_summary(runs: pd.DataFrame, n_boot: int, seed: int) -> pd.DataFrame:
+    """`config_summary` as it was written first, a pandas group at a time: the reference."""
+    rows = []
+
+    def censored(group, metric):
+        reached = group["settled" if "settling" in metric else "converged"]
+        return np.where(reached, group[metric].to_numpy(float), np.inf)
+
+    for _, group in runs.groupby("config_id", sort=False):
+        values = censored(group, "convergence_episode")
+        median, low, high = (
+            np.median(values),
+            *inference.percentile_interval(
+                np.median(
+                    values[inference.generator(seed).integers(0, len(group), (n_boot, len(group)))],
+                    axis=1,
+                )
+            ),
+        )
+        head = group.iloc[0]
+        extra = {}
+        if "settling_episode" in group:
+            values = censored(group, "settling_episode")
+            picks = inference.generator(seed).integers(0, len(group), (n_boot, len(group)))
+            extra = {
+                "settled_fraction": group["settled"].mean(),
+                "median_settling_episode": np.median(values),
+                "settling_ci_low": inference.percentile_interval(np.median(values[picks], axis=1))[
+                    0
+                ],
+                "settling_ci_high": inference.percentile_interval(np.median(values[picks], axis=1))[
+                    1
+                ],
+                "median_steps_to_settling": np.median(censored(group, "steps_to_settling")),
+            }
+        if "route_excess" in group:
+            extra["median_route_excess"] = float(np.median(group["route_excess"]))
+            extra["optimal_route_fraction"] = float((group["route_excess"] == 0).mean())
+        rows.append({
+            **head[summaries.config_columns(group)].to_dict(),
+            "runs": len(group),
+            "learn_episodes": int(group["learn_episodes"].max()),
+            "converged_fraction": group["converged"].mean(),
+            "median_convergence_episode": median,
+            "ci_low": low,
+            "ci_high": high,
+            "median_steps_to_convergence": np.median(censored(group, "steps_to_convergence")),
+            "mean_rule_steps": group["rule_steps"].mean(),
+            "mean_return": group["mean_return"].mean(),
+            "final_return": group["final_return"].mean(),
+            "optimal_return": summaries.optimal_return(
+                head["shortest_path"], head["r_goal"], head["r_learn_step"]
+            ).item(),
+            "mean_total_steps": group["total_steps"].mean(),
+            **extra,
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+SETTLING_COLUMNS = [
+    "settled", "settling_episode", "steps_to_settling", "settling_bound", "steps_to_settling_bound"
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("drop", [[], ["route_excess"], SETTLING_COLUMNS])
+def test_config_summary_equals_the_summary_of_each_pandas_group(drop):
+    rng = np.random.default_rng(11)
+    tables = []
+    for name, size in (("a", 9), ("b", 10), ("c", 1)):
+        episodes = rng.integers(1, 90, size).astype(float)
+        episodes[rng.random(size) < 0.3] = np.nan
+        returns = rng.normal(900, 30, size)
+        returns[0] = np.nan  # pandas leaves it out of the mean
+        excess = rng.integers(0, 3, size).astype(float)
+        tables.append(runs_table(name, list(episodes), mean_return=list(returns),
+                                 route_excess=list(excess), alpha=rng.random()))  # fmt: skip
+    runs = pd.concat(tables, ignore_index=True)
+    runs = runs.iloc[rng.permutation(len(runs))].reset_index(
+        drop=True
+    )  # configurations interleaved
+    runs = runs.drop(columns=drop)
+    summary = summaries.config_summary(runs, n_boot=40, seed=4)
+    expected = groupby_config_summary(runs, n_boot=40, seed=4)
+    pd.testing.assert_frame_equal(summary, expected, check_exact=True)
+    assert list(summary.config_id) == list(dict.fromkeys(runs.config_id))
 
 
 def test_learning_curves_average_runs_per_episode():

@@ -402,6 +402,6 @@ def _effect(
         found = inference.paired_rmst_difference(*arms[0], horizon, seed=seed, n_boot=n_boot)
         return found.estimate, found.ci_low, found.ci_high
     values = differences["difference"].to_numpy(float)
-    picks = inference.generator(seed).integers(0, len(values), size=(n_boot, len(values)))
+    picks = inference.resampled_indices(seed, len(values), n_boot)
     low, high = inference.percentile_interval(values[picks].mean(axis=1))
     return float(values.mean()), float(low), float(high)

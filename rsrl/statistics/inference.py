@@ -509,17 +509,51 @@ class _Resampling:
         return _kept_rmst(times.tobytes(), censored.tobytes(), float(horizon), self.kept_as)
 
 
-def _resampling(seed: Seed, n: int, n_boot: int) -> _Resampling:
-    """`n_boot` resamples of `n` runs from `seed`. From a number seed they are the same in every
-    call, so they and the restricted means of arms resampled by them are kept for the calls
-    after (a family's claims compare one arm with several, under several endpoints); from a
-    Generator (a stream, which each call advances) they are drawn anew and kept by no one."""
+def resampled_indices(seed: Seed, n: int, n_boot: int) -> np.ndarray:
+    """`n_boot` resamples of `n` runs from `seed`: an (n_boot, n) array of run indices drawn
+    with replacement, ``generator(seed).integers(0, n, size=(n_boot, n))``.
+
+    From a number seed they are the same in every call, so they are kept (read-only) for the
+    calls after: every configuration of a table, every endpoint of a claim, is resampled by
+    the same draws, and drawing them was a third of a median's bootstrap. From a Generator (a
+    stream, which each call advances) they are drawn anew."""
     if isinstance(seed, np.random.Generator):
-        return _Resampling(seed.integers(0, n, size=(n_boot, n)), None)
-    return _Resampling(_kept_indices(int(seed), n, n_boot), (int(seed), n, n_boot))
+        return seed.integers(0, n, size=(n_boot, n))
+    return _kept_indices(int(seed), n, n_boot)
 
 
-@lru_cache(maxsize=4)
+def resample_counts(seed: Seed, n: int, n_boot: int) -> np.ndarray:
+    """How often each of `n` runs is drawn in each of `resampled_indices`' resamples: an
+    (n_boot, n) array of counts, kept (read-only) like the indices for a number seed."""
+    if isinstance(seed, np.random.Generator):
+        return _counts(seed.integers(0, n, size=(n_boot, n)))
+    return _kept_counts(int(seed), n, n_boot)
+
+
+def _counts(indices: np.ndarray) -> np.ndarray:
+    n_boot, n = indices.shape
+    offsets = indices + n * np.arange(n_boot)[:, None]
+    return np.bincount(offsets.ravel(), minlength=n_boot * n).reshape(n_boot, n)
+
+
+@lru_cache(maxsize=8)
+def _kept_counts(seed: int, n: int, n_boot: int) -> np.ndarray:
+    counts = _counts(_kept_indices(seed, n, n_boot))
+    counts.flags.writeable = False
+    return counts
+
+
+def _resampling(seed: Seed, n: int, n_boot: int) -> _Resampling:
+    """`resampled_indices`, with the restricted means of arms resampled by them kept for the
+    calls after (a family's claims compare one arm with several, under several endpoints) when
+    they come from a number seed."""
+    indices = resampled_indices(seed, n, n_boot)
+    if isinstance(seed, np.random.Generator):
+        return _Resampling(indices, None)
+    return _Resampling(indices, (int(seed), n, n_boot))
+
+
+@lru_cache(maxsize=8)
 def _kept_indices(seed: int, n: int, n_boot: int) -> np.ndarray:
     indices = generator(seed).integers(0, n, size=(n_boot, n))
     indices.flags.writeable = False

@@ -79,19 +79,39 @@ def bootstrap_ci(
     n = values.shape[0]
     if n == 0:
         raise ValueError("bootstrap_ci needs at least one run")
-    indices = inference.generator(seed).integers(0, n, size=(n_boot, n))
     if statistic == "mean":
-        offsets = indices + n * np.arange(n_boot)[:, None]
-        counts = np.bincount(offsets.ravel(), minlength=n_boot * n).reshape(n_boot, n)
+        counts = inference.resample_counts(seed, n, n_boot)
         replicates = (counts @ values.reshape(n, -1) / n).reshape(n_boot, *values.shape[1:])
         estimate = values.mean(axis=0)
     elif statistic == "median":
-        replicates = np.median(values[indices], axis=1)
+        if values.ndim == 1 and not np.isnan(values).any():
+            replicates = resampled_medians(values, inference.resample_counts(seed, n, n_boot))
+        else:
+            replicates = np.median(values[inference.resampled_indices(seed, n, n_boot)], axis=1)
         estimate = np.median(values, axis=0)
     else:
         raise ValueError(f"statistic = {statistic!r} is unknown; allowed: mean, median")
     low, high = inference.percentile_interval(replicates, confidence)
     return estimate, low, high
+
+
+def resampled_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The median of each resample of `values` (1-D, no NaN; inf allowed) whose draws are
+    `counts` (`inference.resample_counts`): ``np.median(values[indices], axis=1)`` exactly.
+
+    Instead of partitioning each resample, the values are sorted once and each resample's
+    running count over them finds its middle order statistics (the ones np.median takes, then
+    averages as it does). A median's bootstrap took about 5 ms, most of it in the partition.
+    """
+    n = len(values)
+    order = np.argsort(values, kind="stable")
+    ordered = values[order]
+    running = np.cumsum(counts[:, order], axis=1)
+    upper = ordered[np.argmax(running > n // 2, axis=1)]
+    if n % 2:
+        return upper
+    lower = ordered[np.argmax(running > n // 2 - 1, axis=1)]
+    return (lower + upper) / 2
 
 
 @dataclass(frozen=True)
@@ -420,49 +440,80 @@ def config_summary(
     table has it, the final greedy route's `median_route_excess` and `optimal_route_fraction`
     (runs whose final route is a shortest path).
     """
-    rows = []
+    if runs.empty:
+        return pd.DataFrame()
     boot = {"statistic": "median", "n_boot": n_boot, "confidence": confidence, "seed": seed}
-    for _, group in runs.groupby("config_id", sort=False):
-        median, low, high = bootstrap_ci(_with_infinity(group, "convergence_episode"), **boot)
-        head = group.iloc[0]
-        settling = {}
-        if "settling_episode" in group:
-            s_median, s_low, s_high = bootstrap_ci(
-                _with_infinity(group, "settling_episode"), **boot
-            )
-            settling = {
-                "settled_fraction": group["settled"].mean(),
-                "median_settling_episode": s_median,
-                "settling_ci_low": s_low,
-                "settling_ci_high": s_high,
-                "median_steps_to_settling": np.median(_with_infinity(group, "steps_to_settling")),
-            }
-        if "route_excess" in group:
-            settling["median_route_excess"] = float(np.median(group["route_excess"]))
-            settling["optimal_route_fraction"] = float((group["route_excess"] == 0).mean())
-        rows.append(
-            {
-                **head[config_columns(group)].to_dict(),
-                "runs": len(group),
-                "learn_episodes": int(group["learn_episodes"].max()),
-                "converged_fraction": group["converged"].mean(),
-                "median_convergence_episode": median,
-                "ci_low": low,
-                "ci_high": high,
-                "median_steps_to_convergence": np.median(
-                    _with_infinity(group, "steps_to_convergence")
-                ),
-                "mean_rule_steps": group["rule_steps"].mean(),
-                "mean_return": group["mean_return"].mean(),
-                "final_return": group["final_return"].mean(),
-                "optimal_return": optimal_return(
-                    head["shortest_path"], head["r_goal"], head["r_learn_step"]
-                ).item(),
-                "mean_total_steps": group["total_steps"].mean(),
-                **settling,
-            }
-        )
-    return pd.DataFrame(rows)
+    groups = _groups(runs["config_id"])
+    firsts = np.array([rows[0] for rows in groups])
+    configs = runs[config_columns(runs)].iloc[firsts].reset_index(drop=True)
+    converging = [_with_infinity(runs, m) for m in ("convergence_episode", "steps_to_convergence")]
+    converged = runs["converged"].to_numpy()
+    learn_episodes = runs["learn_episodes"].to_numpy()
+    means = {name: runs[column].to_numpy() for name, column in _MEANS.items()}
+    columns: dict[str, list[float]] = {}
+
+    def add(name: str, value: float) -> None:
+        columns.setdefault(name, []).append(value)
+
+    for rows in groups:
+        median, low, high = bootstrap_ci(converging[0][rows], **boot)
+        add("runs", len(rows))
+        add("learn_episodes", int(learn_episodes[rows].max()))
+        add("converged_fraction", _series_mean(converged[rows]))
+        add("median_convergence_episode", median)
+        add("ci_low", low)
+        add("ci_high", high)
+        add("median_steps_to_convergence", np.median(converging[1][rows]))
+        for name, values in means.items():
+            add(name, _series_mean(values[rows]))
+    if "settling_episode" in runs:
+        settling = [_with_infinity(runs, m) for m in ("settling_episode", "steps_to_settling")]
+        settled = runs["settled"].to_numpy()
+        for rows in groups:
+            median, low, high = bootstrap_ci(settling[0][rows], **boot)
+            add("settled_fraction", _series_mean(settled[rows]))
+            add("median_settling_episode", median)
+            add("settling_ci_low", low)
+            add("settling_ci_high", high)
+            add("median_steps_to_settling", np.median(settling[1][rows]))
+    if "route_excess" in runs:
+        excess = runs["route_excess"].to_numpy(float)
+        for rows in groups:
+            add("median_route_excess", float(np.median(excess[rows])))
+            add("optimal_route_fraction", float(_series_mean(excess[rows] == 0)))
+    stats = pd.DataFrame(columns)
+    head = configs[["shortest_path", "r_goal", "r_learn_step"]].to_numpy(float).T
+    stats.insert(stats.columns.get_loc("mean_total_steps"), "optimal_return", optimal_return(*head))
+    return pd.concat([configs, stats], axis=1)
+
+
+_MEANS = {
+    "mean_rule_steps": "rule_steps",
+    "mean_return": "mean_return",
+    "final_return": "final_return",
+    "mean_total_steps": "total_steps",
+}
+"""`config_summary`'s means over runs: its column, of the run table's column."""
+
+
+def _groups(config_ids: pd.Series) -> list[np.ndarray]:
+    """The row positions of each configuration, in the order configurations first appear and,
+    within one, in the table's order (as ``groupby(sort=False)`` gives them)."""
+    codes, _ = pd.factorize(config_ids, sort=False)
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(codes.max() + 2))
+    return [order[a:b] for a, b in pairwise(bounds)]
+
+
+def _series_mean(values: np.ndarray) -> float:
+    """What pandas' ``Series.mean`` gives for `values`: NaN left out (as zeros in the sum), the
+    sum in float64 over the count of the others (NaN when there are none); without a
+    DataFrame per configuration."""
+    missing = np.isnan(values) if values.dtype.kind == "f" else np.zeros(len(values), bool)
+    counted = len(values) - int(missing.sum())
+    if counted == 0:
+        return np.nan
+    return np.where(missing, 0, values).sum(dtype=np.float64) / np.float64(counted)
 
 
 def swept_parameters(configs: pd.DataFrame) -> list[str]:
