@@ -176,7 +176,9 @@ def test_bootstrap_median_keeps_infinity():
 @settings(max_examples=300, deadline=None)
 @given(
     values=st.lists(
-        st.sampled_from([0.0, 1.0, 2.0, 3.5, 7.0, 1e300, np.inf]), min_size=1, max_size=25
+        st.sampled_from([0.0, -0.0, 1.0, 2.0, 3.5, 7.0, 1.7e308, 5e-324, np.inf, -np.inf]),
+        min_size=1,
+        max_size=25,
     ),
     n_boot=st.integers(1, 30),
     seed=st.integers(0, 2**32 - 1),
@@ -185,8 +187,10 @@ def test_resampled_medians_are_numpys_medians_of_the_resamples_bit_for_bit(value
     values = np.array(values)
     indices = np.random.default_rng(seed).integers(0, len(values), size=(n_boot, len(values)))
     counts = np.stack([np.bincount(row, minlength=len(values)) for row in indices])
-    medians = summaries.resampled_medians(values, counts)
-    assert medians.tobytes() == np.median(values[indices], axis=1).tobytes()
+    with np.errstate(invalid="ignore", over="ignore"):  # inf - inf, 1.7e308 + 1.7e308: as numpy
+        medians = summaries.resampled_medians(values, counts)
+        expected = np.median(values[indices], axis=1)
+    assert medians.tobytes() == expected.tobytes()
 
 
 def test_a_number_seeds_resamples_are_drawn_once_and_kept_read_only():
@@ -285,6 +289,7 @@ def test_config_summary_equals_the_summary_of_each_pandas_group(drop):
         returns = rng.normal(900, 30, size)
         returns[0] = np.nan  # pandas leaves it out of the mean
         excess = rng.integers(0, 3, size).astype(float)
+        excess[-1] = np.nan  # np.median gives NaN for the configuration, nanmedian would not
         tables.append(runs_table(name, list(episodes), mean_return=list(returns),
                                  route_excess=list(excess), alpha=rng.random()))  # fmt: skip
     runs = pd.concat(tables, ignore_index=True)
@@ -295,6 +300,8 @@ def test_config_summary_equals_the_summary_of_each_pandas_group(drop):
     summary = summaries.config_summary(runs, n_boot=40, seed=4)
     expected = groupby_config_summary(runs, n_boot=40, seed=4)
     pd.testing.assert_frame_equal(summary, expected, check_exact=True)
+    for column in summary.select_dtypes("number"):  # bit for bit: -0.0 is not 0.0
+        assert summary[column].to_numpy().tobytes() == expected[column].to_numpy().tobytes()
     assert list(summary.config_id) == list(dict.fromkeys(runs.config_id))
 
 

@@ -108,10 +108,12 @@ def resampled_medians(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
     ordered = values[order]
     running = np.cumsum(counts[:, order], axis=1)
     upper = ordered[np.argmax(running > n // 2, axis=1)]
+    # np.median averages the middle values as a mean whose sum starts at +0.0, which turns a
+    # -0.0 median into +0.0; the same arithmetic here gives the same bits.
     if n % 2:
-        return upper
+        return 0.0 + upper
     lower = ordered[np.argmax(running > n // 2 - 1, axis=1)]
-    return (lower + upper) / 2
+    return ((0.0 + lower) + upper) / 2
 
 
 @dataclass(frozen=True)
@@ -444,6 +446,8 @@ def config_summary(
         return pd.DataFrame()
     boot = {"statistic": "median", "n_boot": n_boot, "confidence": confidence, "seed": seed}
     groups = _groups(runs["config_id"])
+    if not groups:
+        return pd.DataFrame()
     firsts = np.array([rows[0] for rows in groups])
     configs = runs[config_columns(runs)].iloc[firsts].reset_index(drop=True)
     converging = [_with_infinity(runs, m) for m in ("convergence_episode", "steps_to_convergence")]
@@ -482,7 +486,7 @@ def config_summary(
             add("median_route_excess", float(np.median(excess[rows])))
             add("optimal_route_fraction", float(_series_mean(excess[rows] == 0)))
     stats = pd.DataFrame(columns)
-    head = configs[["shortest_path", "r_goal", "r_learn_step"]].to_numpy(float).T
+    head = (configs[c].to_numpy() for c in ("shortest_path", "r_goal", "r_learn_step"))
     stats.insert(stats.columns.get_loc("mean_total_steps"), "optimal_return", optimal_return(*head))
     return pd.concat([configs, stats], axis=1)
 
@@ -498,22 +502,26 @@ _MEANS = {
 
 def _groups(config_ids: pd.Series) -> list[np.ndarray]:
     """The row positions of each configuration, in the order configurations first appear and,
-    within one, in the table's order (as ``groupby(sort=False)`` gives them)."""
+    within one, in the table's order (as ``groupby(sort=False)`` gives them; rows without an
+    id are left out, as there)."""
     codes, _ = pd.factorize(config_ids, sort=False)
     order = np.argsort(codes, kind="stable")
-    bounds = np.searchsorted(codes[order], np.arange(codes.max() + 2))
+    bounds = np.searchsorted(codes[order], np.arange(codes.max(initial=-1) + 2))
     return [order[a:b] for a, b in pairwise(bounds)]
 
 
 def _series_mean(values: np.ndarray) -> float:
     """What pandas' ``Series.mean`` gives for `values`: NaN left out (as zeros in the sum), the
-    sum in float64 over the count of the others (NaN when there are none); without a
-    DataFrame per configuration."""
-    missing = np.isnan(values) if values.dtype.kind == "f" else np.zeros(len(values), bool)
+    sum over the count of the others (NaN when there are none), in the values' own precision
+    when they are floats, else in float64; without a DataFrame per configuration."""
+    floats = values.dtype.kind == "f"
+    missing = np.isnan(values) if floats else np.zeros(len(values), bool)
     counted = len(values) - int(missing.sum())
     if counted == 0:
         return np.nan
-    return np.where(missing, 0, values).sum(dtype=np.float64) / np.float64(counted)
+    precision = values.dtype if floats else np.dtype(np.float64)
+    total = np.where(missing, 0, values).sum(dtype=precision)
+    return total / precision.type(counted)
 
 
 def swept_parameters(configs: pd.DataFrame) -> list[str]:
