@@ -204,6 +204,14 @@ def test_a_number_seeds_resamples_are_drawn_once_and_kept_read_only():
     assert not np.array_equal(inference.resampled_indices(8, 10, 50), indices)
 
 
+def test_a_numpy_integer_seed_is_the_number_and_a_fraction_is_no_seed():
+    assert inference.resampled_indices(np.int64(7), 10, 50) is inference.resampled_indices(
+        7, 10, 50
+    )
+    with pytest.raises(TypeError):
+        summaries.bootstrap_ci([1.0, 2.0, 3.0], statistic="median", seed=2.5)
+
+
 def test_a_generators_resamples_are_drawn_anew_from_its_stream():
     stream, twin = np.random.default_rng(3), np.random.default_rng(3)
     first = inference.resampled_indices(stream, 10, 50)

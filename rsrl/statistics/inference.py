@@ -516,18 +516,31 @@ def resampled_indices(seed: Seed, n: int, n_boot: int) -> np.ndarray:
     From a number seed they are the same in every call, so they are kept (read-only) for the
     calls after: every configuration of a table, every endpoint of a claim, is resampled by
     the same draws, and drawing them was a third of a median's bootstrap. From a Generator (a
-    stream, which each call advances) they are drawn anew."""
+    stream, which each call advances), or any other seed `generator` takes, they are drawn
+    anew."""
+    number = _whole_number(seed)
+    if number is None:
+        return generator(seed).integers(0, n, size=(n_boot, n))
+    return _kept_indices(number, n, n_boot)
+
+
+def _whole_number(seed: Seed) -> int | None:
+    """`seed` as an int when it is a whole number (a Python or numpy integer), else None."""
     if isinstance(seed, np.random.Generator):
-        return seed.integers(0, n, size=(n_boot, n))
-    return _kept_indices(int(seed), n, n_boot)
+        return None
+    try:
+        return operator.index(seed)
+    except TypeError:
+        return None
 
 
 def resample_counts(seed: Seed, n: int, n_boot: int) -> np.ndarray:
     """How often each of `n` runs is drawn in each of `resampled_indices`' resamples: an
     (n_boot, n) array of counts, kept (read-only) like the indices for a number seed."""
-    if isinstance(seed, np.random.Generator):
-        return _counts(seed.integers(0, n, size=(n_boot, n)))
-    return _kept_counts(int(seed), n, n_boot)
+    number = _whole_number(seed)
+    if number is None:
+        return _counts(generator(seed).integers(0, n, size=(n_boot, n)))
+    return _kept_counts(number, n, n_boot)
 
 
 def _counts(indices: np.ndarray) -> np.ndarray:
@@ -548,9 +561,8 @@ def _resampling(seed: Seed, n: int, n_boot: int) -> _Resampling:
     calls after (a family's claims compare one arm with several, under several endpoints) when
     they come from a number seed."""
     indices = resampled_indices(seed, n, n_boot)
-    if isinstance(seed, np.random.Generator):
-        return _Resampling(indices, None)
-    return _Resampling(indices, (int(seed), n, n_boot))
+    number = _whole_number(seed)
+    return _Resampling(indices, None if number is None else (number, n, n_boot))
 
 
 @lru_cache(maxsize=8)
