@@ -19,11 +19,23 @@ from typing import NoReturn
 
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 UNTOUCHED = "no file is half-written: rerun to resume"
+BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1"}
+"""Threads of numpy's BLAS in the command and the processes it starts, unless the user set them.
+
+rsrl's matrix products are small (a learning curve's bootstrap multiplies 2,000 × 100 draw
+counts by 100 × 600 episodes), and OpenBLAS's threads, which spin for a while after each
+product, took CPU from the workers and the kernels: `rsrl run all` 98.8 → 92.1 s of CPU
+(51.0 → 47.5 s), every page and table 72.2 → 67.7 s (40.3 → 38.2 s). The numbers are the
+same bit for bit (fig2–fig5's derived tables, the report's CSVs and its figure files compared
+byte for byte): OpenBLAS shares a product's rows and columns among its threads, not the sum
+of one element. It is set here, before numpy is loaded, as OpenBLAS reads it only then."""
 
 
 def main() -> int:
     """Entry point of the `rsrl` console script and of ``python -m rsrl``."""
     signal.signal(signal.SIGTERM, _terminated_while_starting)
+    for name, value in BLAS_THREADS.items():
+        os.environ.setdefault(name, value)
     try:
         from rsrl.cli import main as command
 

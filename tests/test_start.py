@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -175,3 +176,30 @@ def test_a_worker_loads_the_engine_and_no_table_or_statistics_library():
     loaded = set(json.loads(done.stdout))
     assert "numba" in loaded
     assert sorted(loaded & {"pandas", "pyarrow", "scipy.stats", "rsrl.statistics"}) == []
+
+
+ENVIRONMENT = """
+import os, sys
+out, sys.argv = sys.argv[1], ["rsrl", "--version"]
+from rsrl.__main__ import main
+try:
+    main()
+except SystemExit:
+    pass
+open(out, "w").write(os.environ.get("OPENBLAS_NUM_THREADS", "unset"))
+"""
+
+
+@pytest.mark.parametrize(("given", "kept"), [(None, "1"), ("3", "3")])
+def test_the_command_runs_numpys_blas_on_one_thread_unless_told_otherwise(tmp_path, given, kept):
+    """Set before numpy loads, for the command and every process it starts (`BLAS_THREADS`)."""
+    environment = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        environment["OPENBLAS_NUM_THREADS"] = given
+    out = tmp_path / "threads"
+    done = subprocess.run(
+        [sys.executable, "-c", ENVIRONMENT, str(out)], env=environment, capture_output=True,
+        text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert out.read_text() == kept
