@@ -62,9 +62,6 @@ JOBS_VARIABLE = "RSRL_FIGURE_JOBS"
 JOB_SUFFIX = ".figure"
 POLL_SECONDS = 0.05
 """How often the saver looks for a job handed over."""
-HELPER_NICENESS = 10
-"""How much lower a helper's priority is than the kernel's: the kernel, a page's critical path
-while it runs, comes first for the cores; the helper's files are only needed at the end."""
 HELPER_GRACE = 5.0
 """Seconds a helper asked to stop has to end before it is killed."""
 CLOSING = "closing"
@@ -262,8 +259,9 @@ def help_write(parent: int, folder: Path, formats: Sequence[str]) -> int:
     failure is left pickled in the folder for the saver to raise. Returns the exit status."""
     bind_to_parent(parent)
     signal.signal(signal.SIGTERM, _exit_on_request)
-    if hasattr(os, "nice"):
-        os.nice(HELPER_NICENESS)
+    # At the kernel's priority: lowered (nice 10), it got little of the cores while the kernel
+    # ran, and its PDFs were a page's last 1.3-1.5 s, one core idle (fig2's page, six pairs:
+    # 6.6-7.4 s lowered, 6.3-6.6 s not).
     import matplotlib  # noqa: F401  (while the kernel starts)
 
     def stopped() -> bool:
