@@ -53,7 +53,8 @@ from rsrl.paper import STUDY
 ROOT = Path(__file__).resolve().parents[1]
 RSRL = [sys.executable, "-m", "rsrl"]
 PAPER = ["fig2", "fig3", "fig4", "fig5"]
-CORES = os.cpu_count() or 1
+CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+"""The cores this process may run on (a container or `taskset` may allow fewer than exist)."""
 
 
 @dataclass(frozen=True)
@@ -237,7 +238,7 @@ def main() -> None:
     if args.pages:
         rows += page_rows()
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    print(f"\n{date.today()} · {platform.machine()}, {os.cpu_count()} cores · "
+    print(f"\n{date.today()} · {platform.machine()}, {CORES} cores · "
           f"load average {load} at the end")  # fmt: skip
     print("| what | measured | target | met |\n|---|---|---|---|")
     for row in rows:
